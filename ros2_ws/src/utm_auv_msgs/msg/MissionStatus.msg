@@ -1,0 +1,18 @@
+# Progress of the mission node.
+
+uint8 STATE_WAITING = 0       # loaded, waiting for sensors / start
+uint8 STATE_RUNNING = 1       # flying leg leg_index
+uint8 STATE_COMPLETED = 2     # every leg finished
+uint8 STATE_ABORTED = 3       # stopped by the supervisor or by request; reason in message
+uint8 STATE_FAILED = 4        # a leg timed out before its end condition was met
+
+std_msgs/Header header
+
+uint8 state
+string state_name             # "waiting", "running", "completed", "aborted", "failed"
+uint32 leg_index              # 0-based
+uint32 leg_count
+string leg_name
+float64 time_in_leg           # s
+float64 mission_time          # s since the mission started
+string message                # human-readable detail (e.g. the abort reason)

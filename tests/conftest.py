@@ -1,0 +1,13 @@
+"""Shared test set-up: the source packages on sys.path, DDS isolation helpers."""
+import os
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+for sub in ('ros2_ws/src/utm_auv_sim', 'ros2_ws/src/utm_auv_control', 'scripts', 'tests'):
+    path = str(ROOT / sub)
+    if path not in sys.path:
+        sys.path.insert(0, path)
+
+# Every test process talks DDS only on this machine.
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'

@@ -1,0 +1,81 @@
+"""Depth loop, a cascade: depth z -> commanded pitch -> stern plane angle delta_s (rad).
+
+    outer:  e           = z_setpoint - z                       (m, z positive DOWN)
+            theta_unsat = -(kp * e + ki * integral(e dt))
+            theta_cmd   = clip(theta_unsat, +-max_pitch)
+    inner:  delta_s_unsat = k_theta * (theta - theta_cmd) + k_q * q
+            delta_s       = clip(delta_s_unsat, +-max_stern_plane)
+
+Conventions: theta positive nose UP, q positive when the nose pitches up; a positive
+stern plane pitches the nose DOWN and the vehicle dives. A positive depth error (too
+shallow) therefore commands the nose down (theta_cmd < 0); a nose above its command,
+or pitching up, gives a positive (nose-down) stern plane. The outer integrator has
+anti-windup by clamping (conditional integration, ``integrate_with_clamping``) against
+the pitch limit; the inner loop is a PD on pitch with the gyro rate, no integrator.
+``ControlOutput.inner_setpoint`` is theta_cmd; ``saturated`` refers to the stern plane
+(the pitch command is limited when ``|inner_setpoint| == max_pitch``).
+"""
+
+from __future__ import annotations
+
+import math
+
+from utm_auv_control.parameters import (
+    ControlOutput, Controller, ParamSpec, clamp, common_parameters,
+    integrate_with_clamping, require_finite)
+
+PARAMETERS: dict[str, ParamSpec] = {
+    'kp': ParamSpec(
+        'kp', 0.12, 0.0, 10.0, 'rad/m',
+        'outer loop proportional gain: pitch command per depth error'),
+    'ki': ParamSpec(
+        'ki', 0.002, 0.0, 10.0, 'rad/(m s)',
+        'outer loop integral gain: pitch command per integrated depth error'),
+    'max_pitch': ParamSpec(
+        'max_pitch', math.radians(15.0), 0.001, math.radians(45.0), 'rad',
+        'pitch command limit (symmetric)'),
+    'k_theta': ParamSpec(
+        'k_theta', 2.0, 0.0, 100.0, 'rad/rad',
+        'inner loop gain: stern plane per pitch error'),
+    'k_q': ParamSpec(
+        'k_q', 2.0, 0.0, 1000.0, 'rad/(rad/s)',
+        'inner loop damping gain: stern plane per gyro pitch rate'),
+    'max_stern_plane': ParamSpec(
+        'max_stern_plane', math.radians(20.0), 0.001, math.pi / 2.0, 'rad',
+        'stern plane command limit (symmetric)'),
+    **common_parameters(control_period=0.1, max_dt=1.0),
+}
+
+
+class DepthController(Controller):
+    """Cascaded depth/pitch controller; see the module docstring."""
+
+    PARAMETERS = PARAMETERS
+
+    def reset(self) -> None:
+        """Zero the depth integrator and forget the previous input time."""
+        super().reset()
+        self._integral = 0.0
+
+    def update(self, t: float, setpoint_depth: float, measured_depth: float,
+               pitch: float, pitch_rate: float) -> ControlOutput:
+        """One step at input stamp ``t`` (s): depth setpoint and measured depth (m,
+        positive down), pitch (rad, + = nose up) and gyro pitch rate (rad/s, + = nose
+        pitching up) -> stern plane (rad, + = nose down)."""
+        require_finite(t=t, setpoint_depth=setpoint_depth, measured_depth=measured_depth,
+                       pitch=pitch, pitch_rate=pitch_rate)
+        dt = self._time_step(t)
+        p = self._params
+        error = setpoint_depth - measured_depth
+        # Outer loop in the nose-down sense (the negated pitch); the limit is symmetric.
+        unintegrated = p['kp'] * error
+        self._integral = integrate_with_clamping(
+            self._integral, error, dt, p['ki'], unintegrated, p['max_pitch'])
+        pitch_command = clamp(-(unintegrated + p['ki'] * self._integral), p['max_pitch'])
+        unsaturated = p['k_theta'] * (pitch - pitch_command) + p['k_q'] * pitch_rate
+        output = clamp(unsaturated, p['max_stern_plane'])
+        return ControlOutput(
+            setpoint=setpoint_depth, measurement=measured_depth, error=error,
+            output=output, output_unsaturated=unsaturated,
+            saturated=output != unsaturated, integral=self._integral,
+            inner_setpoint=pitch_command)

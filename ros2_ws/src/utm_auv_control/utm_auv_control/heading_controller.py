@@ -1,0 +1,77 @@
+"""Heading loop: heading psi and gyro yaw rate r -> rudder angle delta_r (rad).
+
+    e             = wrap(psi_setpoint - psi)      in (-pi, pi]: always the shorter turn
+    delta_r_unsat = -(kp * e + ki * integral(e dt) - kd * r)
+    delta_r       = clip(delta_r_unsat, +-max_rudder)
+
+Conventions (NED / FRD): psi from north, positive clockwise seen from above (to
+starboard); r positive when turning to starboard; a positive rudder turns the vehicle
+to PORT. Hence the leading minus: a positive error (turn to starboard) needs a negative
+rudder, and the rate term +kd*r damps the turn. The rate comes from the gyro, not from
+differentiating psi, so there is no derivative kick on setpoint steps and no wrap
+problem. Anti-windup: clamping (conditional integration, ``integrate_with_clamping``).
+"""
+
+from __future__ import annotations
+
+import math
+
+from utm_auv_control.parameters import (
+    ControlOutput, Controller, ParamSpec, clamp, common_parameters,
+    integrate_with_clamping, require_finite)
+
+PARAMETERS: dict[str, ParamSpec] = {
+    'kp': ParamSpec(
+        'kp', 1.5, 0.0, 100.0, 'rad/rad',
+        'proportional gain: rudder per heading error'),
+    'ki': ParamSpec(
+        'ki', 0.02, 0.0, 100.0, 'rad/(rad s)',
+        'integral gain: rudder per integrated heading error'),
+    'kd': ParamSpec(
+        'kd', 10.0, 0.0, 1000.0, 'rad/(rad/s)',
+        'yaw-rate damping gain: rudder per gyro yaw rate'),
+    'max_rudder': ParamSpec(
+        'max_rudder', math.radians(20.0), 0.001, math.pi / 2.0, 'rad',
+        'rudder command limit (symmetric)'),
+    **common_parameters(control_period=0.1, max_dt=1.0),
+}
+
+
+def wrap_angle(angle: float) -> float:
+    """``angle`` (rad) wrapped to (-pi, pi]."""
+    wrapped = math.remainder(angle, 2.0 * math.pi)
+    return math.pi if wrapped == -math.pi else wrapped
+
+
+class HeadingController(Controller):
+    """PID heading controller with gyro-rate damping; see the module docstring."""
+
+    PARAMETERS = PARAMETERS
+
+    def reset(self) -> None:
+        """Zero the integrator and forget the previous input time."""
+        super().reset()
+        self._integral = 0.0
+
+    def update(self, t: float, setpoint_heading: float, measured_heading: float,
+               yaw_rate: float) -> ControlOutput:
+        """One step at input stamp ``t`` (s): heading setpoint and measured heading
+        (rad, any range) and gyro yaw rate (rad/s, + = to starboard) -> rudder (rad,
+        + = turn to port)."""
+        require_finite(t=t, setpoint_heading=setpoint_heading,
+                       measured_heading=measured_heading, yaw_rate=yaw_rate)
+        dt = self._time_step(t)
+        p = self._params
+        limit = p['max_rudder']
+        error = wrap_angle(setpoint_heading - measured_heading)
+        # Work in the turn-to-starboard sense (the negated rudder); the limit is symmetric.
+        unintegrated = p['kp'] * error - p['kd'] * yaw_rate
+        self._integral = integrate_with_clamping(
+            self._integral, error, dt, p['ki'], unintegrated, limit)
+        unsaturated = -(unintegrated + p['ki'] * self._integral)
+        output = clamp(unsaturated, limit)
+        return ControlOutput(
+            setpoint=setpoint_heading, measurement=measured_heading, error=error,
+            output=output, output_unsaturated=unsaturated,
+            saturated=output != unsaturated, integral=self._integral,
+            inner_setpoint=math.nan)

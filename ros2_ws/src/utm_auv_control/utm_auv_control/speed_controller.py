@@ -1,0 +1,70 @@
+"""Surge speed loop: DVL surge speed u (m/s) -> propeller shaft speed command n (rad/s).
+
+    n_unsat = n_ff + kp * e + ki * integral(e dt),   e = u_setpoint - u
+    n_ff    = u_setpoint / feedforward_coefficient   (0 when feedforward is off)
+    n       = clip(n_unsat, +-max_rpm converted to rad/s)
+
+Positive n drives the vehicle ahead. The feed-forward inverts the straight-run steady
+state of the NPS AUV II, u = 0.012 m/rad * n, so in a straight run the PI part only
+has to shape the transient; the integrator takes up the extra drag of turns and dives.
+Anti-windup: clamping (conditional integration, ``integrate_with_clamping``), applied
+to the whole command including the feed-forward.
+"""
+
+from __future__ import annotations
+
+import math
+
+from utm_auv_control.parameters import (
+    RPM_TO_RAD_S, ControlOutput, Controller, ParamSpec, clamp, common_parameters,
+    integrate_with_clamping, require_finite)
+
+PARAMETERS: dict[str, ParamSpec] = {
+    'kp': ParamSpec(
+        'kp', 400.0, 0.0, 1.0e4, '(rad/s)/(m/s)',
+        'proportional gain: shaft speed per surge speed error'),
+    'ki': ParamSpec(
+        'ki', 40.0, 0.0, 1.0e4, '(rad/s)/m',
+        'integral gain: shaft speed per integrated surge speed error'),
+    'feedforward': ParamSpec(
+        'feedforward', True, unit='', description='add n_ff = u_setpoint / '
+        'feedforward_coefficient to the command', type=bool),
+    'feedforward_coefficient': ParamSpec(
+        'feedforward_coefficient', 0.012, 1.0e-4, 1.0, 'm/rad',
+        'straight-run steady-state speed per shaft speed, u = c * n'),
+    'max_rpm': ParamSpec(
+        'max_rpm', 1500.0, 1.0, 3000.0, 'rpm',
+        'shaft speed command limit (symmetric); the command itself is in rad/s'),
+    **common_parameters(control_period=0.2, max_dt=1.0),
+}
+
+
+class SpeedController(Controller):
+    """PI surge speed controller with feed-forward; see the module docstring."""
+
+    PARAMETERS = PARAMETERS
+
+    def reset(self) -> None:
+        """Zero the integrator and forget the previous input time."""
+        super().reset()
+        self._integral = 0.0
+
+    def update(self, t: float, setpoint_speed: float, measured_speed: float) -> ControlOutput:
+        """One step at input stamp ``t`` (s): surge speed setpoint and DVL surge speed
+        (m/s, body x forward) -> shaft speed command (rad/s)."""
+        require_finite(t=t, setpoint_speed=setpoint_speed, measured_speed=measured_speed)
+        dt = self._time_step(t)
+        p = self._params
+        limit = p['max_rpm'] * RPM_TO_RAD_S
+        error = setpoint_speed - measured_speed
+        feedforward = setpoint_speed / p['feedforward_coefficient'] if p['feedforward'] else 0.0
+        unintegrated = feedforward + p['kp'] * error
+        self._integral = integrate_with_clamping(
+            self._integral, error, dt, p['ki'], unintegrated, limit)
+        unsaturated = unintegrated + p['ki'] * self._integral
+        output = clamp(unsaturated, limit)
+        return ControlOutput(
+            setpoint=setpoint_speed, measurement=measured_speed, error=error,
+            output=output, output_unsaturated=unsaturated,
+            saturated=output != unsaturated, integral=self._integral,
+            inner_setpoint=math.nan)

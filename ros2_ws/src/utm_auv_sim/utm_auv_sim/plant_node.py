@@ -1,0 +1,292 @@
+"""Plant node: integrates the NPS AUV II model and publishes one topic per sensor.
+
+Subscribes (relative names, under the node namespace or ``topic_namespace``):
+  cmd/propeller (utm_auv_msgs/PropellerCommand), cmd/rudder, cmd/stern_plane,
+  cmd/bow_planes (utm_auv_msgs/FinCommand)
+Publishes:
+  sensors/compass (CompassHeading), sensors/gyro (sensor_msgs/Imu, FLU),
+  sensors/inclinometer (Inclinometer), sensors/pressure (sensor_msgs/FluidPressure, Pa),
+  sensors/dvl (DvlVelocity), sensors/propeller (PropellerSpeed),
+  ground_truth/odometry (nav_msgs/Odometry, ENU/FLU), ground_truth/fins (FinAngles),
+  /clock (rosgraph_msgs/Clock) when time_mode is 'sim'.
+
+Time: the model advances in fixed steps of 1/integration_rate_hz on an integer
+nanosecond time base. time_mode 'realtime' paces the steps with the wall clock and
+stamps with wall time; 'sim' publishes /clock starting at 0 and runs
+real_time_factor times faster than the wall clock (other nodes use use_sim_time).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rcl_interfaces.msg import ParameterDescriptor
+from rosgraph_msgs.msg import Clock
+from builtin_interfaces.msg import Time
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import FluidPressure, Imu
+from utm_auv_msgs.msg import (CompassHeading, DvlVelocity, FinAngles, FinCommand,
+                              Inclinometer, PropellerCommand, PropellerSpeed)
+
+from . import frames, sensors
+from .plant import InitialConditions, Plant
+from .qos import COMMAND_QOS, SENSOR_QOS, CLOCK_QOS
+from .vehicle_model import DEFAULT_VEHICLE_FILE, NpsAuv2Model, VehicleFileError, load_vehicle
+
+SENSOR_NAMES = ('compass', 'gyro', 'inclinometer', 'pressure', 'dvl', 'propeller',
+                'ground_truth')
+
+PARAMETERS = {
+    # name: (default, description)
+    'vehicle_file': ('', 'vehicle YAML; empty = the package default (NPS AUV II)'),
+    'mss_head_signs': (False, 'reproduce the two sign regressions of the newest MSS file'),
+    'integration_rate_hz': (100.0, 'model integration rate (RK4 step = 1/rate), Hz'),
+    'time_mode': ('realtime', "'realtime' (wall clock) or 'sim' (publish /clock)"),
+    'real_time_factor': (10.0, "sim time per wall time in time_mode 'sim'"),
+    'wait_for_subscribers': (0, 'do not start the clock until every sensor and ground-truth '
+                                'topic has at least this many subscribers (0 = start at once)'),
+    'duration': (0.0, 'stop after this much simulated time, s (0 = run until stopped)'),
+    'compass_rate_hz': (10.0, 'compass output rate, Hz (must divide the integration rate)'),
+    'gyro_rate_hz': (20.0, 'rate gyro output rate, Hz'),
+    'inclinometer_rate_hz': (10.0, 'inclinometer output rate, Hz'),
+    'pressure_rate_hz': (10.0, 'pressure sensor output rate, Hz'),
+    'dvl_rate_hz': (5.0, 'DVL output rate, Hz'),
+    'propeller_rate_hz': (10.0, 'propeller speed counter output rate, Hz'),
+    'ground_truth_rate_hz': (10.0, 'ground-truth odometry and fin angle rate, Hz'),
+    'initial_speed': (1.0, 'initial surge speed, m/s (> 0)'),
+    'initial_depth': (10.0, 'initial depth, m, positive down'),
+    'initial_heading': (0.0, 'initial heading, rad clockwise from north'),
+    'initial_shaft_speed': (-1.0, 'initial propeller speed, rad/s; < 0 = the speed that '
+                                  'holds initial_speed'),
+    'water_density': (1025.0, 'water density for the pressure sensor, kg/m^3'),
+    'atmospheric_pressure': (101325.0, 'atmospheric pressure at the surface, Pa'),
+    'sea_floor_depth': (1000.0, 'depth of the flat sea floor, m'),
+    'dvl_min_altitude': (0.5, 'DVL minimum bottom-track altitude, m'),
+    'dvl_max_altitude': (200.0, 'DVL maximum bottom-track altitude, m'),
+    'magnetic_declination': (0.0, 'magnetic declination, rad, east positive'),
+    'pressure_offset': ([0.0, 0.0, 0.0], 'pressure port position, m, body FRD'),
+    'dvl_offset': ([0.0, 0.0, 0.0], 'DVL position, m, body FRD'),
+    'topic_namespace': ('', 'prefix for all topics; empty = the node namespace'),
+    'world_frame': ('map', 'frame of ground-truth odometry (ENU)'),
+    'base_frame': ('base_link', 'vehicle body frame (FLU)'),
+}
+
+
+def stamp(ns: int) -> Time:
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+class PlantNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__('plant', **kwargs)
+        for name, (default, description) in PARAMETERS.items():
+            self.declare_parameter(name, default, ParameterDescriptor(
+                description=description, read_only=True))
+        g = self.get_parameter
+        mode = g('time_mode').value
+        if mode not in ('realtime', 'sim'):
+            raise ValueError(f"time_mode must be 'realtime' or 'sim', got {mode!r}")
+        self.sim_mode = mode == 'sim'
+        self.factor = float(g('real_time_factor').value) if self.sim_mode else 1.0
+        if not (math.isfinite(self.factor) and 0.0 < self.factor <= 1000.0):
+            raise ValueError(f'real_time_factor must be in (0, 1000], got {self.factor}')
+        rate = float(g('integration_rate_hz').value)
+        step_ns = round(1e9 / rate) if math.isfinite(rate) and rate > 0 else 0
+        if not (1.0 <= rate <= 1000.0) or abs(step_ns - 1e9 / rate) > 1e-6:
+            raise ValueError(f'integration_rate_hz must be in [1, 1000] Hz with a whole '
+                             f'number of nanoseconds per step, got {rate}')
+        self.duration_ns = int(float(g('duration').value) * 1e9)
+        self.wait_for_subscribers = int(g('wait_for_subscribers').value)
+
+        vehicle_file = g('vehicle_file').value or str(DEFAULT_VEHICLE_FILE)
+        params = load_vehicle(vehicle_file, mss_head_signs=bool(g('mss_head_signs').value))
+        model = NpsAuv2Model(params)
+        n0 = float(g('initial_shaft_speed').value)
+        initial = InitialConditions(speed=float(g('initial_speed').value),
+                                    depth=float(g('initial_depth').value),
+                                    heading=float(g('initial_heading').value),
+                                    shaft_speed=None if n0 < 0 else n0)
+        self.plant = Plant(model, initial, step_ns)
+        self.sensor_cfg = sensors.SensorConfig(
+            water_density=float(g('water_density').value),
+            atmospheric_pressure=float(g('atmospheric_pressure').value),
+            sea_floor_depth=float(g('sea_floor_depth').value),
+            dvl_min_altitude=float(g('dvl_min_altitude').value),
+            dvl_max_altitude=float(g('dvl_max_altitude').value),
+            magnetic_declination=float(g('magnetic_declination').value),
+            pressure_offset=tuple(float(v) for v in g('pressure_offset').value),
+            dvl_offset=tuple(float(v) for v in g('dvl_offset').value),
+            gravity=params.g)
+        self.schedule = sensors.SensorSchedule(
+            rate, {name: float(g(f'{name}_rate_hz').value) for name in SENSOR_NAMES})
+        self.world_frame = g('world_frame').value
+        self.base_frame = g('base_frame').value
+
+        ns = g('topic_namespace').value.rstrip('/')
+        prefix = f'{ns}/' if ns else ''
+        pub = self.create_publisher
+        self.pubs = {
+            'compass': pub(CompassHeading, prefix + 'sensors/compass', SENSOR_QOS),
+            'gyro': pub(Imu, prefix + 'sensors/gyro', SENSOR_QOS),
+            'inclinometer': pub(Inclinometer, prefix + 'sensors/inclinometer', SENSOR_QOS),
+            'pressure': pub(FluidPressure, prefix + 'sensors/pressure', SENSOR_QOS),
+            'dvl': pub(DvlVelocity, prefix + 'sensors/dvl', SENSOR_QOS),
+            'propeller': pub(PropellerSpeed, prefix + 'sensors/propeller', SENSOR_QOS),
+            'odometry': pub(Odometry, prefix + 'ground_truth/odometry', SENSOR_QOS),
+            'fins': pub(FinAngles, prefix + 'ground_truth/fins', SENSOR_QOS),
+        }
+        self.clock_pub = pub(Clock, '/clock', CLOCK_QOS) if self.sim_mode else None
+        self.create_subscription(PropellerCommand, prefix + 'cmd/propeller',
+                                 lambda m: self._on_command('propeller', m.angular_velocity),
+                                 COMMAND_QOS)
+        for channel in ('rudder', 'stern_plane', 'bow_planes'):
+            self.create_subscription(FinCommand, prefix + 'cmd/' + channel,
+                                     lambda m, c=channel: self._on_command(c, m.angle),
+                                     COMMAND_QOS)
+
+        self.wall_start = None
+        self.stamp_base_ns = 0
+        tick = max(self.plant.dt / self.factor, 0.002)
+        self.timer = self.create_timer(tick, self._on_tick)
+        self.done = False
+        self.get_logger().info(
+            f'plant: {params.name}, {rate:g} Hz RK4, time_mode={mode}'
+            + (f' x{self.factor:g}' if self.sim_mode else '')
+            + f', initial u={initial.speed} m/s depth={initial.depth} m; '
+            f"topics under '{self.resolve_topic_name(prefix + 'sensors')}'")
+
+    # ------------------------------------------------------------ commands
+    def _on_command(self, channel: str, value: float):
+        result = self.plant.set_command(channel, value)
+        if not result.accepted or result.clipped:
+            self.get_logger().warning(result.reason, throttle_duration_sec=1.0)
+
+    # ---------------------------------------------------------------- time
+    def _on_tick(self):
+        now = time.monotonic()
+        if self.wall_start is None:
+            if self.wait_for_subscribers and not all(
+                    p.get_subscription_count() >= self.wait_for_subscribers
+                    for p in self.pubs.values()):
+                return
+            self.wall_start = now
+            self.stamp_base_ns = 0 if self.sim_mode else self.get_clock().now().nanoseconds
+            self._publish_due()
+        target = int((now - self.wall_start) * self.factor / self.plant.dt)
+        # Catch up after a stall, but never more than 1 s of simulated time per tick.
+        target = min(target, self.plant.step_index + int(1.0 / self.plant.dt))
+        while self.plant.step_index < target and not self.done:
+            self.plant.step()
+            self._publish_due()
+            if self.duration_ns and self.plant.time_ns >= self.duration_ns:
+                self.done = True
+                self.get_logger().info(
+                    f'duration {self.duration_ns * 1e-9:g} s reached; '
+                    f'clipped commands {self.plant.clipped_count}, '
+                    f'rejected {self.plant.rejected_count}')
+
+    def _publish_due(self):
+        t_ns = self.stamp_base_ns + self.plant.time_ns
+        st = stamp(t_ns)
+        if self.clock_pub is not None:
+            self.clock_pub.publish(Clock(clock=st))
+        x = self.plant.state
+        cfg = self.sensor_cfg
+        for name in self.schedule.due(self.plant.step_index):
+            if name == 'compass':
+                m = CompassHeading(heading=sensors.compass(x, cfg), heading_variance=0.0,
+                                   magnetic=True)
+                m.header.frame_id = self.base_frame
+            elif name == 'gyro':
+                m = Imu()
+                m.header.frame_id = self.base_frame
+                wx, wy, wz = sensors.gyro_flu(x)
+                m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z = wx, wy, wz
+                m.orientation_covariance[0] = -1.0          # REP-145: not provided
+                m.linear_acceleration_covariance[0] = -1.0  # REP-145: not provided
+            elif name == 'inclinometer':
+                pitch, roll = sensors.inclinometer(x)
+                m = Inclinometer(pitch=pitch, roll=roll)
+                m.header.frame_id = self.base_frame
+            elif name == 'pressure':
+                m = FluidPressure(fluid_pressure=sensors.pressure(x, cfg), variance=0.0)
+                m.header.frame_id = 'pressure_link'
+            elif name == 'dvl':
+                vel, altitude, lock = sensors.dvl(x, cfg)
+                m = DvlVelocity(bottom_lock=lock)
+                m.header.frame_id = 'dvl_link'
+                if lock:
+                    m.velocity.x, m.velocity.y, m.velocity.z = vel
+                    m.altitude = altitude
+                else:
+                    m.velocity.x = m.velocity.y = m.velocity.z = math.nan
+                    m.altitude = math.nan
+                    m.velocity_covariance[0] = -1.0
+            elif name == 'propeller':
+                m = PropellerSpeed(angular_velocity=sensors.propeller(x))
+                m.header.frame_id = 'propeller'
+            else:
+                self._publish_ground_truth(st)
+                continue
+            m.header.stamp = st
+            self.pubs[name].publish(m)
+
+    def flush(self, timeout_s: float = 2.0):
+        """Wait until reliable subscribers have acknowledged everything published."""
+        from rclpy.duration import Duration
+        for pub in self.pubs.values():
+            pub.wait_for_all_acked(Duration(seconds=timeout_s))
+
+    def _publish_ground_truth(self, st: Time):
+        x = self.plant.state
+        odom = Odometry()
+        odom.header.stamp = st
+        odom.header.frame_id = self.world_frame
+        odom.child_frame_id = self.base_frame
+        pos = frames.ned_to_enu(x[6], x[7], x[8])
+        odom.pose.pose.position.x, odom.pose.pose.position.y, odom.pose.pose.position.z = pos
+        q = frames.orientation_enu_flu(x[9], x[10], x[11])
+        o = odom.pose.pose.orientation
+        o.x, o.y, o.z, o.w = q
+        lin = frames.frd_to_flu(x[0], x[1], x[2])
+        ang = frames.frd_to_flu(x[3], x[4], x[5])
+        tw = odom.twist.twist
+        tw.linear.x, tw.linear.y, tw.linear.z = lin
+        tw.angular.x, tw.angular.y, tw.angular.z = ang
+        self.pubs['odometry'].publish(odom)
+        fins = FinAngles(rudder=x[12], stern_plane=x[13], bow_plane_port=x[14],
+                         bow_plane_starboard=x[15])
+        fins.header.stamp = st
+        fins.header.frame_id = self.base_frame
+        self.pubs['fins'].publish(fins)
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = PlantNode()
+        while rclpy.ok() and not node.done:
+            rclpy.spin_once(node, timeout_sec=0.1)
+        if node.done:
+            node.flush()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (VehicleFileError, ValueError) as exc:
+        print(f'plant: error: {exc}', file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

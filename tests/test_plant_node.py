@@ -1,0 +1,76 @@
+"""The plant node as its own process: every sensor topic at its configured rate, and
+the documented reaction to fin commands."""
+import math
+
+import pytest
+
+from ros_helpers import ProcessGroup, Probe, fresh_domain_id
+
+RATES = {'compass': 10.0, 'gyro': 20.0, 'inclinometer': 10.0, 'pressure': 10.0,
+         'dvl': 5.0, 'propeller': 10.0}
+
+
+@pytest.fixture
+def procs(tmp_path):
+    group = ProcessGroup(fresh_domain_id(), tmp_path / 'logs')
+    yield group
+    group.stop()
+
+
+def stamp_s(msg):
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+def test_plant_publishes_every_sensor_at_its_rate_and_obeys_fin_signs(procs):
+    from nav_msgs.msg import Odometry
+    from sensor_msgs.msg import FluidPressure, Imu
+    from utm_auv_msgs.msg import (CompassHeading, DvlVelocity, FinAngles, FinCommand, Inclinometer,
+                                  PropellerSpeed)
+    types = {'compass': CompassHeading, 'gyro': Imu, 'inclinometer': Inclinometer,
+             'pressure': FluidPressure, 'dvl': DvlVelocity, 'propeller': PropellerSpeed}
+    with Probe(procs.domain_id) as probe:
+        for name, t in types.items():
+            probe.subscribe(t, f'/auv/sensors/{name}')
+        probe.subscribe(Odometry, '/auv/ground_truth/odometry')
+        probe.subscribe(FinAngles, '/auv/ground_truth/fins')
+        rudder = probe.publisher(FinCommand, '/auv/cmd/rudder')
+        stern = probe.publisher(FinCommand, '/auv/cmd/stern_plane')
+        procs.start('plant', 'plant.py', '--ros-args', '-p', 'time_mode:=sim',
+                    '-p', 'real_time_factor:=10.0', '-p', 'duration:=60.0', '-p', 'wait_for_subscribers:=1')
+        assert probe.spin_for(30.0, until=lambda: len(probe.received['/auv/sensors/dvl']) >= 10), \
+            procs.log('plant')
+        # Turn: +10 deg rudder must turn the vehicle to port; +5 deg stern plane dives.
+        rudder.publish(FinCommand(angle=math.radians(10.0)))
+        stern.publish(FinCommand(angle=math.radians(5.0)))
+        probe.spin_for(30.0, until=lambda: procs.procs['plant'].poll() is not None)
+    assert procs.wait('plant', 10) == 0, procs.log('plant')
+
+    for name, rate in RATES.items():
+        msgs = probe.received[f'/auv/sensors/{name}']
+        stamps = [stamp_s(m) for m in msgs]
+        # From the first sample t = 0 to the end of the 60 s run, every sample
+        # arrived, spaced exactly 1/rate apart in sim time.
+        assert stamps[0] == 0.0 and stamps[-1] == pytest.approx(60.0, abs=1e-9), name
+        assert len(msgs) == round((stamps[-1] - stamps[0]) * rate) + 1, name
+        gaps = [b - a for a, b in zip(stamps, stamps[1:])]
+        assert min(gaps) == pytest.approx(1.0 / rate, abs=1e-6), name
+        assert max(gaps) == pytest.approx(1.0 / rate, abs=1e-6), name
+
+    compass = probe.received['/auv/sensors/compass']
+    gyro = probe.received['/auv/sensors/gyro']
+    incl = probe.received['/auv/sensors/inclinometer']
+    press = probe.received['/auv/sensors/pressure']
+    # Initially straight and level at 10 m, heading north.
+    assert compass[0].heading == pytest.approx(0.0, abs=1e-9)
+    assert press[0].fluid_pressure == pytest.approx(101325.0 + 1025.0 * 9.81 * 10.0, rel=1e-9)
+    assert gyro[0].orientation_covariance[0] == -1.0
+    # After the commands: turning to port, i.e. heading decreasing through north to
+    # below 355 deg, and a positive FLU yaw rate (REP-103: counter-clockwise seen from above).
+    assert math.degrees(compass[-1].heading) < 355.0
+    assert math.degrees(compass[-1].heading) > 180.0
+    assert gyro[-1].angular_velocity.z > 0.01
+    # Diving: nose down (negative marine pitch) and pressure rising.
+    assert min(m.pitch for m in incl) < math.radians(-3.0)
+    assert press[-1].fluid_pressure > press[0].fluid_pressure + 1025.0 * 9.81 * 2.0
+    odom = probe.received['/auv/ground_truth/odometry']
+    assert odom[-1].pose.pose.position.z < -12.0      # ENU z up: deeper than 12 m

@@ -9,10 +9,10 @@ from ros_helpers import ProcessGroup, Probe, fresh_domain_id
 
 TOPICS = {  # topic: (type, messages in a 20 s run at its rate, t = 0 included)
     '/auv/sensors/compass': ('utm_auv_msgs/msg/CompassHeading', 201),
-    '/auv/sensors/gyro': ('sensor_msgs/msg/Imu', 401),
+    '/auv/sensors/gyro': ('sensor_msgs/msg/Imu', 201),
     '/auv/sensors/inclinometer': ('utm_auv_msgs/msg/Inclinometer', 201),
     '/auv/sensors/pressure': ('sensor_msgs/msg/FluidPressure', 201),
-    '/auv/sensors/dvl': ('utm_auv_msgs/msg/DvlVelocity', 101),
+    '/auv/sensors/dvl': ('utm_auv_msgs/msg/DvlVelocity', 201),
     '/auv/sensors/propeller': ('utm_auv_msgs/msg/PropellerSpeed', 201),
     '/auv/ground_truth/odometry': ('nav_msgs/msg/Odometry', 201),
     '/auv/ground_truth/fins': ('utm_auv_msgs/msg/FinAngles', 201),
@@ -41,7 +41,7 @@ def test_recorded_bag_reads_back_intact(procs, tmp_path):
         procs.start('recorder', 'record_bag.py', '-o', str(bag))
         procs.start('plant', 'plant.py', '--ros-args', '-p', 'time_mode:=sim',
                     '-p', 'real_time_factor:=10.0', '-p', 'duration:=20.0',
-                    '-p', 'wait_for_subscribers:=2')
+                    '-p', 'wait_for_subscribers:=[all=2]')
         probe.spin_for(60.0, until=lambda: procs.procs['plant'].poll() is not None)
         assert procs.wait('plant', 10) == 0, procs.log('plant')
         probe.spin_for(1.0)

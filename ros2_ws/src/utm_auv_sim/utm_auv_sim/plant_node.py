@@ -48,14 +48,14 @@ PARAMETERS = {
     'integration_rate_hz': (100.0, 'model integration rate (RK4 step = 1/rate), Hz'),
     'time_mode': ('realtime', "'realtime' (wall clock) or 'sim' (publish /clock)"),
     'real_time_factor': (10.0, "sim time per wall time in time_mode 'sim'"),
-    'wait_for_subscribers': (0, 'do not start the clock until every sensor and ground-truth '
-                                'topic has at least this many subscribers (0 = start at once)'),
+    'wait_for_subscribers': (['all=0'], "do not start the clock until each topic has this many "
+                                      "subscribers: 'sensors/compass=2', 'all=1' = every topic"),
     'duration': (0.0, 'stop after this much simulated time, s (0 = run until stopped)'),
     'compass_rate_hz': (10.0, 'compass output rate, Hz (must divide the integration rate)'),
-    'gyro_rate_hz': (20.0, 'rate gyro output rate, Hz'),
+    'gyro_rate_hz': (10.0, 'rate gyro output rate, Hz'),
     'inclinometer_rate_hz': (10.0, 'inclinometer output rate, Hz'),
     'pressure_rate_hz': (10.0, 'pressure sensor output rate, Hz'),
-    'dvl_rate_hz': (5.0, 'DVL output rate, Hz'),
+    'dvl_rate_hz': (10.0, 'DVL output rate, Hz'),
     'propeller_rate_hz': (10.0, 'propeller speed counter output rate, Hz'),
     'ground_truth_rate_hz': (10.0, 'ground-truth odometry and fin angle rate, Hz'),
     'initial_speed': (1.0, 'initial surge speed, m/s (> 0)'),
@@ -65,9 +65,9 @@ PARAMETERS = {
                                   'holds initial_speed'),
     'water_density': (1025.0, 'water density for the pressure sensor, kg/m^3'),
     'atmospheric_pressure': (101325.0, 'atmospheric pressure at the surface, Pa'),
-    'sea_floor_depth': (1000.0, 'depth of the flat sea floor, m'),
+    'sea_floor_depth': (100.0, 'depth of the flat sea floor, m'),
     'dvl_min_altitude': (0.5, 'DVL minimum bottom-track altitude, m'),
-    'dvl_max_altitude': (200.0, 'DVL maximum bottom-track altitude, m'),
+    'dvl_max_altitude': (90.0, 'DVL maximum bottom-track altitude, m'),
     'magnetic_declination': (0.0, 'magnetic declination, rad, east positive'),
     'pressure_offset': ([0.0, 0.0, 0.0], 'pressure port position, m, body FRD'),
     'dvl_offset': ([0.0, 0.0, 0.0], 'DVL position, m, body FRD'),
@@ -75,6 +75,17 @@ PARAMETERS = {
     'world_frame': ('map', 'frame of ground-truth odometry (ENU)'),
     'base_frame': ('base_link', 'vehicle body frame (FLU)'),
 }
+
+
+def parse_wait_for(entries) -> dict:
+    """['sensors/compass=2', 'all=1'] -> {'sensors/compass': 2, 'all': 1}."""
+    out = {}
+    for entry in entries:
+        topic, sep, count = str(entry).rpartition('=')
+        if not sep or not topic or not count.isdigit():
+            raise ValueError(f"wait_for_subscribers entry {entry!r} must be 'topic=count'")
+        out[topic] = int(count)
+    return out
 
 
 def stamp(ns: int) -> Time:
@@ -101,7 +112,7 @@ class PlantNode(Node):
             raise ValueError(f'integration_rate_hz must be in [1, 1000] Hz with a whole '
                              f'number of nanoseconds per step, got {rate}')
         self.duration_ns = int(float(g('duration').value) * 1e9)
-        self.wait_for_subscribers = int(g('wait_for_subscribers').value)
+        self.wait_for = parse_wait_for(g('wait_for_subscribers').value)
 
         vehicle_file = g('vehicle_file').value or str(DEFAULT_VEHICLE_FILE)
         params = load_vehicle(vehicle_file, mss_head_signs=bool(g('mss_head_signs').value))
@@ -130,6 +141,11 @@ class PlantNode(Node):
         ns = g('topic_namespace').value.rstrip('/')
         prefix = f'{ns}/' if ns else ''
         pub = self.create_publisher
+        self.topic_names = {'odometry': 'ground_truth/odometry', 'fins': 'ground_truth/fins',
+                            **{n: f'sensors/{n}' for n in SENSOR_NAMES[:-1]}}
+        unknown = set(self.wait_for) - set(self.topic_names.values()) - {'all'}
+        if unknown:
+            raise ValueError(f'wait_for_subscribers names unknown topics {sorted(unknown)}')
         self.pubs = {
             'compass': pub(CompassHeading, prefix + 'sensors/compass', SENSOR_QOS),
             'gyro': pub(Imu, prefix + 'sensors/gyro', SENSOR_QOS),
@@ -160,6 +176,13 @@ class PlantNode(Node):
             + f', initial u={initial.speed} m/s depth={initial.depth} m; '
             f"topics under '{self.resolve_topic_name(prefix + 'sensors')}'")
 
+    def _subscribers_ready(self) -> bool:
+        for topic, pub in self.pubs.items():
+            need = self.wait_for.get(self.topic_names[topic], self.wait_for.get('all', 0))
+            if pub.get_subscription_count() < need:
+                return False
+        return True
+
     # ------------------------------------------------------------ commands
     def _on_command(self, channel: str, value: float):
         result = self.plant.set_command(channel, value)
@@ -170,9 +193,7 @@ class PlantNode(Node):
     def _on_tick(self):
         now = time.monotonic()
         if self.wall_start is None:
-            if self.wait_for_subscribers and not all(
-                    p.get_subscription_count() >= self.wait_for_subscribers
-                    for p in self.pubs.values()):
+            if not self._subscribers_ready():
                 return
             self.wall_start = now
             self.stamp_base_ns = 0 if self.sim_mode else self.get_clock().now().nanoseconds

@@ -29,8 +29,8 @@ class SensorConfig:
     pressure_offset: tuple = (0.0, 0.0, 0.0)   # m, FRD, pressure port from the origin
     dvl_offset: tuple = (0.0, 0.0, 0.0)        # m, FRD, DVL transducer from the origin
     dvl_min_altitude: float = 0.5          # m: closer than this the DVL loses lock
-    dvl_max_altitude: float = 200.0        # m: bottom-track range
-    sea_floor_depth: float = 1000.0        # m, flat sea floor (NED z of the bottom)
+    dvl_max_altitude: float = 90.0         # m: bottom-track range (600 kHz class)
+    sea_floor_depth: float = 100.0         # m, flat sea floor (NED z of the bottom)
     magnetic_declination: float = 0.0      # rad, east positive: magnetic = true - declination
 
     def __post_init__(self):

@@ -1,0 +1,201 @@
+"""What the three controller nodes share: ROS parameters declared from the
+controller's ParamSpecs (range descriptors, validation on set, applied at once), the
+setpoint subscription, input pairing by stamp, and the controller-state publisher.
+
+A node computes one output per primary sensor sample (decimated to the
+``control_period`` parameter), from inputs paired by stamp (``input_sync``), and
+stamps the output with the stamp of those inputs, never with the wall clock.
+"""
+
+from __future__ import annotations
+
+import math
+from bisect import bisect_right
+
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from utm_auv_msgs.msg import ControllerState, Setpoint
+
+from .input_sync import StampSync
+from .parameters import ControlOutput, ParamSpec, validate
+from .qos import SENSOR_QOS, SETPOINT_QOS, STATE_QOS
+
+NODE_PARAMETERS = {
+    'topic_namespace': ('', 'prefix for all topics; empty = the node namespace'),
+}
+SYNC_SLOP = ParamSpec('sync_slop', 0.025, 0.0, 1.0, 's',
+                      'largest stamp difference between paired inputs (0 = exact)')
+
+
+def stamp_ns(msg) -> int:
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
+    unit = f' [{spec.unit}]' if spec.unit else ''
+    d = ParameterDescriptor(description=spec.description + unit)
+    if spec.type is float and spec.minimum is not None and spec.maximum is not None:
+        d.floating_point_range = [FloatingPointRange(from_value=float(spec.minimum),
+                                                     to_value=float(spec.maximum))]
+    elif spec.type is int and spec.minimum is not None and spec.maximum is not None:
+        d.integer_range = [IntegerRange(from_value=int(spec.minimum),
+                                        to_value=int(spec.maximum))]
+    return d
+
+
+class SetpointHistory:
+    """Setpoints by stamp: the one in force at time t is the newest with stamp <= t."""
+
+    def __init__(self, keep: int = 64):
+        self._stamps: list = []
+        self._values: list = []
+        self._keep = keep
+
+    def add(self, t_ns: int, value: float, enabled: bool):
+        i = bisect_right(self._stamps, t_ns)
+        if i > 0 and self._stamps[i - 1] == t_ns:
+            self._values[i - 1] = (value, enabled)
+        else:
+            self._stamps.insert(i, t_ns)
+            self._values.insert(i, (value, enabled))
+        del self._stamps[:-self._keep], self._values[:-self._keep]
+
+    def at(self, t_ns: int):
+        """(value, enabled) in force at t_ns, or None before the first setpoint."""
+        i = bisect_right(self._stamps, t_ns)
+        return self._values[i - 1] if i else None
+
+
+class ControllerNode(Node):
+    """Base class; subclasses call ``setup`` and feed ``self.sync``."""
+
+    loop_name = ''
+
+    def __init__(self, node_name: str, controller, extra_specs=(), **kwargs):
+        super().__init__(node_name, **kwargs)
+        self.controller = controller
+        self.specs = dict(controller.PARAMETERS)
+        self.node_specs = {s.name: s for s in (SYNC_SLOP, *extra_specs)}
+        for name, spec in {**self.specs, **self.node_specs}.items():
+            self.declare_parameter(name, spec.default, _descriptor(spec))
+        for name, (default, description) in NODE_PARAMETERS.items():
+            self.declare_parameter(name, default,
+                                   ParameterDescriptor(description=description, read_only=True))
+        # Values given with --ros-args / --params-file go through the same checks.
+        for name in self.specs:
+            value = self.get_parameter(name).value
+            if value != controller.parameters[name]:
+                controller.set_parameter(name, value)
+        self.node_values = {name: self.get_parameter(name).value for name in self.node_specs}
+        for name, value in self.node_values.items():
+            reason = validate(self.node_specs, name, value)
+            if reason:
+                raise ValueError(reason)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        ns = self.get_parameter('topic_namespace').value.rstrip('/')
+        self.prefix = f'{ns}/' if ns else ''
+        self.setpoints = SetpointHistory()
+        self.last_update_ns = None
+        self.updates = 0
+        self.skipped = 0
+
+    def setup(self, setpoint_topic: str, secondary_names):
+        self.sync = StampSync(secondary_names,
+                              slop_ns=int(self.node_values['sync_slop'] * 1e9))
+        self.create_subscription(Setpoint, self.prefix + setpoint_topic, self._on_setpoint,
+                                 SETPOINT_QOS)
+        self.state_pub = self.create_publisher(
+            ControllerState, self.prefix + f'control/{self.loop_name}/state', STATE_QOS)
+
+    def topic(self, name: str) -> str:
+        return self.prefix + name
+
+    def sensor_subscription(self, msg_type, name: str, callback):
+        return self.create_subscription(msg_type, self.prefix + name, callback, SENSOR_QOS)
+
+    # ------------------------------------------------------------ parameters
+    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        for p in params:
+            if p.name in self.specs or p.name in self.node_specs:
+                specs = self.specs if p.name in self.specs else self.node_specs
+                reason = validate(specs, p.name, p.value)
+                if reason:
+                    return SetParametersResult(successful=False, reason=reason)
+        for p in params:
+            if p.name in self.specs:
+                self.controller.set_parameter(p.name, p.value)
+                self.get_logger().info(f'{p.name} set to {p.value}')
+            elif p.name in self.node_specs:
+                self.node_values[p.name] = p.value
+        return SetParametersResult(successful=True)
+
+    # -------------------------------------------------------------- inputs
+    def _on_setpoint(self, msg: Setpoint):
+        if not math.isfinite(msg.value):
+            self.get_logger().warning(f'{self.loop_name} setpoint {msg.value!r} is not '
+                                      'finite: rejected')
+            return
+        self.setpoints.add(stamp_ns(msg), msg.value, msg.enabled)
+
+    def due(self, t_ns: int) -> bool:
+        """Decimation to control_period, on the input stamps."""
+        if self.last_update_ns is None:
+            return True
+        period_ns = int(round(self.controller.parameters['control_period'] * 1e9))
+        return t_ns - self.last_update_ns >= period_ns - 1000   # 1 us tolerance
+
+    def run_update(self, t_ns: int, compute):
+        """Call ``compute(setpoint) -> ControlOutput`` when a setpoint is in force and
+        the update is due; publish the controller state; return the output or None."""
+        sp = self.setpoints.at(t_ns)
+        if sp is None or not self.due(t_ns):
+            return None
+        value, enabled = sp
+        if not enabled:
+            return None
+        try:
+            out: ControlOutput = compute(value)
+        except ValueError as exc:
+            self.skipped += 1
+            self.get_logger().warning(f'{self.loop_name}: input rejected: {exc}',
+                                      throttle_duration_sec=1.0)
+            return None
+        self.last_update_ns = t_ns
+        self.updates += 1
+        self.publish_state(t_ns, out)
+        return out
+
+    def publish_state(self, t_ns: int, out: ControlOutput):
+        m = ControllerState(controller=self.loop_name, setpoint=out.setpoint,
+                            measurement=out.measurement, error=out.error, output=out.output,
+                            output_unsaturated=out.output_unsaturated,
+                            saturated=out.saturated, integral=out.integral,
+                            inner_setpoint=out.inner_setpoint, active=True)
+        m.header.stamp.sec, m.header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
+        self.state_pub.publish(m)
+
+
+def run_node(node_factory, args=None):
+    """Spin a node until Ctrl-C / SIGTERM; configuration errors exit with code 2."""
+    import sys
+
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = node_factory()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as exc:
+        print(f'error: {exc}', file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code

@@ -1,0 +1,74 @@
+"""Depth controller node: pressure depth, inclinometer pitch and gyro pitch rate ->
+stern-plane command (cascade: depth -> pitch command -> stern plane).
+
+Subscribes sensors/pressure (sensor_msgs/FluidPressure, Pa absolute; depth =
+(p - atmospheric_pressure) / (water_density g), positive down), sensors/inclinometer
+(pitch, nose up +), sensors/gyro (Imu FLU: q = -angular_velocity.y),
+setpoint/depth (Setpoint, m). Publishes cmd/stern_plane (FinCommand, rad) and
+control/depth/state. One update per pressure sample paired by stamp.
+"""
+import sys
+
+from sensor_msgs.msg import FluidPressure, Imu
+from utm_auv_msgs.msg import FinCommand, Inclinometer
+
+from .controller_node import ControllerNode, run_node, stamp_ns
+from .depth_controller import DepthController
+from .parameters import ParamSpec
+from .qos import COMMAND_QOS
+
+DEPTH_SPECS = (
+    ParamSpec('water_density', 1025.0, 990.0, 1050.0, 'kg/m^3',
+              'density of the water column above the vehicle'),
+    ParamSpec('atmospheric_pressure', 101325.0, 80000.0, 110000.0, 'Pa',
+              'atmospheric pressure at the surface'),
+    ParamSpec('gravity', 9.81, 9.7, 9.9, 'm/s^2', 'local gravity'),
+)
+
+
+class DepthNode(ControllerNode):
+    loop_name = 'depth'
+
+    def __init__(self, **kwargs):
+        super().__init__('depth_controller', DepthController(), DEPTH_SPECS, **kwargs)
+        self.setup('setpoint/depth', ('inclinometer', 'gyro'))
+        self.cmd_pub = self.create_publisher(FinCommand, self.topic('cmd/stern_plane'),
+                                             COMMAND_QOS)
+        self.sensor_subscription(FluidPressure, 'sensors/pressure',
+                                 lambda m: self.process(self.sync.add_primary(stamp_ns(m), m)))
+        self.sensor_subscription(Inclinometer, 'sensors/inclinometer', lambda m: self.process(
+            self.sync.add_secondary('inclinometer', stamp_ns(m), m)))
+        self.sensor_subscription(Imu, 'sensors/gyro', lambda m: self.process(
+            self.sync.add_secondary('gyro', stamp_ns(m), m)))
+
+    def depth(self, pressure_pa: float) -> float:
+        v = self.node_values
+        return (pressure_pa - v['atmospheric_pressure']) / (v['water_density'] * v['gravity'])
+
+    def process(self, samples):
+        for s in samples:
+            incl, gyro = s.secondary['inclinometer'], s.secondary['gyro']
+            if incl is None or gyro is None:
+                self.skipped += 1
+                self.get_logger().warning(f'no inclinometer/gyro sample within sync_slop of the '
+                                          f'pressure sample at {s.stamp_ns * 1e-9:.3f} s: '
+                                          f'skipped ({self.skipped} so far)',
+                                          throttle_duration_sec=5.0)
+                continue
+            t = s.stamp_ns
+            z = self.depth(s.primary.fluid_pressure)
+            q = -gyro.angular_velocity.y
+            out = self.run_update(t, lambda sp: self.controller.update(
+                t * 1e-9, sp, z, incl.pitch, q))
+            if out is not None:
+                cmd = FinCommand(angle=out.output)
+                cmd.header.stamp = s.primary.header.stamp
+                self.cmd_pub.publish(cmd)
+
+
+def main(args=None):
+    return run_node(DepthNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,273 @@
+#!/usr/bin/env python3
+"""Fly a whole mission with the real node graph, without `ros2 launch`.
+
+    python3 scripts/run_mission.py                         # design study mission, sim time x10
+    python3 scripts/run_mission.py --real-time             # on the wall clock
+    python3 scripts/run_mission.py --mission my.yaml --factor 20 --output output/run1
+
+Starts the plant, the speed, heading and depth controllers, the mission node and
+the bag recorder as separate processes, watches them, prints progress, stops them
+all when the mission ends (or on Ctrl-C), then prints the step-response metrics of
+every manoeuvre and writes the design study's figures. Everything goes to the output
+folder: bag/, figures/*.png, logs/*.log.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import _auv_env
+
+_auv_env.ensure()
+
+import rclpy  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from utm_auv_control.mission import MissionError, ReachedEnd, load_mission  # noqa: E402
+from utm_auv_control.mission_node import DEFAULT_MISSION  # noqa: E402
+from utm_auv_msgs.msg import ControllerState, MissionStatus  # noqa: E402
+
+import mission_report  # noqa: E402
+
+SCRIPTS = Path(__file__).resolve().parent
+ROOT = SCRIPTS.parent
+NAMESPACE = '/auv'
+
+# Who subscribes to which plant topic (the plant starts its clock only when all have).
+CONSUMERS = {
+    'sensors/compass': ('heading', 'mission'),
+    'sensors/gyro': ('heading', 'depth'),
+    'sensors/inclinometer': ('depth',),
+    'sensors/pressure': ('depth', 'mission'),
+    'sensors/dvl': ('speed', 'mission'),
+    'sensors/propeller': (),
+    'ground_truth/odometry': (),
+    'ground_truth/fins': (),
+}
+
+
+class Graph:
+    """The child processes of one run."""
+
+    def __init__(self, log_dir: Path, env: dict):
+        self.log_dir = log_dir
+        self.env = env
+        self.procs: dict[str, subprocess.Popen] = {}
+
+    def start(self, name: str, script: str, *args: str):
+        log = open(self.log_dir / f'{name}.log', 'wb')
+        self.procs[name] = subprocess.Popen(
+            [sys.executable, str(SCRIPTS / script), *args], env=self.env, stdout=log,
+            stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True)
+
+    def exited(self):
+        """Names and codes of children that have ended."""
+        return {n: p.returncode for n, p in self.procs.items() if p.poll() is not None}
+
+    def stop(self, names=None, timeout=10.0):
+        names = list(self.procs) if names is None else names
+        for n in names:
+            p = self.procs.get(n)
+            if p is not None and p.poll() is None:
+                os.killpg(p.pid, signal.SIGINT)
+        deadline = time.monotonic() + timeout
+        for n in names:
+            p = self.procs.get(n)
+            if p is None:
+                continue
+            try:
+                p.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait()
+
+    def tail(self, name: str, lines: int = 15) -> str:
+        text = (self.log_dir / f'{name}.log').read_text(errors='replace').splitlines()
+        return '\n'.join(text[-lines:])
+
+
+class Monitor:
+    """An rclpy node of this script: mission status and controller states, for
+    progress lines and to know when the mission ends."""
+
+    def __init__(self, sim_time: bool):
+        rclpy.init(args=['--ros-args', '-p', f'use_sim_time:={str(sim_time).lower()}'])
+        self.node = rclpy.create_node('run_mission_monitor')
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        self.status = None
+        self.states = {}
+        latched = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.node.create_subscription(MissionStatus, f'{NAMESPACE}/mission/status',
+                                      self._on_status, latched)
+        for loop in ('speed', 'heading', 'depth'):
+            self.node.create_subscription(
+                ControllerState, f'{NAMESPACE}/control/{loop}/state',
+                lambda m, lp=loop: self.states.__setitem__(lp, m), 10)
+
+    def _on_status(self, msg):
+        self.status = msg
+
+    def subscribers(self, topic: str) -> int:
+        return self.node.count_subscribers(f'{NAMESPACE}/{topic}')
+
+    def spin(self, seconds: float):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=max(0.0, min(0.05, end - time.monotonic())))
+
+    def progress_line(self) -> str:
+        s = self.status
+        head = (f't = {s.mission_time:6.1f} s  leg {s.leg_index + 1}/{s.leg_count} '
+                f'{s.leg_name:<16} {s.state_name:<9}') if s else 'waiting for the mission'
+        parts = []
+        for loop, scale, unit in (('speed', 1.0, 'm/s'), ('heading', 180 / math.pi, 'deg'),
+                                  ('depth', 1.0, 'm')):
+            st = self.states.get(loop)
+            if st is not None:
+                parts.append(f'{loop} {st.measurement * scale:7.2f} {unit} '
+                             f'(sp {st.setpoint * scale:g})' + (' SAT' if st.saturated else ''))
+        return head + '  ' + '  '.join(parts)
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def parse_args(argv):
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    ap.add_argument('--mission', type=Path, default=DEFAULT_MISSION, help='mission YAML')
+    mode = ap.add_mutually_exclusive_group()
+    mode.add_argument('--real-time', action='store_true', help='run on the wall clock')
+    mode.add_argument('--factor', type=float, default=10.0,
+                      help='sim time per wall time (default 10)')
+    ap.add_argument('--output', type=Path, help='output folder (default output/<mission>-<time>)')
+    ap.add_argument('--no-bag', action='store_true', help='do not record a bag')
+    ap.add_argument('--no-figures', action='store_true', help='do not write figures')
+    ap.add_argument('--domain-id', type=int, help='ROS_DOMAIN_ID (default: the environment\'s)')
+    ap.add_argument('--progress-every', type=float, default=10.0,
+                    help='print a progress line every N seconds of mission time')
+    ap.add_argument('--plant-arg', action='append', default=[], metavar='NAME:=VALUE',
+                    help='extra plant parameter (repeatable)')
+    ap.add_argument('--controller-arg', action='append', default=[], metavar='NODE:NAME:=VALUE',
+                    help='extra controller parameter, e.g. heading:kp:=2.0 (repeatable)')
+    return ap.parse_args(argv)
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    try:
+        mission = load_mission(args.mission)
+    except MissionError as exc:
+        print(f'run_mission: {exc}', file=sys.stderr)
+        return 2
+    max_duration = sum(leg.end.timeout if isinstance(leg.end, ReachedEnd) else leg.end.duration
+                       for leg in mission.legs)
+    sim = not args.real_time
+    factor = args.factor if sim else 1.0
+    if not (math.isfinite(factor) and 0 < factor <= 1000):
+        print('run_mission: --factor must be in (0, 1000]', file=sys.stderr)
+        return 2
+    out = args.output or ROOT / 'output' / f"{mission.name}-{time.strftime('%Y%m%d-%H%M%S')}"
+    if (out / 'bag').exists():
+        print(f'run_mission: {out / "bag"} exists already: choose another --output',
+              file=sys.stderr)
+        return 2
+    (out / 'logs').mkdir(parents=True, exist_ok=True)
+    env = dict(os.environ, PYTHONUNBUFFERED='1')
+    if args.domain_id is not None:
+        env['ROS_DOMAIN_ID'] = str(args.domain_id)
+        os.environ['ROS_DOMAIN_ID'] = str(args.domain_id)
+
+    print(f"run_mission: '{mission.name}' ({len(mission.legs)} legs, up to {max_duration:g} s) "
+          f"in {'sim time x%g' % factor if sim else 'real time'}; output in {out}", flush=True)
+    graph = Graph(out / 'logs', env)
+    monitor = Monitor(sim)
+    t_wall0 = time.monotonic()
+    ros = ['--ros-args', '-r', f'__ns:={NAMESPACE}']
+    sim_arg = ['-p', f'use_sim_time:={str(sim).lower()}']
+    finished = None
+    interrupted = False
+
+    def on_sigint(signum, frame):
+        nonlocal interrupted
+        interrupted = True
+
+    old = signal.signal(signal.SIGINT, on_sigint)
+    signal.signal(signal.SIGTERM, on_sigint)
+    try:
+        if not args.no_bag:
+            graph.start('recorder', 'record_bag.py', '-o', str(out / 'bag'), '--prefix', NAMESPACE,
+                        *(['--use-sim-time'] if sim else []))
+        extra = {}
+        for item in args.controller_arg:
+            node, _, param = item.partition(':')
+            extra.setdefault(node, []).extend(['-p', param])
+        for loop in ('speed', 'heading', 'depth'):
+            graph.start(loop, f'{loop}_controller.py', *ros, *sim_arg, *extra.get(loop, []))
+        graph.start('mission', 'mission.py', *ros, *sim_arg,
+                    '-p', f'mission_file:={args.mission.resolve()}')
+        wait_for = [f'{topic}={len(users) + (0 if args.no_bag else 1)}'
+                    for topic, users in CONSUMERS.items()]
+        plant_params = ['-p', f"time_mode:={'sim' if sim else 'realtime'}",
+                        '-p', f'real_time_factor:={factor}',
+                        '-p', f'duration:={max_duration + 5.0}',
+                        '-p', f"wait_for_subscribers:=[{','.join(wait_for)}]"]
+        for p in args.plant_arg:
+            plant_params += ['-p', p]
+        graph.start('plant', 'plant.py', *ros, *plant_params)
+        next_progress = 0.0
+        while not interrupted:
+            monitor.spin(0.2)
+            dead = {n: c for n, c in graph.exited().items() if n != 'plant' or c != 0}
+            if dead:
+                for n, c in dead.items():
+                    print(f'run_mission: {n} exited with code {c}:\n{graph.tail(n)}',
+                          file=sys.stderr)
+                finished = 'error'
+                break
+            s = monitor.status
+            if s is not None and s.mission_time >= next_progress:
+                print(monitor.progress_line(), flush=True)
+                next_progress = s.mission_time + args.progress_every
+            if s is not None and s.state_name in ('completed', 'failed', 'aborted'):
+                print(monitor.progress_line(), flush=True)
+                finished = s.state_name
+                if s.message:
+                    print(f'run_mission: {s.message}')
+                break
+            if 'plant' in graph.exited():
+                finished = 'plant stopped'
+                break
+    finally:
+        wall = time.monotonic() - t_wall0
+        # Stop the producers first, then the recorder, so the bag has everything.
+        graph.stop([n for n in graph.procs if n != 'recorder'])
+        graph.stop(['recorder'])
+        monitor.close()
+        signal.signal(signal.SIGINT, old)
+    if interrupted:
+        print('run_mission: interrupted; all processes stopped')
+    print(f'run_mission: mission {finished or "not finished"} after {wall:.1f} s wall time')
+    if not args.no_bag and (out / 'bag' / 'metadata.yaml').exists():
+        print(f'bag: {out / "bag"}')
+        data = mission_report.read_bag(out / 'bag')
+        print('step-response metrics (rise 10-90 %, overshoot, settling 2 % / +-0.5 deg / '
+              '+-0.25 m, steady-state error):')
+        mission_report.print_metrics(mission_report.manoeuvre_metrics(data))
+        if not args.no_figures:
+            for path in mission_report.plot(data, out / 'figures'):
+                print(f'figure: {path}')
+    return 0 if finished == 'completed' else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -167,9 +167,14 @@ def main(argv=None):
     signal.signal(signal.SIGTERM, on_signal)
     node = BagRecorder(output, args.topics, args.prefix, args.all)
     t_end = time.monotonic() + args.duration if args.duration > 0 else None
+    # Not the EventsExecutor: it does not serve subscriptions created after add_node,
+    # and the recorder subscribes as topics appear.
+    from rclpy.executors import SingleThreadedExecutor
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
     try:
         while not stop['flag'] and rclpy.ok():
-            rclpy.spin_once(node, timeout_sec=0.05)
+            executor.spin_once(timeout_sec=0.05)
             if t_end is not None and time.monotonic() >= t_end:
                 break
     finally:

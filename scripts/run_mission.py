@@ -1,9 +1,10 @@
 #!/usr/bin/env python3
 """Fly a whole mission with the real node graph, without `ros2 launch`.
 
-    python3 scripts/run_mission.py                         # design study mission, sim time x10
+    python3 scripts/run_mission.py                         # design study mission, lockstep sim time
     python3 scripts/run_mission.py --real-time             # on the wall clock
-    python3 scripts/run_mission.py --mission my.yaml --factor 20 --output output/run1
+    python3 scripts/run_mission.py --free-run --factor 5   # sim time paced at 5x the wall clock
+    python3 scripts/run_mission.py --mission my.yaml --output output/run1
 
 Starts the plant, the speed, heading and depth controllers, the mission node and
 the bag recorder as separate processes, watches them, prints progress, stops them
@@ -27,7 +28,7 @@ import _auv_env
 _auv_env.ensure()
 
 import rclpy  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.experimental import EventsExecutor  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from utm_auv_control.mission import MissionError, ReachedEnd, load_mission  # noqa: E402
 from utm_auv_control.mission_node import DEFAULT_MISSION  # noqa: E402
@@ -99,7 +100,7 @@ class Monitor:
     def __init__(self, sim_time: bool):
         rclpy.init(args=['--ros-args', '-p', f'use_sim_time:={str(sim_time).lower()}'])
         self.node = rclpy.create_node('run_mission_monitor')
-        self.executor = SingleThreadedExecutor()
+        self.executor = EventsExecutor()
         self.executor.add_node(self.node)
         self.status = None
         self.states = {}
@@ -147,8 +148,10 @@ def parse_args(argv):
     ap.add_argument('--mission', type=Path, default=DEFAULT_MISSION, help='mission YAML')
     mode = ap.add_mutually_exclusive_group()
     mode.add_argument('--real-time', action='store_true', help='run on the wall clock')
-    mode.add_argument('--factor', type=float, default=10.0,
-                      help='sim time per wall time (default 10)')
+    mode.add_argument('--free-run', action='store_true',
+                      help='sim time paced at --factor x the wall clock instead of lockstep')
+    ap.add_argument('--factor', type=float, default=10.0,
+                    help='with --free-run: sim time per wall time (default 10)')
     ap.add_argument('--output', type=Path, help='output folder (default output/<mission>-<time>)')
     ap.add_argument('--no-bag', action='store_true', help='do not record a bag')
     ap.add_argument('--no-figures', action='store_true', help='do not write figures')
@@ -172,6 +175,7 @@ def main(argv=None) -> int:
     max_duration = sum(leg.end.timeout if isinstance(leg.end, ReachedEnd) else leg.end.duration
                        for leg in mission.legs)
     sim = not args.real_time
+    lockstep = sim and not args.free_run
     factor = args.factor if sim else 1.0
     if not (math.isfinite(factor) and 0 < factor <= 1000):
         print('run_mission: --factor must be in (0, 1000]', file=sys.stderr)
@@ -188,12 +192,14 @@ def main(argv=None) -> int:
         os.environ['ROS_DOMAIN_ID'] = str(args.domain_id)
 
     print(f"run_mission: '{mission.name}' ({len(mission.legs)} legs, up to {max_duration:g} s) "
-          f"in {'sim time x%g' % factor if sim else 'real time'}; output in {out}", flush=True)
+          f"in {'lockstep sim time' if lockstep else 'sim time x%g' % factor if sim else 'real time'}"
+          f'; output in {out}', flush=True)
     graph = Graph(out / 'logs', env)
     monitor = Monitor(sim)
     t_wall0 = time.monotonic()
     ros = ['--ros-args', '-r', f'__ns:={NAMESPACE}']
     sim_arg = ['-p', f'use_sim_time:={str(sim).lower()}']
+    ctl_arg = sim_arg + (['-p', 'lockstep:=true'] if lockstep else [])
     finished = None
     interrupted = False
 
@@ -212,12 +218,13 @@ def main(argv=None) -> int:
             node, _, param = item.partition(':')
             extra.setdefault(node, []).extend(['-p', param])
         for loop in ('speed', 'heading', 'depth'):
-            graph.start(loop, f'{loop}_controller.py', *ros, *sim_arg, *extra.get(loop, []))
+            graph.start(loop, f'{loop}_controller.py', *ros, *ctl_arg, *extra.get(loop, []))
         graph.start('mission', 'mission.py', *ros, *sim_arg,
                     '-p', f'mission_file:={args.mission.resolve()}')
         wait_for = [f'{topic}={len(users) + (0 if args.no_bag else 1)}'
                     for topic, users in CONSUMERS.items()]
-        plant_params = ['-p', f"time_mode:={'sim' if sim else 'realtime'}",
+        time_mode = 'lockstep' if lockstep else 'sim' if sim else 'realtime'
+        plant_params = ['-p', f'time_mode:={time_mode}',
                         '-p', f'real_time_factor:={factor}',
                         '-p', f'duration:={max_duration + 5.0}',
                         '-p', f"wait_for_subscribers:=[{','.join(wait_for)}]"]

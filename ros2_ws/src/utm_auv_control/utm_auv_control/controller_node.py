@@ -2,9 +2,17 @@
 controller's ParamSpecs (range descriptors, validation on set, applied at once), the
 setpoint subscription, input pairing by stamp, and the controller-state publisher.
 
-A node computes one output per primary sensor sample (decimated to the
-``control_period`` parameter), from inputs paired by stamp (``input_sync``), and
-stamps the output with the stamp of those inputs, never with the wall clock.
+A node publishes one command per primary sensor sample, computed (at most once per
+``control_period``) from inputs paired by stamp (``input_sync``), and stamps it with the
+stamp of those inputs, never with the wall clock. When no update is possible (no
+setpoint yet, loop released, input rejected, not due) it republishes the last output
+(the neutral output before the first update), so the plant always gets one command per
+sample (the lockstep mode relies on it).
+
+Setpoints: normally the setpoint in force at t is the newest one stamped <= t (so a
+`ros2 topic pub` of a Setpoint works). With ``lockstep: true`` each sample is paired
+with the setpoint stamped exactly t (the mission node publishes one per sample), which
+makes the result independent of message arrival order.
 """
 
 from __future__ import annotations
@@ -27,6 +35,8 @@ NODE_PARAMETERS = {
 }
 SYNC_SLOP = ParamSpec('sync_slop', 0.025, 0.0, 1.0, 's',
                       'largest stamp difference between paired inputs (0 = exact)')
+LOCKSTEP = ParamSpec('lockstep', False, type=bool,
+                     description='pair each sample with the setpoint of the same stamp')
 
 
 def stamp_ns(msg) -> int:
@@ -77,7 +87,7 @@ class ControllerNode(Node):
         super().__init__(node_name, **kwargs)
         self.controller = controller
         self.specs = dict(controller.PARAMETERS)
-        self.node_specs = {s.name: s for s in (SYNC_SLOP, *extra_specs)}
+        self.node_specs = {s.name: s for s in (SYNC_SLOP, LOCKSTEP, *extra_specs)}
         for name, spec in {**self.specs, **self.node_specs}.items():
             self.declare_parameter(name, spec.default, _descriptor(spec))
         for name, (default, description) in NODE_PARAMETERS.items():
@@ -98,12 +108,14 @@ class ControllerNode(Node):
         self.prefix = f'{ns}/' if ns else ''
         self.setpoints = SetpointHistory()
         self.last_update_ns = None
+        self.last_output = None
         self.updates = 0
         self.skipped = 0
 
     def setup(self, setpoint_topic: str, secondary_names):
-        self.sync = StampSync(secondary_names,
-                              slop_ns=int(self.node_values['sync_slop'] * 1e9))
+        self.lockstep = bool(self.node_values['lockstep'])
+        names = tuple(secondary_names) + (('setpoint',) if self.lockstep else ())
+        self.sync = StampSync(names, slop_ns=int(self.node_values['sync_slop'] * 1e9))
         self.create_subscription(Setpoint, self.prefix + setpoint_topic, self._on_setpoint,
                                  SETPOINT_QOS)
         self.state_pub = self.create_publisher(
@@ -138,6 +150,19 @@ class ControllerNode(Node):
                                       'finite: rejected')
             return
         self.setpoints.add(stamp_ns(msg), msg.value, msg.enabled)
+        if self.lockstep:
+            self.process(self.sync.add_secondary('setpoint', stamp_ns(msg), msg))
+
+    def process(self, samples):
+        """Handle released input samples (each a SyncedSample); see the subclasses."""
+        raise NotImplementedError
+
+    def setpoint_for(self, sample):
+        """(value, enabled) in force for a synced sample, or None."""
+        if self.lockstep:
+            m = sample.secondary.get('setpoint')
+            return None if m is None else (m.value, m.enabled)
+        return self.setpoints.at(sample.stamp_ns)
 
     def due(self, t_ns: int) -> bool:
         """Decimation to control_period, on the input stamps."""
@@ -146,26 +171,34 @@ class ControllerNode(Node):
         period_ns = int(round(self.controller.parameters['control_period'] * 1e9))
         return t_ns - self.last_update_ns >= period_ns - 1000   # 1 us tolerance
 
-    def run_update(self, t_ns: int, compute):
+    def run_update(self, sample, compute) -> float | None:
         """Call ``compute(setpoint) -> ControlOutput`` when a setpoint is in force and
-        the update is due; publish the controller state; return the output or None."""
-        sp = self.setpoints.at(t_ns)
-        if sp is None or not self.due(t_ns):
-            return None
-        value, enabled = sp
-        if not enabled:
-            return None
+        the update is due, publish the controller state, and return the command to send
+        for this sample (the new output, the last one, or None before the first)."""
+        t_ns = sample.stamp_ns
+        sp = self.setpoint_for(sample)
+        if sp is None or not sp[1] or not self.due(t_ns):
+            return self.last_output
         try:
-            out: ControlOutput = compute(value)
+            out: ControlOutput = compute(sp[0])
         except ValueError as exc:
             self.skipped += 1
             self.get_logger().warning(f'{self.loop_name}: input rejected: {exc}',
                                       throttle_duration_sec=1.0)
-            return None
+            return self.last_output
         self.last_update_ns = t_ns
+        self.last_output = out.output
         self.updates += 1
         self.publish_state(t_ns, out)
-        return out
+        return out.output
+
+    def skip(self, sample, what: str) -> float | None:
+        """An update impossible for lack of an input: warn, keep the last output."""
+        self.skipped += 1
+        self.get_logger().warning(f'{what} at {sample.stamp_ns * 1e-9:.3f} s: {self.loop_name} '
+                                  f'loop not updated ({self.skipped} so far)',
+                                  throttle_duration_sec=5.0)
+        return self.last_output
 
     def publish_state(self, t_ns: int, out: ControlOutput):
         m = ControllerState(controller=self.loop_name, setpoint=out.setpoint,
@@ -175,6 +208,19 @@ class ControllerNode(Node):
                             inner_setpoint=out.inner_setpoint, active=True)
         m.header.stamp.sec, m.header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
         self.state_pub.publish(m)
+
+
+def make_executor():
+    """rclpy's EventsExecutor (several times less overhead per message than the
+    SingleThreadedExecutor here), driven by spin_once: in this rclpy its spin() runs no
+    callbacks. UTM_AUV_EXECUTOR=single selects the SingleThreadedExecutor."""
+    import os
+
+    from rclpy.executors import SingleThreadedExecutor
+    if os.environ.get('UTM_AUV_EXECUTOR', 'events') == 'single':
+        return SingleThreadedExecutor()
+    from rclpy.experimental import EventsExecutor
+    return EventsExecutor()
 
 
 def run_node(node_factory, args=None):
@@ -188,7 +234,10 @@ def run_node(node_factory, args=None):
     code = 0
     try:
         node = node_factory()
-        rclpy.spin(node)
+        executor = make_executor()
+        executor.add_node(node)
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ValueError as exc:

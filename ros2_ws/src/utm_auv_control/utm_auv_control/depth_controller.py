@@ -73,9 +73,10 @@ class DepthController(Controller):
             self._integral, error, dt, p['ki'], unintegrated, p['max_pitch'])
         pitch_command = clamp(-(unintegrated + p['ki'] * self._integral), p['max_pitch'])
         unsaturated = p['k_theta'] * (pitch - pitch_command) + p['k_q'] * pitch_rate
-        output = clamp(unsaturated, p['max_stern_plane'])
+        limit = p['max_stern_plane']
+        output = clamp(unsaturated, limit)
         return ControlOutput(
             setpoint=setpoint_depth, measurement=measured_depth, error=error,
             output=output, output_unsaturated=unsaturated,
-            saturated=output != unsaturated, integral=self._integral,
+            saturated=abs(unsaturated) >= limit, integral=self._integral,
             inner_setpoint=pitch_command)

@@ -49,21 +49,18 @@ class DepthNode(ControllerNode):
         for s in samples:
             incl, gyro = s.secondary['inclinometer'], s.secondary['gyro']
             if incl is None or gyro is None:
-                self.skipped += 1
-                self.get_logger().warning(f'no inclinometer/gyro sample within sync_slop of the '
-                                          f'pressure sample at {s.stamp_ns * 1e-9:.3f} s: '
-                                          f'skipped ({self.skipped} so far)',
-                                          throttle_duration_sec=5.0)
+                value = self.skip(s, 'no inclinometer/gyro sample within sync_slop of the '
+                                     'pressure sample')
+            else:
+                z = self.depth(s.primary.fluid_pressure)
+                q = -gyro.angular_velocity.y
+                value = self.run_update(s, lambda sp: self.controller.update(
+                    s.stamp_ns * 1e-9, sp, z, incl.pitch, q))
+            if value is None:
                 continue
-            t = s.stamp_ns
-            z = self.depth(s.primary.fluid_pressure)
-            q = -gyro.angular_velocity.y
-            out = self.run_update(t, lambda sp: self.controller.update(
-                t * 1e-9, sp, z, incl.pitch, q))
-            if out is not None:
-                cmd = FinCommand(angle=out.output)
-                cmd.header.stamp = s.primary.header.stamp
-                self.cmd_pub.publish(cmd)
+            cmd = FinCommand(angle=value)
+            cmd.header.stamp = s.primary.header.stamp
+            self.cmd_pub.publish(cmd)
 
 
 def main(args=None):

@@ -3,6 +3,7 @@
     e             = wrap(psi_setpoint - psi)      in (-pi, pi]: always the shorter turn
     delta_r_unsat = -(kp * e + ki * integral(e dt) - kd * r)
     delta_r       = clip(delta_r_unsat, +-max_rudder)
+    integral(e dt) only advances while |e| <= integral_band
 
 Conventions (NED / FRD): psi from north, positive clockwise seen from above (to
 starboard); r positive when turning to starboard; a positive rudder turns the vehicle
@@ -10,6 +11,12 @@ to PORT. Hence the leading minus: a positive error (turn to starboard) needs a n
 rudder, and the rate term +kd*r damps the turn. The rate comes from the gyro, not from
 differentiating psi, so there is no derivative kick on setpoint steps and no wrap
 problem. Anti-windup: clamping (conditional integration, ``integrate_with_clamping``).
+
+The integral band: turns are limited by the vehicle's yaw rate, not by the rudder, so
+the rudder rarely saturates in a turn and clamping alone would let the integral charge
+with the whole turn (a tail proportional to the turn size, which a slow ki keeps for
+minutes). Integrating only near the setpoint lets ki be large enough to remove a
+steady yaw disturbance (e.g. a rudder bias) within a minute or two.
 """
 
 from __future__ import annotations
@@ -30,6 +37,9 @@ PARAMETERS: dict[str, ParamSpec] = {
     'kd': ParamSpec(
         'kd', 10.0, 0.0, 1000.0, 'rad/(rad/s)',
         'yaw-rate damping gain: rudder per gyro yaw rate'),
+    'integral_band': ParamSpec(
+        'integral_band', math.radians(3.0), 0.0, math.pi, 'rad',
+        'the integrator only runs while |heading error| <= integral_band (pi: always)'),
     'max_rudder': ParamSpec(
         'max_rudder', math.radians(20.0), 0.001, math.pi / 2.0, 'rad',
         'rudder command limit (symmetric)'),
@@ -66,12 +76,13 @@ class HeadingController(Controller):
         error = wrap_angle(setpoint_heading - measured_heading)
         # Work in the turn-to-starboard sense (the negated rudder); the limit is symmetric.
         unintegrated = p['kp'] * error - p['kd'] * yaw_rate
-        self._integral = integrate_with_clamping(
-            self._integral, error, dt, p['ki'], unintegrated, limit)
+        if abs(error) <= p['integral_band']:
+            self._integral = integrate_with_clamping(
+                self._integral, error, dt, p['ki'], unintegrated, limit)
         unsaturated = -(unintegrated + p['ki'] * self._integral)
         output = clamp(unsaturated, limit)
         return ControlOutput(
             setpoint=setpoint_heading, measurement=measured_heading, error=error,
             output=output, output_unsaturated=unsaturated,
-            saturated=output != unsaturated, integral=self._integral,
+            saturated=abs(unsaturated) >= limit, integral=self._integral,
             inner_setpoint=math.nan)

@@ -32,19 +32,16 @@ class HeadingNode(ControllerNode):
         for s in samples:
             gyro = s.secondary['gyro']
             if gyro is None:
-                self.skipped += 1
-                self.get_logger().warning(f'no gyro sample within sync_slop of the compass '
-                                          f'sample at {s.stamp_ns * 1e-9:.3f} s: skipped '
-                                          f'({self.skipped} so far)', throttle_duration_sec=5.0)
+                value = self.skip(s, 'no gyro sample within sync_slop of the compass sample')
+            else:
+                r = -gyro.angular_velocity.z
+                value = self.run_update(s, lambda sp: self.controller.update(
+                    s.stamp_ns * 1e-9, sp, s.primary.heading, r))
+            if value is None:
                 continue
-            t = s.stamp_ns
-            r = -gyro.angular_velocity.z
-            out = self.run_update(t, lambda sp: self.controller.update(
-                t * 1e-9, sp, s.primary.heading, r))
-            if out is not None:
-                cmd = FinCommand(angle=out.output)
-                cmd.header.stamp = s.primary.header.stamp
-                self.cmd_pub.publish(cmd)
+            cmd = FinCommand(angle=value)
+            cmd.header.stamp = s.primary.header.stamp
+            self.cmd_pub.publish(cmd)
 
 
 def main(args=None):

@@ -16,36 +16,38 @@ Mission file format (YAML, at most MAX_FILE_BYTES, parsed with yaml.safe_load ru
     description: optional free text    # str, optional
     legs:                              # non-empty list, flown in order
       - name: speed_step               # str, unique within the mission
-        speed: {m_s: 1.5}              # or: hold  (keep the previous leg's setpoint)
-        heading: {deg: 0}              # or {rad: 0.0}; within +-360 deg, normalised
-        depth: {m: 10}                 # or: hold
-        end: {duration_s: 50}          # leg ends when 50 s have passed in it
+        speed: {m_s: 1.5}              # 0 ... 3; or: hold (keep the previous leg's value)
+        heading: {deg: 0}              # -360 ... 360, or {rad: 0.0}; or: hold
+        depth: {m: 10}                 # 0 ... 1000; or: hold
+        end: {duration_s: 50}          # leg ends when 50 s have passed in it (0 < d <= 1e6)
       - name: dive
         speed: hold                    # 'hold' is not allowed in the first leg
         heading: hold
         depth: {m: 30}
         end:
           reached:
-            tolerance: {depth_m: 0.5}  # any of speed_m_s, heading_deg, depth_m (>= 1)
+            tolerance: {depth_m: 0.5}  # at least one of speed_m_s, heading_deg (<= 180),
+                                       # depth_m; each > 0
             dwell_s: 10                # continuously within tolerance this long (>= 0)
-            timeout_s: 120             # else the mission fails (> dwell_s)
+            timeout_s: 120             # else the mission fails (dwell_s < t <= 1e6)
 
 Unknown keys, missing keys, wrong types (a bool is not a number), NaN/Inf, values out of
 range, unknown unit keys, an empty or hostile file: every problem raises MissionError,
 whose message names the file, the leg and the field, e.g.
 ``paper.yaml: leg 2 ('dive'): depth: must be >= 0 m, got -5``. Legs are numbered from 1
 in messages, as a person counts them in the file; ``leg_index`` fields are 0-based.
-Only the first problem (in file order) is reported.
+Only the first problem found is reported.
 """
 
 from __future__ import annotations
 
 import math
 import numbers
+import re
 import reprlib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Union
+from typing import Any
 
 import yaml
 
@@ -105,7 +107,7 @@ class ReachedEnd:
     timeout: float
 
 
-EndCondition = Union[DurationEnd, ReachedEnd]
+EndCondition = DurationEnd | ReachedEnd
 
 
 @dataclass(frozen=True)
@@ -151,26 +153,28 @@ def load_mission(path: str | Path) -> Mission:
 
 def parse_mission_text(text: str, source: str = '<string>') -> Mission:
     """Parse and validate mission YAML text; ``source`` names it in error messages."""
-    if len(text) > MAX_FILE_BYTES or len(text.encode('utf-8', 'surrogatepass')) > MAX_FILE_BYTES:
+    size = len(text.encode('utf-8', 'surrogatepass')) if len(text) <= MAX_FILE_BYTES else None
+    if size is None or size > MAX_FILE_BYTES:
         raise MissionError(f'{source}: text is larger than {MAX_FILE_BYTES} bytes; '
                            'refusing to parse it')
-    loader = _BoundedSafeLoader(text)
     try:
-        doc = loader.get_single_data()
+        loader = _BoundedSafeLoader(text)       # the reader checks the characters here
+        try:
+            doc = loader.get_single_data()
+        finally:
+            loader.dispose()
     except _TooDeep as exc:
         raise MissionError(f'{source}: nesting deeper than {MAX_NESTING} levels '
                            f'(line {exc.line}); refusing to parse it') from exc
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         where = f' (line {mark.line + 1}, column {mark.column + 1})' if mark else ''
-        raise MissionError(f'{source}: not valid YAML: '
-                           f'{exc.problem or exc.context or exc}{where}') from exc
-    except yaml.YAMLError as exc:
-        raise MissionError(f'{source}: not valid YAML: {exc}') from exc
+        what = ', '.join(part for part in (exc.context, exc.problem) if part)
+        raise MissionError(f'{source}: not valid YAML: {what or exc}{where}') from exc
+    except yaml.YAMLError as exc:                 # e.g. a control character
+        raise MissionError(f'{source}: not valid YAML: {" ".join(str(exc).split())}') from exc
     except (ValueError, OverflowError) as exc:   # e.g. a 5000-digit integer, 2001-02-30
         raise MissionError(f'{source}: not valid YAML: a value cannot be read ({exc})') from exc
-    finally:
-        loader.dispose()
     return parse_mission(doc, source)
 
 
@@ -215,15 +219,11 @@ def parse_mission(doc: Any, source: str = '<document>') -> Mission:
         raise top.error('legs', f'must be a non-empty list of legs, got {_show(raw_legs)}')
 
     legs: list[Leg] = []
-    first_index_of: dict[str, int] = {}
+    index_of: dict[str, int] = {}
     for index, raw in enumerate(raw_legs):
         where = _Where(source, _leg_label(index, raw))
-        leg = _leg(raw, where, legs[-1].setpoints if legs else None)
-        if leg.name in first_index_of:
-            raise where.error('name', 'duplicate leg name (same as leg '
-                              f'{first_index_of[leg.name] + 1})')
-        first_index_of[leg.name] = index
-        legs.append(leg)
+        legs.append(_leg(raw, where, legs[-1].setpoints if legs else None, index_of))
+        index_of[legs[-1].name] = index
     return Mission(name=name, description=description, legs=tuple(legs), source=source)
 
 
@@ -261,7 +261,7 @@ _show = _ShortRepr().repr
 
 def _leg_label(index: int, raw: Any) -> str:
     name = raw.get('name') if isinstance(raw, dict) else None
-    if isinstance(name, str) and name and len(name) <= MAX_NAME_LENGTH:
+    if isinstance(name, str) and name.strip() and len(name) <= MAX_NAME_LENGTH:
         return f'leg {index + 1} ({name!r})'
     return f'leg {index + 1}'
 
@@ -299,17 +299,15 @@ def _name(value: Any, where: _Where, field: str) -> str:
     return value
 
 
+_EXPONENT_WITHOUT_DOT = re.compile(r'[-+]?[0-9]+[eE][-+]?[0-9]+')
+
+
 def _number(value: Any, where: _Where, field: str) -> float:
     """A finite int or float (not a bool) as float."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         hint = ''
-        if isinstance(value, str):
-            try:
-                float(value)
-                hint = (' (a string: YAML reads exponent forms like 1e3 as text; '
-                        'write 1.0e3)')
-            except ValueError:
-                pass
+        if isinstance(value, str) and _EXPONENT_WITHOUT_DOT.fullmatch(value.strip()):
+            hint = ' (a string: YAML reads exponent forms like 1e3 as text; write 1.0e3)'
         raise where.error(field, f'must be a number, got {_show(value)}{hint}')
     try:
         number = float(value)
@@ -371,9 +369,13 @@ def _depth(value: Any, where: _Where) -> float:
 _SETPOINT_PARSERS = (('speed', _speed), ('heading', _heading), ('depth', _depth))
 
 
-def _leg(raw: Any, where: _Where, previous: Setpoints | None) -> Leg:
+def _leg(raw: Any, where: _Where, previous: Setpoints | None,
+         index_of: dict[str, int]) -> Leg:
+    """One leg; ``previous`` resolves 'hold', ``index_of`` maps earlier names to indices."""
     _check_mapping(raw, where, None, required=('name', 'speed', 'heading', 'depth', 'end'))
     name = _name(raw['name'], where, 'name')
+    if name in index_of:
+        raise where.error('name', f'duplicate leg name (same as leg {index_of[name] + 1})')
     resolved = {}
     for field, parse in _SETPOINT_PARSERS:
         value = raw[field]
@@ -455,7 +457,7 @@ class MissionState:
     state is one of STATE_NAMES; leg_index is 0-based; time_in_leg and mission_time in
     s (mission_time since start()); setpoints are the current leg's, holds resolved.
     After 'completed', 'aborted' or 'failed' the state no longer changes: the times are
-    those of the end, and the setpoints are the last leg's (hold them).
+    those of the end, and the setpoints those of the leg it ended in (keep holding them).
     """
 
     state: str

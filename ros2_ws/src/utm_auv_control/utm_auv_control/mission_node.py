@@ -5,7 +5,8 @@ validate stops the node with one error naming the file, the leg and the field, a
 nothing is published.
 
 Subscribes sensors/pressure (the mission clock: one update per sample, on its stamp),
-sensors/compass and sensors/dvl (latest samples, for 'reached' end conditions).
+sensors/compass and sensors/dvl (paired with the pressure sample by stamp, within
+sync_slop, for 'reached' end conditions), so results do not depend on arrival order.
 Publishes setpoint/speed, setpoint/heading, setpoint/depth (Setpoint, latched) and
 mission/status (MissionStatus, latched), all on every update, stamped with the
 pressure sample's stamp.
@@ -23,6 +24,7 @@ from sensor_msgs.msg import FluidPressure
 from utm_auv_msgs.msg import CompassHeading, DvlVelocity, MissionStatus, Setpoint
 
 from .controller_node import run_node, stamp_ns
+from .input_sync import StampSync
 from .mission import STATE_NAMES, Measurement, MissionRunner, load_mission
 from .qos import SENSOR_QOS, SETPOINT_QOS
 
@@ -35,6 +37,7 @@ PARAMETERS = {
     'water_density': (1025.0, 'kg/m^3, for depth from pressure'),
     'atmospheric_pressure': (101325.0, 'Pa, for depth from pressure'),
     'gravity': (9.81, 'm/s^2, for depth from pressure'),
+    'sync_slop': (0.025, 's, largest stamp difference between paired sensor samples'),
     'topic_namespace': ('', 'prefix for all topics; empty = the node namespace'),
 }
 
@@ -64,34 +67,33 @@ class MissionNode(Node):
                               for name in ('speed', 'heading', 'depth')}
         self.status_pub = self.create_publisher(MissionStatus, prefix + 'mission/status',
                                                 SETPOINT_QOS)
-        self.compass = None
-        self.dvl = None
-        self.create_subscription(FluidPressure, prefix + 'sensors/pressure', self.on_pressure,
-                                 SENSOR_QOS)
-        self.create_subscription(CompassHeading, prefix + 'sensors/compass',
-                                 self.on_compass, SENSOR_QOS)
-        self.create_subscription(DvlVelocity, prefix + 'sensors/dvl', self.on_dvl, SENSOR_QOS)
+        self.sync = StampSync(('compass', 'dvl'),
+                              slop_ns=int(float(g('sync_slop').value) * 1e9))
+        self.create_subscription(FluidPressure, prefix + 'sensors/pressure', lambda m: self.process(
+            self.sync.add_primary(stamp_ns(m), m)), SENSOR_QOS)
+        self.create_subscription(CompassHeading, prefix + 'sensors/compass', lambda m: self.process(
+            self.sync.add_secondary('compass', stamp_ns(m), m)), SENSOR_QOS)
+        self.create_subscription(DvlVelocity, prefix + 'sensors/dvl', lambda m: self.process(
+            self.sync.add_secondary('dvl', stamp_ns(m), m)), SENSOR_QOS)
         self.t0_ns = None
         self.published_leg = None
         self.get_logger().info(f"mission '{self.mission.name}' from {path}: "
                                f'{len(self.mission.legs)} legs')
 
-    def on_compass(self, msg):
-        self.compass = msg
+    def measurement(self, sample) -> Measurement:
+        dvl, compass = sample.secondary['dvl'], sample.secondary['compass']
+        p = sample.primary.fluid_pressure
+        return Measurement(
+            speed=dvl.velocity.x if dvl is not None and dvl.bottom_lock else None,
+            heading=compass.heading if compass is not None else None,
+            depth=(p - self.p_atm) / self.rho_g if math.isfinite(p) else None)
 
-    def on_dvl(self, msg):
-        self.dvl = msg
+    def process(self, samples):
+        for sample in samples:
+            self.on_sample(sample)
 
-    def measurement(self, t_ns: int, pressure_pa: float) -> Measurement:
-        def latest(msg):
-            return msg is not None and stamp_ns(msg) <= t_ns
-        speed = (self.dvl.velocity.x if latest(self.dvl) and self.dvl.bottom_lock else None)
-        heading = self.compass.heading if latest(self.compass) else None
-        depth = (pressure_pa - self.p_atm) / self.rho_g if math.isfinite(pressure_pa) else None
-        return Measurement(speed=speed, heading=heading, depth=depth)
-
-    def on_pressure(self, msg: FluidPressure):
-        t_ns = stamp_ns(msg)
+    def on_sample(self, sample):
+        t_ns = sample.stamp_ns
         if self.t0_ns is None:
             if t_ns < self.start_ns:
                 return
@@ -102,8 +104,7 @@ class MissionNode(Node):
             self.t0_ns = t_ns
             state = self.runner.start(0.0)
         else:
-            state = self.runner.update((t_ns - self.t0_ns) / 1e9,
-                                       self.measurement(t_ns, msg.fluid_pressure))
+            state = self.runner.update((t_ns - self.t0_ns) / 1e9, self.measurement(sample))
         if state.leg_index != self.published_leg:
             self.log_leg(state)
         self.publish_setpoints(state, t_ns)

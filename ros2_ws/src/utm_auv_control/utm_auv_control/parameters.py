@@ -7,7 +7,8 @@
   nodes call it from their on-set-parameters callback, the controllers on every change.
 * ``ControlOutput`` is what every ``update`` returns.
 * ``Controller`` is the base of the three loops: validated parameters, the time step
-  taken from the input stamps, the check that inputs are finite.
+  taken from the input stamps; ``require_finite`` checks the inputs, ``clamp`` and
+  ``integrate_with_clamping`` are the saturation and anti-windup they all use.
 
 No rclpy here: the controllers are plain Python and tested without ROS.
 """
@@ -40,6 +41,9 @@ class ParamSpec:
         reason = _check(self, self.default)
         if reason is not None:
             raise ValueError(f'invalid default: {reason}')
+        if self.type is float:
+            # A ROS parameter declared with an int default would be an INTEGER one.
+            object.__setattr__(self, 'default', float(self.default))
 
 
 def validate(specs: Mapping[str, ParamSpec], name: str, value) -> str | None:
@@ -80,11 +84,11 @@ class ControlOutput:
     """The result of one controller update, in the loop's SI units.
 
     ``output`` is the saturated actuator command, ``output_unsaturated`` the value
-    before clipping; ``saturated`` is True exactly when they differ. ``error`` is the
-    loop's error as used by the controller (setpoint - measurement, wrapped for
-    heading). ``integral`` is the integrator state (error unit times seconds).
-    ``inner_setpoint`` is the commanded pitch (rad) of the depth cascade, NaN for the
-    other loops.
+    before clipping; ``saturated`` is True when the output is at its limit
+    (``|output_unsaturated| >= limit``). ``error`` is the loop's error as the
+    controller uses it (setpoint - measurement, wrapped for heading). ``integral`` is
+    the integrator state (error unit times seconds). ``inner_setpoint`` is the
+    commanded pitch (rad) of the depth cascade, NaN for the other loops.
     """
 
     setpoint: float
@@ -104,21 +108,26 @@ def clamp(value: float, limit: float) -> float:
 
 def integrate_with_clamping(integral: float, error: float, dt: float, ki: float,
                             unintegrated: float, limit: float) -> float:
-    """Anti-windup by clamping (conditional integration) for ``out = unintegrated + ki * I``.
+    """Anti-windup by clamping for ``out = unintegrated + ki * I``; returns the new I.
 
-    The candidate ``I + error * dt`` is accepted unless it leaves ``out`` beyond
-    +-``limit`` *and* further out than the current integral does: the integrator never
-    winds into saturation, but always may unwind out of it. With ``ki == 0`` the
-    integral is held (it would otherwise grow unseen and jump in when ki is raised).
-    Returns the new integral.
+    The integral takes the step ``error * dt`` unless that would carry ``out`` beyond
+    +-``limit`` (further out than it is now): then it stops where ``out`` meets the
+    limit, or stays put if ``out`` is already beyond it (the non-integral terms alone
+    saturate). So the integrator never winds into saturation, and it may always unwind
+    out of it: the output leaves the limit as soon as the error changes sign. With
+    ``ki == 0`` the integral is held (it would otherwise grow unseen and jump in when
+    ki is raised).
     """
     if ki == 0.0:
         return integral
     candidate = integral + error * dt
+    out_now = unintegrated + ki * integral
     out_candidate = unintegrated + ki * candidate
-    if abs(out_candidate) > limit and abs(out_candidate) > abs(unintegrated + ki * integral):
+    if abs(out_candidate) <= limit or abs(out_candidate) <= abs(out_now):
+        return candidate
+    if abs(out_now) >= limit:
         return integral
-    return candidate
+    return (math.copysign(limit, out_candidate) - unintegrated) / ki
 
 
 class Controller:
@@ -147,7 +156,7 @@ class Controller:
         return dict(self._params)
 
     def set_parameter(self, name: str, value) -> None:
-        """Change one parameter; it takes effect at the next ``update``. Raises
+        """Change one parameter; the next ``update`` uses it. Raises
         ValueError with the reason from ``validate`` when the value is refused."""
         reason = validate(self.PARAMETERS, name, value)
         if reason is not None:
@@ -185,7 +194,7 @@ def common_parameters(control_period: float, max_dt: float) -> dict[str, ParamSp
     return {
         'control_period': ParamSpec(
             'control_period', control_period, 0.001, 10.0, 's',
-            'period of the node timer that calls update'),
+            'time between updates (the node decimates its input samples to it)'),
         'max_dt': ParamSpec(
             'max_dt', max_dt, 0.001, 60.0, 's',
             'longest gap between input stamps still integrated; longer gaps (stale '

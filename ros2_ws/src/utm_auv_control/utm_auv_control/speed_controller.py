@@ -21,10 +21,10 @@ from utm_auv_control.parameters import (
 
 PARAMETERS: dict[str, ParamSpec] = {
     'kp': ParamSpec(
-        'kp', 400.0, 0.0, 1.0e4, '(rad/s)/(m/s)',
+        'kp', 500.0, 0.0, 1.0e4, '(rad/s)/(m/s)',
         'proportional gain: shaft speed per surge speed error'),
     'ki': ParamSpec(
-        'ki', 40.0, 0.0, 1.0e4, '(rad/s)/m',
+        'ki', 20.0, 0.0, 1.0e4, '(rad/s)/m',
         'integral gain: shaft speed per integrated surge speed error'),
     'feedforward': ParamSpec(
         'feedforward', True, unit='', description='add n_ff = u_setpoint / '
@@ -66,5 +66,5 @@ class SpeedController(Controller):
         return ControlOutput(
             setpoint=setpoint_speed, measurement=measured_speed, error=error,
             output=output, output_unsaturated=unsaturated,
-            saturated=output != unsaturated, integral=self._integral,
+            saturated=abs(unsaturated) >= limit, integral=self._integral,
             inner_setpoint=math.nan)

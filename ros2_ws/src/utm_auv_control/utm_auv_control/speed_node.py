@@ -22,18 +22,21 @@ class SpeedNode(ControllerNode):
         self.setup('setpoint/speed', ())
         self.cmd_pub = self.create_publisher(PropellerCommand, self.topic('cmd/propeller'),
                                              COMMAND_QOS)
-        self.sensor_subscription(DvlVelocity, 'sensors/dvl', self.on_dvl)
+        self.sensor_subscription(DvlVelocity, 'sensors/dvl',
+                                 lambda m: self.process(self.sync.add_primary(stamp_ns(m), m)))
 
-    def on_dvl(self, msg: DvlVelocity):
-        if not msg.bottom_lock:
-            self.get_logger().warning('DVL has no bottom lock: speed loop not updated',
-                                      throttle_duration_sec=5.0)
-            return
-        t = stamp_ns(msg)
-        out = self.run_update(t, lambda sp: self.controller.update(t * 1e-9, sp, msg.velocity.x))
-        if out is not None:
-            cmd = PropellerCommand(angular_velocity=out.output)
-            cmd.header.stamp = msg.header.stamp
+    def process(self, samples):
+        for s in samples:
+            dvl = s.primary
+            if not dvl.bottom_lock:
+                value = self.skip(s, 'DVL without bottom lock')
+            else:
+                value = self.run_update(s, lambda sp: self.controller.update(
+                    s.stamp_ns * 1e-9, sp, dvl.velocity.x))
+            if value is None:
+                continue
+            cmd = PropellerCommand(angular_velocity=value)
+            cmd.header.stamp = dvl.header.stamp
             self.cmd_pub.publish(cmd)
 
 

@@ -13,17 +13,21 @@ Publishes:
 Time: the model advances in fixed steps of 1/integration_rate_hz on an integer
 nanosecond time base. time_mode 'realtime' paces the steps with the wall clock and
 stamps with wall time; 'sim' publishes /clock starting at 0 and runs
-real_time_factor times faster than the wall clock (other nodes use use_sim_time).
+real_time_factor times faster than the wall clock (other nodes use use_sim_time);
+'lockstep' publishes /clock at every sensor instant and integrates past an instant only
+when every command due then (lockstep_commands) has arrived stamped with that instant,
+as fast as the graph computes (see lockstep.py).
 """
 
 from __future__ import annotations
 
 import math
+import os
 import sys
 import time
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rcl_interfaces.msg import ParameterDescriptor
 from rosgraph_msgs.msg import Clock
@@ -34,6 +38,7 @@ from utm_auv_msgs.msg import (CompassHeading, DvlVelocity, FinAngles, FinCommand
                               Inclinometer, PropellerCommand, PropellerSpeed)
 
 from . import frames, sensors
+from .lockstep import CommandBarrier, parse_channels
 from .plant import InitialConditions, Plant
 from .qos import COMMAND_QOS, SENSOR_QOS, CLOCK_QOS
 from .vehicle_model import DEFAULT_VEHICLE_FILE, NpsAuv2Model, VehicleFileError, load_vehicle
@@ -46,7 +51,13 @@ PARAMETERS = {
     'vehicle_file': ('', 'vehicle YAML; empty = the package default (NPS AUV II)'),
     'mss_head_signs': (False, 'reproduce the two sign regressions of the newest MSS file'),
     'integration_rate_hz': (100.0, 'model integration rate (RK4 step = 1/rate), Hz'),
-    'time_mode': ('realtime', "'realtime' (wall clock) or 'sim' (publish /clock)"),
+    'time_mode': ('realtime', "'realtime' (wall clock), 'sim' (publish /clock, run "
+                              "real_time_factor x wall clock) or 'lockstep'"),
+    'lockstep_commands': (['propeller=10.0', 'rudder=10.0', 'stern_plane=10.0'],
+                          "lockstep: commands due, 'channel=rate_hz' (the controllers' "
+                          'trigger rates)'),
+    'lockstep_timeout': (5.0, 'lockstep: wall seconds to wait for a due command before '
+                              'reporting an error and going on with the last command'),
     'real_time_factor': (10.0, "sim time per wall time in time_mode 'sim'"),
     'wait_for_subscribers': (['all=0'], "do not start the clock until each topic has this many "
                                       "subscribers: 'sensors/compass=2', 'all=1' = every topic"),
@@ -65,7 +76,7 @@ PARAMETERS = {
                                   'holds initial_speed'),
     'water_density': (1025.0, 'water density for the pressure sensor, kg/m^3'),
     'atmospheric_pressure': (101325.0, 'atmospheric pressure at the surface, Pa'),
-    'sea_floor_depth': (100.0, 'depth of the flat sea floor, m'),
+    'sea_floor_depth': (60.0, 'depth of the flat sea floor, m'),
     'dvl_min_altitude': (0.5, 'DVL minimum bottom-track altitude, m'),
     'dvl_max_altitude': (90.0, 'DVL maximum bottom-track altitude, m'),
     'magnetic_declination': (0.0, 'magnetic declination, rad, east positive'),
@@ -100,9 +111,10 @@ class PlantNode(Node):
                 description=description, read_only=True))
         g = self.get_parameter
         mode = g('time_mode').value
-        if mode not in ('realtime', 'sim'):
-            raise ValueError(f"time_mode must be 'realtime' or 'sim', got {mode!r}")
-        self.sim_mode = mode == 'sim'
+        if mode not in ('realtime', 'sim', 'lockstep'):
+            raise ValueError(f"time_mode must be 'realtime', 'sim' or 'lockstep', got {mode!r}")
+        self.lockstep = mode == 'lockstep'
+        self.sim_mode = mode in ('sim', 'lockstep')
         self.factor = float(g('real_time_factor').value) if self.sim_mode else 1.0
         if not (math.isfinite(self.factor) and 0.0 < self.factor <= 1000.0):
             raise ValueError(f'real_time_factor must be in (0, 1000], got {self.factor}')
@@ -158,16 +170,24 @@ class PlantNode(Node):
         }
         self.clock_pub = pub(Clock, '/clock', CLOCK_QOS) if self.sim_mode else None
         self.create_subscription(PropellerCommand, prefix + 'cmd/propeller',
-                                 lambda m: self._on_command('propeller', m.angular_velocity),
+                                 lambda m: self._on_command('propeller', m),
                                  COMMAND_QOS)
         for channel in ('rudder', 'stern_plane', 'bow_planes'):
             self.create_subscription(FinCommand, prefix + 'cmd/' + channel,
-                                     lambda m, c=channel: self._on_command(c, m.angle),
+                                     lambda m, c=channel: self._on_command(c, m),
                                      COMMAND_QOS)
 
+        self.barrier = None
+        if self.lockstep:
+            self.barrier = CommandBarrier(parse_channels(g('lockstep_commands').value, rate))
+            unknown = set(self.barrier.divisors) - set(self.plant.command)
+            if unknown:
+                raise ValueError(f'lockstep_commands names unknown channels {sorted(unknown)}')
+            self.lockstep_timeout = float(g('lockstep_timeout').value)
+            self.wait_started = None
         self.wall_start = None
         self.stamp_base_ns = 0
-        tick = max(self.plant.dt / self.factor, 0.002)
+        tick = 0.05 if self.lockstep else max(self.plant.dt / self.factor, 0.002)
         self.timer = self.create_timer(tick, self._on_tick)
         self.done = False
         self.get_logger().info(
@@ -184,10 +204,60 @@ class PlantNode(Node):
         return True
 
     # ------------------------------------------------------------ commands
-    def _on_command(self, channel: str, value: float):
+    def _on_command(self, channel: str, msg):
+        value = msg.angular_velocity if channel == 'propeller' else msg.angle
+        if self.barrier is not None and channel in self.barrier.divisors:
+            t_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            if not self.barrier.offer(channel, t_ns, value):
+                self.get_logger().warning(
+                    f'{channel} command stamped {t_ns * 1e-9:.3f} s is older than the '
+                    f'instant being computed ({self.barrier.waiting_for_ns * 1e-9:.3f} s): '
+                    'ignored', throttle_duration_sec=1.0)
+            elif self.wall_start is not None:
+                self._advance_lockstep()
+            return
+        self._apply(channel, value)
+
+    def _apply(self, channel: str, value: float):
         result = self.plant.set_command(channel, value)
         if not result.accepted or result.clipped:
             self.get_logger().warning(result.reason, throttle_duration_sec=1.0)
+
+    # ------------------------------------------------------------ lockstep
+    def _advance_lockstep(self):
+        """Integrate as far as the commands received allow."""
+        b = self.barrier
+        while not self.done:
+            due = b.due(self.plant.step_index)
+            t_ns = self.plant.time_ns
+            if due:
+                if b.missing(due, t_ns):
+                    if b.waiting_for_ns != t_ns:
+                        b.waiting_for_ns = t_ns
+                        self.wait_started = time.monotonic()
+                    return
+                for channel, value in b.take(due, t_ns).items():
+                    self._apply(channel, value)
+            self._step_and_publish()
+
+    def _check_lockstep_timeout(self):
+        b = self.barrier
+        if b.waiting_for_ns is None or self.done:
+            return
+        if time.monotonic() - self.wait_started < self.lockstep_timeout:
+            return
+        due = b.due(self.plant.step_index)
+        missing = b.missing(due, b.waiting_for_ns)
+        for c in missing:
+            b.timeouts[c] += 1
+        self.get_logger().error(
+            f'lockstep: no {", ".join(missing)} command stamped '
+            f'{b.waiting_for_ns * 1e-9:.3f} s within {self.lockstep_timeout:g} s: going on '
+            f'with the last command (timeouts so far: {b.timeouts})')
+        for channel, value in b.take(due, b.waiting_for_ns).items():
+            self._apply(channel, value)
+        self._step_and_publish()
+        self._advance_lockstep()
 
     # ---------------------------------------------------------------- time
     def _on_tick(self):
@@ -198,27 +268,41 @@ class PlantNode(Node):
             self.wall_start = now
             self.stamp_base_ns = 0 if self.sim_mode else self.get_clock().now().nanoseconds
             self._publish_due()
+            if self.lockstep:
+                self._advance_lockstep()
+        if self.lockstep:
+            self._check_lockstep_timeout()
+            return
         target = int((now - self.wall_start) * self.factor / self.plant.dt)
         # Catch up after a stall, but never more than 1 s of simulated time per tick.
         target = min(target, self.plant.step_index + int(1.0 / self.plant.dt))
         while self.plant.step_index < target and not self.done:
-            self.plant.step()
-            self._publish_due()
-            if self.duration_ns and self.plant.time_ns >= self.duration_ns:
-                self.done = True
-                self.get_logger().info(
-                    f'duration {self.duration_ns * 1e-9:g} s reached; '
-                    f'clipped commands {self.plant.clipped_count}, '
-                    f'rejected {self.plant.rejected_count}')
+            self._step_and_publish()
+
+    def _step_and_publish(self):
+        self.plant.step()
+        self._publish_due()
+        if self.duration_ns and self.plant.time_ns >= self.duration_ns:
+            self.done = True
+            wall = time.monotonic() - self.wall_start
+            sim = self.plant.time_ns * 1e-9
+            summary = (f'duration {sim:g} s reached in {wall:.2f} s wall ({sim / wall:.1f}x); '
+                       f'clipped commands {self.plant.clipped_count}, '
+                       f'rejected {self.plant.rejected_count}')
+            if self.barrier is not None:
+                summary += (f'; lockstep timeouts {self.barrier.timeouts}, '
+                            f'stale commands {self.barrier.stale}')
+            self.get_logger().info(summary)
 
     def _publish_due(self):
         t_ns = self.stamp_base_ns + self.plant.time_ns
         st = stamp(t_ns)
-        if self.clock_pub is not None:
+        due = self.schedule.due(self.plant.step_index)
+        if self.clock_pub is not None and (due or not self.lockstep):
             self.clock_pub.publish(Clock(clock=st))
         x = self.plant.state
         cfg = self.sensor_cfg
-        for name in self.schedule.due(self.plant.step_index):
+        for name in due:
             if name == 'compass':
                 m = CompassHeading(heading=sensors.compass(x, cfg), heading_variance=0.0,
                                    magnetic=True)
@@ -293,8 +377,18 @@ def main(args=None):
     code = 0
     try:
         node = PlantNode()
+        # One persistent executor that serves every ready callback in turn (rclpy.spin_once
+        # on a fresh executor each call would serve the always-ready timer first every
+        # time and starve the command subscriptions). The EventsExecutor has several times
+        # less overhead per message; in this rclpy only its spin_once works.
+        if os.environ.get('UTM_AUV_EXECUTOR', 'events') == 'single':
+            executor = SingleThreadedExecutor()
+        else:
+            from rclpy.experimental import EventsExecutor
+            executor = EventsExecutor()
+        executor.add_node(node)
         while rclpy.ok() and not node.done:
-            rclpy.spin_once(node, timeout_sec=0.1)
+            executor.spin_once(timeout_sec=0.1)
         if node.done:
             node.flush()
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -30,7 +30,7 @@ class SensorConfig:
     dvl_offset: tuple = (0.0, 0.0, 0.0)        # m, FRD, DVL transducer from the origin
     dvl_min_altitude: float = 0.5          # m: closer than this the DVL loses lock
     dvl_max_altitude: float = 90.0         # m: bottom-track range (600 kHz class)
-    sea_floor_depth: float = 100.0         # m, flat sea floor (NED z of the bottom)
+    sea_floor_depth: float = 60.0          # m, flat sea floor (NED z of the bottom)
     magnetic_declination: float = 0.0      # rad, east positive: magnetic = true - declination
 
     def __post_init__(self):

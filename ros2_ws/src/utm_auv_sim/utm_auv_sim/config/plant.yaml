@@ -24,7 +24,7 @@
     initial_shaft_speed: -1.0                   # initial propeller speed, rad/s; < 0 = the speed that holds initial_speed
     water_density: 1025.0                       # water density for the pressure sensor, kg/m^3
     atmospheric_pressure: 101325.0              # atmospheric pressure at the surface, Pa
-    sea_floor_depth: 100.0                      # depth of the flat sea floor, m
+    sea_floor_depth: 60.0                       # depth of the flat sea floor, m
     dvl_min_altitude: 0.5                       # DVL minimum bottom-track altitude, m
     dvl_max_altitude: 90.0                      # DVL maximum bottom-track altitude, m
     magnetic_declination: 0.0                   # magnetic declination, rad, east positive

@@ -158,6 +158,9 @@ def parse_args(argv):
     ap.add_argument('--domain-id', type=int, help='ROS_DOMAIN_ID (default: the environment\'s)')
     ap.add_argument('--progress-every', type=float, default=10.0,
                     help='print a progress line every N seconds of mission time')
+    ap.add_argument('--start-timeout', type=float, default=60.0,
+                    help='give up when the mission has not started this many wall seconds '
+                         'after the plant was started')
     ap.add_argument('--plant-arg', action='append', default=[], metavar='NAME:=VALUE',
                     help='extra plant parameter (repeatable)')
     ap.add_argument('--controller-arg', action='append', default=[], metavar='NODE:NAME:=VALUE',
@@ -232,6 +235,7 @@ def main(argv=None) -> int:
             plant_params += ['-p', p]
         graph.start('plant', 'plant.py', *ros, *plant_params)
         next_progress = 0.0
+        t_plant_start = time.monotonic()
         while not interrupted:
             monitor.spin(0.2)
             dead = {n: c for n, c in graph.exited().items() if n != 'plant' or c != 0}
@@ -242,6 +246,12 @@ def main(argv=None) -> int:
                 finished = 'error'
                 break
             s = monitor.status
+            if s is None and time.monotonic() - t_plant_start > args.start_timeout:
+                print(f'run_mission: no mission status {args.start_timeout:g} s after starting '
+                      'the plant; last plant log lines:\n' + graph.tail('plant'),
+                      file=sys.stderr)
+                finished = 'error'
+                break
             if s is not None and s.mission_time >= next_progress:
                 print(monitor.progress_line(), flush=True)
                 next_progress = s.mission_time + args.progress_every

@@ -177,6 +177,9 @@ class PlantNode(Node):
                                      lambda m, c=channel: self._on_command(c, m),
                                      COMMAND_QOS)
 
+        self.max_lag = 0.0
+        self.last_warning = {}
+        self.lag_warning = 0.5     # s of sim time: five control periods at 10 Hz
         self.barrier = None
         if self.lockstep:
             self.barrier = CommandBarrier(parse_channels(g('lockstep_commands').value, rate))
@@ -216,12 +219,31 @@ class PlantNode(Node):
             elif self.wall_start is not None:
                 self._advance_lockstep()
             return
+        self._check_lag(channel, msg)
         self._apply(channel, value)
+
+    def _check_lag(self, channel: str, msg):
+        """Free-running modes: warn when commands arrive computed from old samples (the
+        graph does not keep up with the clock: lower real_time_factor or use lockstep)."""
+        t_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        if t_ns == 0 or self.wall_start is None:
+            return
+        lag = (self.stamp_base_ns + self.plant.time_ns - t_ns) * 1e-9
+        self.max_lag = max(self.max_lag, lag)
+        if lag > self.lag_warning:
+            self.get_logger().warning(
+                f'{channel} command computed from samples {lag:.2f} s old: the graph is '
+                'falling behind the clock (lower real_time_factor, or use lockstep)',
+                throttle_duration_sec=5.0)
 
     def _apply(self, channel: str, value: float):
         result = self.plant.set_command(channel, value)
         if not result.accepted or result.clipped:
-            self.get_logger().warning(result.reason, throttle_duration_sec=1.0)
+            # At most one warning per channel and second (counts are in the summary).
+            now = time.monotonic()
+            if now - self.last_warning.get(channel, -math.inf) >= 1.0:
+                self.last_warning[channel] = now
+                self.get_logger().warning(result.reason)
 
     # ------------------------------------------------------------ lockstep
     def _advance_lockstep(self):
@@ -267,6 +289,7 @@ class PlantNode(Node):
                 return
             self.wall_start = now
             self.stamp_base_ns = 0 if self.sim_mode else self.get_clock().now().nanoseconds
+            self.get_logger().info('subscribers ready: clock started')
             self._publish_due()
             if self.lockstep:
                 self._advance_lockstep()
@@ -284,15 +307,23 @@ class PlantNode(Node):
         self._publish_due()
         if self.duration_ns and self.plant.time_ns >= self.duration_ns:
             self.done = True
-            wall = time.monotonic() - self.wall_start
-            sim = self.plant.time_ns * 1e-9
-            summary = (f'duration {sim:g} s reached in {wall:.2f} s wall ({sim / wall:.1f}x); '
-                       f'clipped commands {self.plant.clipped_count}, '
-                       f'rejected {self.plant.rejected_count}')
-            if self.barrier is not None:
-                summary += (f'; lockstep timeouts {self.barrier.timeouts}, '
-                            f'stale commands {self.barrier.stale}')
-            self.get_logger().info(summary)
+            self.get_logger().info('duration reached: ' + self.summary())
+
+    def summary(self) -> str:
+        """The run summary: simulated and wall time, clipped/rejected commands, lockstep
+        timeouts or the largest command lag."""
+        sim = self.plant.time_ns * 1e-9
+        wall = time.monotonic() - self.wall_start if self.wall_start is not None else 0.0
+        text = (f'{sim:g} s simulated in {wall:.2f} s wall'
+                + (f' ({sim / wall:.1f}x)' if wall > 0 else '')
+                + f'; clipped commands {self.plant.clipped_count}, '
+                f'rejected {self.plant.rejected_count}')
+        if self.barrier is not None:
+            text += (f'; lockstep timeouts {self.barrier.timeouts}, '
+                     f'stale commands {self.barrier.stale}')
+        else:
+            text += f'; largest command lag {self.max_lag:.3f} s'
+        return text
 
     def _publish_due(self):
         t_ns = self.stamp_base_ns + self.plant.time_ns
@@ -398,6 +429,8 @@ def main(args=None):
         code = 2
     finally:
         if node is not None:
+            if not node.done:
+                print(f'plant: stopped: {node.summary()}', flush=True)
             node.destroy_node()
         rclpy.try_shutdown()
     return code

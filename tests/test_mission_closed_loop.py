@@ -1,0 +1,97 @@
+"""The paper's mission flown by the real node graph (run_mission.py: plant, three
+controllers, mission node and recorder as separate processes, lockstep sim time), with
+the manoeuvres' numbers asserted from the recorded bag."""
+import math
+import os
+import signal
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import mission_report
+from ros_helpers import SCRIPTS, fresh_domain_id, ros_env
+
+DEG = math.pi / 180
+
+
+@pytest.fixture(scope='module')
+def flown(tmp_path_factory):
+    out = tmp_path_factory.mktemp('paper')
+    domain = fresh_domain_id()
+    proc = subprocess.Popen([sys.executable, str(SCRIPTS / 'run_mission.py'), '--output',
+                             str(out), '--domain-id', str(domain), '--progress-every', '50'],
+                            env=ros_env(domain), stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    try:
+        stdout, _ = proc.communicate(timeout=400)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == 0, stdout
+    return out, stdout, mission_report.read_bag(out / 'bag')
+
+
+def window(series, t0, t1):
+    sel = (series.t >= t0) & (series.t <= t1) & np.isfinite(series.y)
+    return series.y[sel]
+
+
+def test_run_prints_progress_metrics_and_figures(flown):
+    out, stdout, _ = flown
+    assert 'leg 2/3 heading_change' in stdout and 'mission completed' in stdout
+    for name in ('speed', 'heading', 'depth'):
+        png = out / 'figures' / f'{name}.png'
+        assert f'figure: {png}' in stdout
+        assert png.stat().st_size > 20_000          # a real plot, not an empty canvas
+    assert stdout.count('step ') >= 3              # one metrics line per manoeuvre
+
+
+def test_every_stream_is_complete(flown):
+    _, _, data = flown
+    counts = data['raw_counts']
+    # 350 s at 10 Hz, t = 0 included: not one sample lost.
+    for topic in ('sensors/compass', 'sensors/pressure', 'sensors/dvl', 'cmd/rudder',
+                  'cmd/stern_plane', 'cmd/propeller'):
+        assert counts[f'/auv/{topic}'] >= 3501, topic
+
+
+def test_speed_step(flown):
+    _, _, data = flown
+    m, _ = mission_report.manoeuvre_metrics(data)['speed@0s']
+    assert m.initial == pytest.approx(1.0, abs=1e-3) and m.setpoint == pytest.approx(1.5)
+    assert m.rise_time is not None and m.rise_time < 30.0
+    # Settled: within 2 % of 1.5 m/s for the rest of the speed leg and the heading leg,
+    # and at the end of the mission.
+    assert np.all(np.abs(window(data['speed'], 35.0, 150.0) - 1.5) < 0.02 * 1.5)
+    assert np.all(np.abs(window(data['speed'], 330.0, 350.0) - 1.5) < 0.02 * 1.5)
+
+
+def test_heading_change(flown):
+    _, _, data = flown
+    m, unit = mission_report.manoeuvre_metrics(data)['heading@50s']
+    assert unit == 'deg' and m.setpoint == pytest.approx(10.0)
+    assert m.overshoot_percent < 15.0
+    assert m.settling_time is not None and m.settling_time < 60.0   # within +-0.5 deg
+    err = window(data['heading'], 110.0, 350.0) / DEG - 10.0
+    assert np.all(np.abs(err) < 0.5)
+
+
+def test_depth_change(flown):
+    _, _, data = flown
+    m, unit = mission_report.manoeuvre_metrics(data)['depth@150s']
+    assert m.initial == pytest.approx(10.0) and m.setpoint == pytest.approx(30.0)
+    assert m.overshoot < 1.0
+    assert m.settling_time is not None and m.settling_time < 150.0  # within +-0.25 m
+    assert np.all(np.abs(window(data['depth'], 300.0, 350.0) - 30.0) < 0.25)
+
+
+def test_fins_and_pitch_within_limits(flown):
+    _, _, data = flown
+    for key in ('rudder', 'stern_plane', 'rudder_cmd', 'stern_plane_cmd'):
+        assert np.max(np.abs(data[key].y)) <= 20 * DEG + 1e-9, key
+    assert np.max(np.abs(data['stern_plane'].y)) > 10 * DEG   # the dive used the planes
+    # Depth loop pitch limit (15 deg) plus a small margin.
+    assert np.max(np.abs(data['pitch'].y)) < 17 * DEG

@@ -25,6 +25,7 @@ import _auv_env
 _auv_env.ensure()
 
 import rclpy  # noqa: E402
+from rclpy.clock import Clock, ClockType  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from rosbags.interfaces import Qos  # noqa: E402
@@ -84,7 +85,9 @@ class BagRecorder(Node):
         self.connections = {}
         self.subs = []
         self.count = 0
-        self.create_timer(0.2, self.discover)
+        # Discovery runs on the wall clock: with --use-sim-time the node clock stands
+        # still until /clock arrives, and the plant may wait for this recorder.
+        self.create_timer(0.2, self.discover, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.discover()
 
     def wanted(self, topic):

@@ -224,12 +224,28 @@ def main(argv=None) -> int:
             graph.start(loop, f'{loop}_controller.py', *ros, *ctl_arg, *extra.get(loop, []))
         graph.start('mission', 'mission.py', *ros, *sim_arg,
                     '-p', f'mission_file:={args.mission.resolve()}')
+        if not args.no_bag:
+            # The recorder subscribes to each topic once its publisher exists: wait for it
+            # on everything the controllers and the mission publish before the clock starts.
+            need = {f'cmd/{c}': 1 for c in ('propeller', 'rudder', 'stern_plane')}
+            need.update({f'setpoint/{lp}': 2 for lp in ('speed', 'heading', 'depth')})
+            need.update({f'control/{lp}/state': 2 for lp in ('speed', 'heading', 'depth')})
+            need['mission/status'] = 2
+            deadline = time.monotonic() + args.start_timeout
+            while not interrupted and any(monitor.subscribers(t) < n for t, n in need.items()):
+                monitor.spin(0.1)
+                if time.monotonic() > deadline or graph.exited():
+                    missing = [t for t, n in need.items() if monitor.subscribers(t) < n]
+                    print(f'run_mission: the recorder did not subscribe to {missing}; '
+                          f'exited: {graph.exited()}', file=sys.stderr)
+                    finished = 'error'
+                    interrupted = True
         wait_for = [f'{topic}={len(users) + (0 if args.no_bag else 1)}'
                     for topic, users in CONSUMERS.items()]
         time_mode = 'lockstep' if lockstep else 'sim' if sim else 'realtime'
         plant_params = ['-p', f'time_mode:={time_mode}',
                         '-p', f'real_time_factor:={factor}',
-                        '-p', f'duration:={max_duration + 5.0}',
+                        '-p', f'duration:={max_duration if lockstep else max_duration + 5.0}',
                         '-p', f"wait_for_subscribers:=[{','.join(wait_for)}]"]
         for p in args.plant_arg:
             plant_params += ['-p', p]
@@ -255,15 +271,21 @@ def main(argv=None) -> int:
             if s is not None and s.mission_time >= next_progress:
                 print(monitor.progress_line(), flush=True)
                 next_progress = s.mission_time + args.progress_every
-            if s is not None and s.state_name in ('completed', 'failed', 'aborted'):
+            final = s is not None and s.state_name in ('completed', 'failed', 'aborted')
+            # Lockstep: the plant stops by itself at the mission's end (a deterministic
+            # instant), after the commands of that instant; free-running: stop now.
+            if final and (not lockstep or 'plant' in graph.exited()):
                 print(monitor.progress_line(), flush=True)
                 finished = s.state_name
                 if s.message:
                     print(f'run_mission: {s.message}')
+                monitor.spin(1.0)        # let the recorder drain
                 break
-            if 'plant' in graph.exited():
-                finished = 'plant stopped'
-                break
+            if 'plant' in graph.exited() and not final:
+                monitor.spin(1.0)
+                if monitor.status is None or monitor.status.state_name == 'running':
+                    finished = 'plant stopped'
+                    break
     finally:
         wall = time.monotonic() - t_wall0
         # Stop the producers first, then the recorder, so the bag has everything.

@@ -75,7 +75,7 @@ def euler_ned_frd_from_enu_flu(q: tuple) -> tuple:
 
 def wrap_2pi(angle: float) -> float:
     """Angle in [0, 2 pi)."""
-    a = math.fmod(angle, 2 * math.pi)
+    a = math.fmod(angle, 2 * math.pi) + 0.0      # + 0.0: no -0.0
     if a < 0.0:
         a += 2 * math.pi
     return 0.0 if a >= 2 * math.pi else a

@@ -18,7 +18,9 @@ def parse_channels(entries, step_rate_hz: float) -> dict:
     """['rudder=10', 'propeller=5'] -> {'rudder': divisor, ...} in integration steps."""
     out = {}
     for entry in entries:
-        name, sep, rate = str(entry).partition('=')
+        name, sep, rate = (part.strip() for part in str(entry).partition('='))
+        if name in out:
+            raise ValueError(f'lockstep_commands names {name!r} twice')
         try:
             rate_hz = float(rate)
         except ValueError:

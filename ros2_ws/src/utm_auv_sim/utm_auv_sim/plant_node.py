@@ -190,8 +190,9 @@ class PlantNode(Node):
             self.wait_started = None
         self.wall_start = None
         self.stamp_base_ns = 0
-        tick = 0.05 if self.lockstep else max(self.plant.dt / self.factor, 0.002)
-        self.timer = self.create_timer(tick, self._on_tick)
+        # The main loop calls _on_tick every tick_period (wall clock); not a ROS timer,
+        # which the EventsExecutor of this rclpy sometimes never fires.
+        self.tick_period = 0.05 if self.lockstep else max(self.plant.dt / self.factor, 0.002)
         self.done = False
         self.get_logger().info(
             f'plant: {params.name}, {rate:g} Hz RK4, time_mode={mode}'
@@ -253,14 +254,22 @@ class PlantNode(Node):
             due = b.due(self.plant.step_index)
             t_ns = self.plant.time_ns
             if due:
+                if b.waiting_for_ns != t_ns:    # commands stamped before t_ns are stale now
+                    b.waiting_for_ns = t_ns
+                    self.wait_started = time.monotonic()
                 if b.missing(due, t_ns):
-                    if b.waiting_for_ns != t_ns:
-                        b.waiting_for_ns = t_ns
-                        self.wait_started = time.monotonic()
                     return
                 for channel, value in b.take(due, t_ns).items():
                     self._apply(channel, value)
+            if self._duration_reached():
+                return
             self._step_and_publish()
+
+    def _duration_reached(self) -> bool:
+        if self.duration_ns and self.plant.time_ns >= self.duration_ns and not self.done:
+            self.done = True
+            self.get_logger().info('duration reached: ' + self.summary())
+        return self.done
 
     def _check_lockstep_timeout(self):
         b = self.barrier
@@ -278,8 +287,9 @@ class PlantNode(Node):
             f'with the last command (timeouts so far: {b.timeouts})')
         for channel, value in b.take(due, b.waiting_for_ns).items():
             self._apply(channel, value)
-        self._step_and_publish()
-        self._advance_lockstep()
+        if not self._duration_reached():
+            self._step_and_publish()
+            self._advance_lockstep()
 
     # ---------------------------------------------------------------- time
     def _on_tick(self):
@@ -305,9 +315,8 @@ class PlantNode(Node):
     def _step_and_publish(self):
         self.plant.step()
         self._publish_due()
-        if self.duration_ns and self.plant.time_ns >= self.duration_ns:
-            self.done = True
-            self.get_logger().info('duration reached: ' + self.summary())
+        if not self.lockstep:    # lockstep: done once the last instant's commands are in
+            self._duration_reached()
 
     def summary(self) -> str:
         """The run summary: simulated and wall time, clipped/rejected commands, lockstep
@@ -418,8 +427,13 @@ def main(args=None):
             from rclpy.experimental import EventsExecutor
             executor = EventsExecutor()
         executor.add_node(node)
+        next_tick = time.monotonic()
         while rclpy.ok() and not node.done:
-            executor.spin_once(timeout_sec=0.1)
+            now = time.monotonic()
+            if now >= next_tick:
+                node._on_tick()
+                next_tick = max(next_tick + node.tick_period, now)
+            executor.spin_once(timeout_sec=max(0.0, next_tick - time.monotonic()))
         if node.done:
             node.flush()
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -10,8 +10,8 @@ read it.
 Messages are recorded serialized (CDR) exactly as they arrive; the message
 definitions and type hashes are those the publishers announce. The log time of a
 message is its receive time on the recorder's clock (ROS time: the wall clock, or
-/clock with --use-sim-time), as rosbag2 does. The bag is closed cleanly on Ctrl-C
-or SIGTERM.
+/clock with --use-sim-time), as rosbag2 does. On Ctrl-C or SIGTERM the recorder first takes
+every message already queued, then closes the bag cleanly.
 """
 import argparse
 import importlib
@@ -180,6 +180,13 @@ def main(argv=None):
             executor.spin_once(timeout_sec=0.05)
             if t_end is not None and time.monotonic() >= t_end:
                 break
+        # Stopped: take what has already arrived before closing (a recorder that fell
+        # behind a fast lockstep run still has messages queued).
+        idle_since, seen = time.monotonic(), node.count
+        while rclpy.ok() and time.monotonic() - idle_since < 0.5:
+            executor.spin_once(timeout_sec=0.05)
+            if node.count != seen:
+                idle_since, seen = time.monotonic(), node.count
     finally:
         node.close()
         print(f'record_bag: wrote {node.count} messages on {len(node.subs)} topics to {output}',

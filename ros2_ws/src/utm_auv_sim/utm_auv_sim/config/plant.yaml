@@ -7,9 +7,11 @@
     vehicle_file: ""                            # vehicle YAML; empty = the package default (NPS AUV II)
     mss_head_signs: false                       # reproduce the two sign regressions of the newest MSS file
     integration_rate_hz: 100.0                  # model integration rate (RK4 step = 1/rate), Hz
-    time_mode: "realtime"                       # 'realtime' (wall clock) or 'sim' (publish /clock)
+    time_mode: "realtime"                       # 'realtime' (wall clock), 'sim' (publish /clock, run real_time_factor x wall clock) or 'lockstep'
+    lockstep_commands: ["propeller=10.0", "rudder=10.0", "stern_plane=10.0"]  # lockstep: commands due, 'channel=rate_hz' (the controllers' trigger rates)
+    lockstep_timeout: 5.0                       # lockstep: wall seconds to wait for a due command before reporting an error and going on with the last command
     real_time_factor: 10.0                      # sim time per wall time in time_mode 'sim'
-    wait_for_subscribers: ["all=0"]               # do not start the clock until each topic has this many subscribers: 'sensors/compass=2', 'all=1' = every topic
+    wait_for_subscribers: ["all=0"]             # do not start the clock until each topic has this many subscribers: 'sensors/compass=2', 'all=1' = every topic
     duration: 0.0                               # stop after this much simulated time, s (0 = run until stopped)
     compass_rate_hz: 10.0                       # compass output rate, Hz (must divide the integration rate)
     gyro_rate_hz: 10.0                          # rate gyro output rate, Hz

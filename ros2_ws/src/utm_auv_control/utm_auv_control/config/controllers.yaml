@@ -1,0 +1,46 @@
+# Default parameters of the three controller nodes. The values are the defaults the
+# controllers declare (their PARAMETERS tables); tests/test_config_files.py keeps
+# this file in step. Units in the comments; ranges are enforced on every set.
+#   ros2 run utm_auv_control heading_controller --ros-args --params-file <this file>
+#   python3 scripts/heading_controller.py --ros-args --params-file <this file>
+#   ros2 param set /auv/heading_controller kp 1.2        (takes effect at once)
+
+/**/speed_controller:
+  ros__parameters:
+    kp: 500.0                                 # proportional gain: shaft speed per surge speed error (rad/s)/(m/s) [0, 10000]
+    ki: 20.0                                  # integral gain: shaft speed per integrated surge speed error (rad/s)/m [0, 10000]
+    feedforward: true                         # add n_ff = u_setpoint / feedforward_coefficient to the command
+    feedforward_coefficient: 0.012            # straight-run steady-state speed per shaft speed, u = c * n m/rad [0.0001, 1]
+    max_rpm: 1500.0                           # shaft speed command limit (symmetric); the command itself is in rad/s rpm [1, 3000]
+    control_period: 0.2                       # time between updates (the node decimates its input samples to it) s [0.001, 10]
+    max_dt: 1.0                               # longest gap between input stamps still integrated; longer gaps (stale inputs) integrate nothing s [0.001, 60]
+    sync_slop: 0.025                          # largest stamp difference between paired inputs (0 = exact) s [0, 1]
+    lockstep: false                           # pair each sample with the setpoint of the same stamp
+
+/**/heading_controller:
+  ros__parameters:
+    kp: 1.5                                   # proportional gain: rudder per heading error rad/rad [0, 100]
+    ki: 0.02                                  # integral gain: rudder per integrated heading error rad/(rad s) [0, 100]
+    kd: 10.0                                  # yaw-rate damping gain: rudder per gyro yaw rate rad/(rad/s) [0, 1000]
+    integral_band: 0.05235987755982989        # the integrator only runs while |heading error| <= integral_band (pi: always) rad [0, 3.14159]
+    max_rudder: 0.3490658503988659            # rudder command limit (symmetric) rad [0.001, 1.5708]
+    control_period: 0.1                       # time between updates (the node decimates its input samples to it) s [0.001, 10]
+    max_dt: 1.0                               # longest gap between input stamps still integrated; longer gaps (stale inputs) integrate nothing s [0.001, 60]
+    sync_slop: 0.025                          # largest stamp difference between paired inputs (0 = exact) s [0, 1]
+    lockstep: false                           # pair each sample with the setpoint of the same stamp
+
+/**/depth_controller:
+  ros__parameters:
+    kp: 0.12                                  # outer loop proportional gain: pitch command per depth error rad/m [0, 10]
+    ki: 0.002                                 # outer loop integral gain: pitch command per integrated depth error rad/(m s) [0, 10]
+    max_pitch: 0.2617993877991494             # pitch command limit (symmetric) rad [0.001, 0.785398]
+    k_theta: 2.0                              # inner loop gain: stern plane per pitch error rad/rad [0, 100]
+    k_q: 2.0                                  # inner loop damping gain: stern plane per gyro pitch rate rad/(rad/s) [0, 1000]
+    max_stern_plane: 0.3490658503988659       # stern plane command limit (symmetric) rad [0.001, 1.5708]
+    control_period: 0.1                       # time between updates (the node decimates its input samples to it) s [0.001, 10]
+    max_dt: 1.0                               # longest gap between input stamps still integrated; longer gaps (stale inputs) integrate nothing s [0.001, 60]
+    sync_slop: 0.025                          # largest stamp difference between paired inputs (0 = exact) s [0, 1]
+    lockstep: false                           # pair each sample with the setpoint of the same stamp
+    water_density: 1025.0                     # density of the water column above the vehicle kg/m^3 [990, 1050]
+    atmospheric_pressure: 101325.0            # atmospheric pressure at the surface Pa [80000, 110000]
+    gravity: 9.81                             # local gravity m/s^2 [9.7, 9.9]

@@ -1,0 +1,37 @@
+"""The shipped YAML defaults agree with the defaults the nodes declare."""
+import yaml
+
+from ros_helpers import ROOT
+
+
+def test_plant_yaml_matches_declared_defaults():
+    from utm_auv_sim.plant_node import PARAMETERS
+    doc = yaml.safe_load((ROOT / 'ros2_ws/src/utm_auv_sim/utm_auv_sim/config/plant.yaml')
+                         .read_text())
+    params = doc['/**/plant']['ros__parameters']
+    assert set(params) == set(PARAMETERS)
+    for name, (default, _) in PARAMETERS.items():
+        assert params[name] == default, name
+
+
+def test_vehicle_yaml_has_every_coefficient_of_the_model():
+    from utm_auv_sim import vehicle_model as vm
+    doc = yaml.safe_load(vm.DEFAULT_VEHICLE_FILE.read_text())
+    assert sorted(doc['hydrodynamics']) == sorted(vm._HYDRO_NAMES)
+    assert len(vm._HYDRO_NAMES) == 93   # every derivative of the MSS file, Kprop/Nprop/Kdb2 included
+
+
+def test_controller_yaml_matches_declared_defaults():
+    from utm_auv_control import depth_controller, heading_controller, speed_controller
+    from utm_auv_control.controller_node import LOCKSTEP, SYNC_SLOP
+    from utm_auv_control.depth_node import DEPTH_SPECS
+    doc = yaml.safe_load((ROOT / 'ros2_ws/src/utm_auv_control/utm_auv_control/config/'
+                                 'controllers.yaml').read_text())
+    for node, mod, extra in (('speed_controller', speed_controller, ()),
+                             ('heading_controller', heading_controller, ()),
+                             ('depth_controller', depth_controller, DEPTH_SPECS)):
+        params = doc[f'/**/{node}']['ros__parameters']
+        specs = {s.name: s for s in [*mod.PARAMETERS.values(), SYNC_SLOP, LOCKSTEP, *extra]}
+        assert set(params) == set(specs), node
+        for name, spec in specs.items():
+            assert params[name] == spec.default, (node, name)

@@ -14,7 +14,7 @@ import pytest
 from rosbags.highlevel import AnyReader
 
 import mission_report
-from ros_helpers import ProcessGroup, SCRIPTS, fresh_domain_id, ros_env
+from ros_helpers import ProcessGroup, Probe, SCRIPTS, fresh_domain_id, ros_env
 
 MISSION = """\
 name: short
@@ -128,7 +128,10 @@ def test_frozen_controller_and_busy_core_change_nothing(reference):
 
 
 def test_missing_controller_is_reported_not_skipped(tmp_path):
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
     group = ProcessGroup(fresh_domain_id(), tmp_path / 'logs')
+    probe = Probe(group.domain_id)
+    probe.subscribe(DiagnosticArray, '/diagnostics')
     try:
         ros = ['--ros-args', '-p', 'use_sim_time:=true', '-p', 'lockstep:=true']
         group.start('heading', 'heading_controller.py', *ros)
@@ -139,9 +142,16 @@ def test_missing_controller_is_reported_not_skipped(tmp_path):
                     '-p', 'duration:=1.0', '-p', 'lockstep_timeout:=0.2',
                     '-p', 'wait_for_subscribers:=[sensors/compass=2,sensors/pressure=2,'
                           'sensors/gyro=2]')
-        assert group.wait('plant', 60) == 0
+        assert probe.spin_for(60.0, until=lambda: group.procs['plant'].poll() is not None)
+        assert group.wait('plant', 10) == 0
+        probe.spin_for(0.5)
     finally:
         group.stop()
+        probe.close()
+    diags = [s for a in probe.received['/diagnostics'] for s in a.status]
+    errors = [s for s in diags if s.level == DiagnosticStatus.ERROR and s.name == 'plant: lockstep']
+    assert len(errors) == 11 and 'no propeller command stamped 1.000 s' in errors[-1].message
+    assert {kv.key: kv.value for kv in errors[-1].values}['timeouts_propeller'] == '11'
     log = group.log('plant')
     assert 'lockstep: no propeller command stamped 0.000 s within 0.2 s' in log
     # One timeout per 0.1 s instant from 0 to 1.0 s inclusive (the plant waits for the

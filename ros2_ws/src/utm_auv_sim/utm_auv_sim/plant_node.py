@@ -30,6 +30,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rcl_interfaces.msg import ParameterDescriptor
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rosgraph_msgs.msg import Clock
 from builtin_interfaces.msg import Time
 from nav_msgs.msg import Odometry
@@ -169,6 +170,7 @@ class PlantNode(Node):
             'fins': pub(FinAngles, prefix + 'ground_truth/fins', SENSOR_QOS),
         }
         self.clock_pub = pub(Clock, '/clock', CLOCK_QOS) if self.sim_mode else None
+        self.diag_pub = pub(DiagnosticArray, '/diagnostics', SENSOR_QOS)
         self.create_subscription(PropellerCommand, prefix + 'cmd/propeller',
                                  lambda m: self._on_command('propeller', m),
                                  COMMAND_QOS)
@@ -245,6 +247,9 @@ class PlantNode(Node):
             if now - self.last_warning.get(channel, -math.inf) >= 1.0:
                 self.last_warning[channel] = now
                 self.get_logger().warning(result.reason)
+                self.diagnose(DiagnosticStatus.WARN, 'commands', result.reason,
+                              {'clipped_' + channel: self.plant.clipped_count[channel],
+                               'rejected_' + channel: self.plant.rejected_count[channel]})
 
     # ------------------------------------------------------------ lockstep
     def _advance_lockstep(self):
@@ -281,10 +286,12 @@ class PlantNode(Node):
         missing = b.missing(due, b.waiting_for_ns)
         for c in missing:
             b.timeouts[c] += 1
-        self.get_logger().error(
-            f'lockstep: no {", ".join(missing)} command stamped '
-            f'{b.waiting_for_ns * 1e-9:.3f} s within {self.lockstep_timeout:g} s: going on '
-            f'with the last command (timeouts so far: {b.timeouts})')
+        text = (f'lockstep: no {", ".join(missing)} command stamped '
+                f'{b.waiting_for_ns * 1e-9:.3f} s within {self.lockstep_timeout:g} s: going on '
+                f'with the last command (timeouts so far: {b.timeouts})')
+        self.get_logger().error(text)
+        self.diagnose(DiagnosticStatus.ERROR, 'lockstep', text,
+                      {f'timeouts_{c}': n for c, n in b.timeouts.items()})
         for channel, value in b.take(due, b.waiting_for_ns).items():
             self._apply(channel, value)
         if not self._duration_reached():
@@ -317,6 +324,16 @@ class PlantNode(Node):
         self._publish_due()
         if not self.lockstep:    # lockstep: done once the last instant's commands are in
             self._duration_reached()
+
+    def diagnose(self, level: bytes, what: str, message: str, values: dict):
+        """Publish one diagnostic_msgs/DiagnosticStatus named 'plant: <what>'."""
+        arr = DiagnosticArray()
+        arr.header.stamp = stamp(self.stamp_base_ns + self.plant.time_ns)
+        arr.status = [DiagnosticStatus(
+            level=level, name=f'{self.get_name()}: {what}', message=message,
+            hardware_id='utm_auv_sim', values=[KeyValue(key=k, value=str(v))
+                                               for k, v in values.items()])]
+        self.diag_pub.publish(arr)
 
     def summary(self) -> str:
         """The run summary: simulated and wall time, clipped/rejected commands, lockstep

@@ -156,5 +156,6 @@ def test_missing_controller_is_reported_not_skipped(tmp_path):
     assert 'lockstep: no propeller command stamped 0.000 s within 0.2 s' in log
     # One timeout per 0.1 s instant from 0 to 1.0 s inclusive (the plant waits for the
     # commands of the last instant too), and the summary counts them.
+    assert 'lockstep: no publisher of [\'propeller\'] commands after 0.2 s' in log
     assert log.count('lockstep: no propeller command') == 11
     assert "lockstep timeouts {'propeller': 11, 'rudder': 0, 'stern_plane': 0}" in log

@@ -171,11 +171,12 @@ class PlantNode(Node):
         }
         self.clock_pub = pub(Clock, '/clock', CLOCK_QOS) if self.sim_mode else None
         self.diag_pub = pub(DiagnosticArray, '/diagnostics', SENSOR_QOS)
-        self.create_subscription(PropellerCommand, prefix + 'cmd/propeller',
+        self.cmd_subs = {}
+        self.cmd_subs['propeller'] = self.create_subscription(PropellerCommand, prefix + 'cmd/propeller',
                                  lambda m: self._on_command('propeller', m),
                                  COMMAND_QOS)
         for channel in ('rudder', 'stern_plane', 'bow_planes'):
-            self.create_subscription(FinCommand, prefix + 'cmd/' + channel,
+            self.cmd_subs[channel] = self.create_subscription(FinCommand, prefix + 'cmd/' + channel,
                                      lambda m, c=channel: self._on_command(c, m),
                                      COMMAND_QOS)
 
@@ -190,6 +191,8 @@ class PlantNode(Node):
                 raise ValueError(f'lockstep_commands names unknown channels {sorted(unknown)}')
             self.lockstep_timeout = float(g('lockstep_timeout').value)
             self.wait_started = None
+            self.publishers_seen = None
+            self.publishers_wait_start = None
         self.wall_start = None
         self.stamp_base_ns = 0
         # The main loop calls _on_tick every tick_period (wall clock); not a ROS timer,
@@ -207,7 +210,30 @@ class PlantNode(Node):
             need = self.wait_for.get(self.topic_names[topic], self.wait_for.get('all', 0))
             if pub.get_subscription_count() < need:
                 return False
+        if self.lockstep and not self._command_publishers_ready():
+            return False
         return True
+
+    def _command_publishers_ready(self) -> bool:
+        """Lockstep: a command published before the plant's subscription is matched
+        would be lost, so wait until every lockstep channel has a publisher (then 0.5 s
+        more for the match to complete both ways), or lockstep_timeout has passed
+        (missing ones are then reported as lockstep timeouts)."""
+        now = time.monotonic()
+        if self.publishers_seen is None:
+            if all(self.cmd_subs[c].get_publisher_count() > 0 for c in self.barrier.divisors):
+                self.publishers_seen = now
+            else:
+                if self.publishers_wait_start is None:
+                    self.publishers_wait_start = now
+                if now - self.publishers_wait_start < self.lockstep_timeout:
+                    return False
+                missing = [c for c in self.barrier.divisors
+                           if self.cmd_subs[c].get_publisher_count() == 0]
+                self.get_logger().error(f'lockstep: no publisher of {missing} commands after '
+                                        f'{self.lockstep_timeout:g} s: starting without')
+                self.publishers_seen = now - 0.5
+        return now - self.publishers_seen >= 0.5
 
     # ------------------------------------------------------------ commands
     def _on_command(self, channel: str, msg):

@@ -156,7 +156,7 @@ def test_format_metrics_one_line_with_units():
                     steady_state_window=20.0)
     assert format_metrics(m, 'm') == (
         'step 10 m -> 30 m at t = 150 s: rise 12.5 s, overshoot 0.41 m (2.05 %), '
-        'peak 30.41 m at 25 s, settling 40.25 s (band +-0.4 m), '
+        'peak 30.41 m 25 s after the step, settling 40.25 s (band +-0.4 m), '
         'steady-state error -0.012 m (last 20 s)')
     assert '\n' not in format_metrics(m)
 

@@ -127,7 +127,7 @@ def format_metrics(metrics: StepMetrics, unit: str = '') -> str:
         settling = f'not settled within +-{value(m.settling_band)} by the end of the record'
     return (f'step {value(m.initial)} -> {value(m.setpoint)} at t = {m.t_step:g} s: {rise}, '
             f'overshoot {value(m.overshoot)} ({m.overshoot_percent:.3g} %), '
-            f'peak {value(m.peak_value)} at {m.peak_time:.4g} s, {settling}, '
+            f'peak {value(m.peak_value)} {m.peak_time:.4g} s after the step, {settling}, '
             f'steady-state error {value(m.steady_state_error)} '
             f'(last {m.steady_state_window:.4g} s)')
 

@@ -150,7 +150,8 @@ def test_missing_controller_is_reported_not_skipped(tmp_path):
         probe.close()
     diags = [s for a in probe.received['/diagnostics'] for s in a.status]
     errors = [s for s in diags if s.level == DiagnosticStatus.ERROR and s.name == 'plant: lockstep']
-    assert len(errors) == 11 and 'no propeller command stamped 1.000 s' in errors[-1].message
+    # The probe may miss the first ones while its subscription is being matched.
+    assert errors and 'no propeller command stamped 1.000 s' in errors[-1].message
     assert {kv.key: kv.value for kv in errors[-1].values}['timeouts_propeller'] == '11'
     log = group.log('plant')
     assert 'lockstep: no propeller command stamped 0.000 s within 0.2 s' in log

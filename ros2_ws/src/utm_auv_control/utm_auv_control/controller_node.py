@@ -154,7 +154,22 @@ class ControllerNode(Node):
             self.process(self.sync.add_secondary('setpoint', stamp_ns(msg), msg))
 
     def process(self, samples):
-        """Handle released input samples (each a SyncedSample); see the subclasses."""
+        """Publish one command per released input sample (a SyncedSample), stamped with
+        the sample's stamp; ``compute`` (subclass) returns its value or None."""
+        for sample in samples:
+            value = self.compute(sample)
+            if value is None:
+                continue
+            cmd = self.command_message(value)
+            cmd.header.stamp = sample.primary.header.stamp
+            self.cmd_pub.publish(cmd)
+
+    def compute(self, sample):
+        """The command value for one synced sample, or None; see the subclasses."""
+        raise NotImplementedError
+
+    def command_message(self, value: float):
+        """The command message carrying ``value``; see the subclasses."""
         raise NotImplementedError
 
     def setpoint_for(self, sample):

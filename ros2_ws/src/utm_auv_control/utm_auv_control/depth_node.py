@@ -45,22 +45,18 @@ class DepthNode(ControllerNode):
         v = self.node_values
         return (pressure_pa - v['atmospheric_pressure']) / (v['water_density'] * v['gravity'])
 
-    def process(self, samples):
-        for s in samples:
-            incl, gyro = s.secondary['inclinometer'], s.secondary['gyro']
-            if incl is None or gyro is None:
-                value = self.skip(s, 'no inclinometer/gyro sample within sync_slop of the '
-                                     'pressure sample')
-            else:
-                z = self.depth(s.primary.fluid_pressure)
-                q = -gyro.angular_velocity.y
-                value = self.run_update(s, lambda sp: self.controller.update(
-                    s.stamp_ns * 1e-9, sp, z, incl.pitch, q))
-            if value is None:
-                continue
-            cmd = FinCommand(angle=value)
-            cmd.header.stamp = s.primary.header.stamp
-            self.cmd_pub.publish(cmd)
+    def compute(self, s):
+        incl, gyro = s.secondary['inclinometer'], s.secondary['gyro']
+        if incl is None or gyro is None:
+            return self.skip(s, 'no inclinometer/gyro sample within sync_slop of the '
+                                'pressure sample')
+        z = self.depth(s.primary.fluid_pressure)
+        q = -gyro.angular_velocity.y
+        return self.run_update(s, lambda sp: self.controller.update(
+            s.stamp_ns * 1e-9, sp, z, incl.pitch, q))
+
+    def command_message(self, value):
+        return FinCommand(angle=value)
 
 
 def main(args=None):

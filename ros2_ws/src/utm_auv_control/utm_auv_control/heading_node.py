@@ -28,20 +28,16 @@ class HeadingNode(ControllerNode):
         self.sensor_subscription(Imu, 'sensors/gyro', lambda m: self.process(
             self.sync.add_secondary('gyro', stamp_ns(m), m)))
 
-    def process(self, samples):
-        for s in samples:
-            gyro = s.secondary['gyro']
-            if gyro is None:
-                value = self.skip(s, 'no gyro sample within sync_slop of the compass sample')
-            else:
-                r = -gyro.angular_velocity.z
-                value = self.run_update(s, lambda sp: self.controller.update(
-                    s.stamp_ns * 1e-9, sp, s.primary.heading, r))
-            if value is None:
-                continue
-            cmd = FinCommand(angle=value)
-            cmd.header.stamp = s.primary.header.stamp
-            self.cmd_pub.publish(cmd)
+    def compute(self, s):
+        gyro = s.secondary['gyro']
+        if gyro is None:
+            return self.skip(s, 'no gyro sample within sync_slop of the compass sample')
+        r = -gyro.angular_velocity.z
+        return self.run_update(s, lambda sp: self.controller.update(
+            s.stamp_ns * 1e-9, sp, s.primary.heading, r))
+
+    def command_message(self, value):
+        return FinCommand(angle=value)
 
 
 def main(args=None):

@@ -25,19 +25,15 @@ class SpeedNode(ControllerNode):
         self.sensor_subscription(DvlVelocity, 'sensors/dvl',
                                  lambda m: self.process(self.sync.add_primary(stamp_ns(m), m)))
 
-    def process(self, samples):
-        for s in samples:
-            dvl = s.primary
-            if not dvl.bottom_lock:
-                value = self.skip(s, 'DVL without bottom lock')
-            else:
-                value = self.run_update(s, lambda sp: self.controller.update(
-                    s.stamp_ns * 1e-9, sp, dvl.velocity.x))
-            if value is None:
-                continue
-            cmd = PropellerCommand(angular_velocity=value)
-            cmd.header.stamp = dvl.header.stamp
-            self.cmd_pub.publish(cmd)
+    def compute(self, s):
+        dvl = s.primary
+        if not dvl.bottom_lock:
+            return self.skip(s, 'DVL without bottom lock')
+        return self.run_update(s, lambda sp: self.controller.update(
+            s.stamp_ns * 1e-9, sp, dvl.velocity.x))
+
+    def command_message(self, value):
+        return PropellerCommand(angular_velocity=value)
 
 
 def main(args=None):

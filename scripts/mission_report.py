@@ -43,6 +43,20 @@ def _t(msg) -> float:
     return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
 
 
+def _euler_ned(m):
+    o = m.pose.pose.orientation
+    from utm_auv_sim.frames import euler_ned_frd_from_enu_flu
+    return euler_ned_frd_from_enu_flu((o.x, o.y, o.z, o.w))
+
+
+def _yaw_ned(m):
+    return math.remainder(_euler_ned(m)[2], 2 * math.pi) % (2 * math.pi)
+
+
+def _pitch_ned(m):
+    return _euler_ned(m)[1]
+
+
 @dataclass
 class Series:
     t: np.ndarray
@@ -80,6 +94,9 @@ def read_bag(bag: Path, prefix: str = '/auv', water_density=1025.0,
         'rudder': series('ground_truth/fins', lambda m: m.rudder),
         'stern_plane': series('ground_truth/fins', lambda m: m.stern_plane),
         'true_depth': series('ground_truth/odometry', lambda m: -m.pose.pose.position.z),
+        'true_speed': series('ground_truth/odometry', lambda m: m.twist.twist.linear.x),
+        'true_heading': series('ground_truth/odometry', lambda m: _yaw_ned(m)),
+        'true_pitch': series('ground_truth/odometry', lambda m: _pitch_ned(m)),
     }
     for loop in ('speed', 'heading', 'depth'):
         out[f'{loop}_setpoint'] = series(f'setpoint/{loop}', lambda m: m.value)
@@ -100,17 +117,18 @@ def setpoint_at(sp: Series, t: np.ndarray) -> np.ndarray:
     return np.where(idx >= 0, y, np.nan)
 
 
-MANOEUVRES = (  # loop, response signal, unit scale, unit, settling band (absolute)
-    ('speed', 'speed', 1.0, 'm/s', None),
-    ('heading', 'heading', 180.0 / math.pi, 'deg', 0.5),
-    ('depth', 'depth', 1.0, 'm', 0.25),
+MANOEUVRES = (  # loop, response signal (ground truth), unit scale, unit, settling band
+    ('speed', 'true_speed', 1.0, 'm/s', None),
+    ('heading', 'true_heading', 180.0 / math.pi, 'deg', 0.5),
+    ('depth', 'true_depth', 1.0, 'm', 0.25),
 )
 
 
 def manoeuvre_metrics(data: dict, initial: dict | None = None) -> dict:
     """Step metrics for every setpoint change of each loop, over the window up to the
-    next change of that loop (or the end). ``initial``: the value the vehicle started
-    from (default: the response at the step time)."""
+    next change of that loop (or the end), on the simulator's ground truth (the
+    vehicle's motion, not the noisy sensors it was controlled from). ``initial``: the
+    value the vehicle started from (default: the response at the step time)."""
     results = {}
     for loop, signal, scale, unit, band in MANOEUVRES:
         sp, resp = data[f'{loop}_setpoint'], data[signal]

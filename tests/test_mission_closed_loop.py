@@ -1,6 +1,7 @@
 """The paper's mission flown by the real node graph (run_mission.py: plant, three
-controllers, mission node and recorder as separate processes, lockstep sim time), with
-the manoeuvres' numbers asserted from the recorded bag."""
+controllers, mission node and recorder as separate processes, lockstep sim time, the
+default sensor errors on), with the manoeuvres' numbers asserted from the recorded bag
+on the ground truth."""
 import math
 import os
 import signal
@@ -65,8 +66,8 @@ def test_speed_step(flown):
     assert m.rise_time is not None and m.rise_time < 30.0
     # Settled: within 2 % of 1.5 m/s for the rest of the speed leg and the heading leg,
     # and at the end of the mission.
-    assert np.all(np.abs(window(data['speed'], 35.0, 150.0) - 1.5) < 0.02 * 1.5)
-    assert np.all(np.abs(window(data['speed'], 330.0, 350.0) - 1.5) < 0.02 * 1.5)
+    assert np.all(np.abs(window(data['true_speed'], 35.0, 150.0) - 1.5) < 0.02 * 1.5)
+    assert np.all(np.abs(window(data['true_speed'], 330.0, 350.0) - 1.5) < 0.02 * 1.5)
 
 
 def test_heading_change(flown):
@@ -75,7 +76,7 @@ def test_heading_change(flown):
     assert unit == 'deg' and m.setpoint == pytest.approx(10.0)
     assert m.overshoot_percent < 15.0
     assert m.settling_time is not None and m.settling_time < 60.0   # within +-0.5 deg
-    err = window(data['heading'], 110.0, 350.0) / DEG - 10.0
+    err = window(data['true_heading'], 110.0, 350.0) / DEG - 10.0
     assert np.all(np.abs(err) < 0.5)
 
 
@@ -85,7 +86,7 @@ def test_depth_change(flown):
     assert m.initial == pytest.approx(10.0) and m.setpoint == pytest.approx(30.0)
     assert m.overshoot < 1.0
     assert m.settling_time is not None and m.settling_time < 150.0  # within +-0.25 m
-    assert np.all(np.abs(window(data['depth'], 300.0, 350.0) - 30.0) < 0.25)
+    assert np.all(np.abs(window(data['true_depth'], 300.0, 350.0) - 30.0) < 0.25)
 
 
 def test_fins_and_pitch_within_limits(flown):
@@ -94,4 +95,4 @@ def test_fins_and_pitch_within_limits(flown):
         assert np.max(np.abs(data[key].y)) <= 20 * DEG + 1e-9, key
     assert np.max(np.abs(data['stern_plane'].y)) > 10 * DEG   # the dive used the planes
     # Depth loop pitch limit (15 deg) plus a small margin.
-    assert np.max(np.abs(data['pitch'].y)) < 17 * DEG
+    assert np.max(np.abs(data['true_pitch'].y)) < 17 * DEG

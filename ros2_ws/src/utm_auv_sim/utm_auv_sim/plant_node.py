@@ -25,6 +25,9 @@ import math
 import os
 import sys
 import time
+from pathlib import Path
+
+import yaml
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -40,6 +43,8 @@ from utm_auv_msgs.msg import (CompassHeading, DvlVelocity, FinAngles, FinCommand
 
 from . import frames, sensors
 from .lockstep import CommandBarrier, parse_channels
+from .ocean_current import OceanCurrent
+from .sensor_errors import build_error_models
 from .plant import InitialConditions, Plant
 from .qos import COMMAND_QOS, SENSOR_QOS, CLOCK_QOS
 from .vehicle_model import DEFAULT_VEHICLE_FILE, NpsAuv2Model, VehicleFileError, load_vehicle
@@ -70,6 +75,9 @@ PARAMETERS = {
     'dvl_rate_hz': (10.0, 'DVL output rate, Hz'),
     'propeller_rate_hz': (10.0, 'propeller speed counter output rate, Hz'),
     'ground_truth_rate_hz': (10.0, 'ground-truth odometry and fin angle rate, Hz'),
+    'environment_file': ('', "sensor errors and ocean current YAML; '' = the package "
+                             "default (config/environment.yaml), 'ideal' = config/ideal.yaml"),
+    'seed': (0, 'seed of every random process (sensor errors, random current)'),
     'initial_speed': (1.0, 'initial surge speed, m/s (> 0)'),
     'initial_depth': (10.0, 'initial depth, m, positive down'),
     'initial_heading': (0.0, 'initial heading, rad clockwise from north'),
@@ -87,6 +95,25 @@ PARAMETERS = {
     'world_frame': ('map', 'frame of ground-truth odometry (ENU)'),
     'base_frame': ('base_link', 'vehicle body frame (FLU)'),
 }
+
+
+CONFIG_DIR = Path(__file__).resolve().parent / 'config'
+
+
+def load_environment(name: str) -> dict:
+    """The sensor_errors and ocean_current sections of an environment YAML file."""
+    path = Path(name) if name not in ('', 'ideal') else CONFIG_DIR / (
+        'ideal.yaml' if name == 'ideal' else 'environment.yaml')
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except OSError as exc:
+        raise ValueError(f'environment_file {path}: cannot read ({exc.strerror})') from exc
+    except yaml.YAMLError as exc:
+        raise ValueError(f'environment_file {path}: not valid YAML ({exc})') from exc
+    if not isinstance(doc, dict) or set(doc) - {'sensor_errors', 'ocean_current'}:
+        raise ValueError(f'environment_file {path}: must be a mapping with the sections '
+                         'sensor_errors and ocean_current only')
+    return doc
 
 
 def parse_wait_for(entries) -> dict:
@@ -146,8 +173,13 @@ class PlantNode(Node):
             pressure_offset=tuple(float(v) for v in g('pressure_offset').value),
             dvl_offset=tuple(float(v) for v in g('dvl_offset').value),
             gravity=params.g)
-        self.schedule = sensors.SensorSchedule(
-            rate, {name: float(g(f'{name}_rate_hz').value) for name in SENSOR_NAMES})
+        rates = {name: float(g(f'{name}_rate_hz').value) for name in SENSOR_NAMES}
+        self.schedule = sensors.SensorSchedule(rate, rates)
+        env = load_environment(g('environment_file').value)
+        seed = int(g('seed').value)
+        self.errors = build_error_models(env.get('sensor_errors'), seed, rates)
+        self.ocean = OceanCurrent(env.get('ocean_current'), seed, step_ns)
+        self.dvl_altitude = {}          # measurement stamp -> altitude, for delayed DVL samples
         self.world_frame = g('world_frame').value
         self.base_frame = g('base_frame').value
 
@@ -346,6 +378,7 @@ class PlantNode(Node):
             self._step_and_publish()
 
     def _step_and_publish(self):
+        self.plant.current = self.ocean.at(self.plant.time_ns, self.plant.state[8])
         self.plant.step()
         self._publish_due()
         if not self.lockstep:    # lockstep: done once the last instant's commands are in
@@ -378,51 +411,94 @@ class PlantNode(Node):
         return text
 
     def _publish_due(self):
-        t_ns = self.stamp_base_ns + self.plant.time_ns
-        st = stamp(t_ns)
+        """Measure the sensors due at this step (true value -> error model), publish the
+        samples whose release time has come (stamped when measured), ground truth."""
+        t_local = self.plant.time_ns
+        st = stamp(self.stamp_base_ns + t_local)
         due = self.schedule.due(self.plant.step_index)
         if self.clock_pub is not None and (due or not self.lockstep):
             self.clock_pub.publish(Clock(clock=st))
         x = self.plant.state
         cfg = self.sensor_cfg
         for name in due:
-            if name == 'compass':
-                m = CompassHeading(heading=sensors.compass(x, cfg), heading_variance=0.0,
-                                   magnetic=True)
-                m.header.frame_id = self.base_frame
-            elif name == 'gyro':
-                m = Imu()
-                m.header.frame_id = self.base_frame
-                wx, wy, wz = sensors.gyro_flu(x)
-                m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z = wx, wy, wz
-                m.orientation_covariance[0] = -1.0          # REP-145: not provided
-                m.linear_acceleration_covariance[0] = -1.0  # REP-145: not provided
-            elif name == 'inclinometer':
-                pitch, roll = sensors.inclinometer(x)
-                m = Inclinometer(pitch=pitch, roll=roll)
-                m.header.frame_id = self.base_frame
-            elif name == 'pressure':
-                m = FluidPressure(fluid_pressure=sensors.pressure(x, cfg), variance=0.0)
-                m.header.frame_id = 'pressure_link'
-            elif name == 'dvl':
-                vel, altitude, lock = sensors.dvl(x, cfg)
-                m = DvlVelocity(bottom_lock=lock)
-                m.header.frame_id = 'dvl_link'
-                if lock:
-                    m.velocity.x, m.velocity.y, m.velocity.z = vel
-                    m.altitude = altitude
-                else:
-                    m.velocity.x = m.velocity.y = m.velocity.z = math.nan
-                    m.altitude = math.nan
-                    m.velocity_covariance[0] = -1.0
-            elif name == 'propeller':
-                m = PropellerSpeed(angular_velocity=sensors.propeller(x))
-                m.header.frame_id = 'propeller'
-            else:
+            if name == 'ground_truth':
                 self._publish_ground_truth(st)
                 continue
-            m.header.stamp = st
-            self.pubs[name].publish(m)
+            if name == 'compass':
+                true = sensors.compass(x, cfg)
+            elif name == 'gyro':
+                true = sensors.gyro_flu(x)
+            elif name == 'inclinometer':
+                true = sensors.inclinometer(x)
+            elif name == 'pressure':
+                true = sensors.pressure(x, cfg)
+            elif name == 'dvl':
+                true, altitude, _ = sensors.dvl(x, cfg)
+                self.dvl_altitude[t_local] = altitude
+            else:
+                true = sensors.propeller(x)
+            self.errors[name].measure(t_local, true)
+        for name, model in self.errors.items():
+            for sample in model.release(t_local):
+                self._publish_sample(name, sample)
+
+    def _publish_sample(self, name: str, sample):
+        """One sensor message from an error-model sample. A dropped sample is not
+        published, except the DVL's, which is published without bottom lock."""
+        v = sample.value
+        if name == 'compass':
+            if v is None:
+                return
+            m = CompassHeading(heading=v, heading_variance=self._variance(name), magnetic=True)
+            m.header.frame_id = self.base_frame
+        elif name == 'gyro':
+            if v is None:
+                return
+            m = Imu()
+            m.header.frame_id = self.base_frame
+            m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z = v
+            var = self._variance(name)
+            m.angular_velocity_covariance[0] = m.angular_velocity_covariance[4] = \
+                m.angular_velocity_covariance[8] = var
+            m.orientation_covariance[0] = -1.0          # REP-145: not provided
+            m.linear_acceleration_covariance[0] = -1.0  # REP-145: not provided
+        elif name == 'inclinometer':
+            if v is None:
+                return
+            var = self._variance(name)
+            m = Inclinometer(pitch=v[0], roll=v[1], pitch_variance=var, roll_variance=var)
+            m.header.frame_id = self.base_frame
+        elif name == 'pressure':
+            if v is None:
+                return
+            m = FluidPressure(fluid_pressure=v, variance=self._variance(name))
+            m.header.frame_id = 'pressure_link'
+        elif name == 'dvl':
+            altitude = self.dvl_altitude.pop(sample.stamp_ns, math.nan)
+            m = DvlVelocity(bottom_lock=v is not None)
+            m.header.frame_id = 'dvl_link'
+            if v is not None:
+                m.velocity.x, m.velocity.y, m.velocity.z = v
+                m.altitude = altitude
+            else:
+                m.velocity.x = m.velocity.y = m.velocity.z = math.nan
+                m.altitude = math.nan
+                m.velocity_covariance[0] = -1.0
+        else:
+            if v is None:
+                return
+            m = PropellerSpeed(angular_velocity=v)
+            m.header.frame_id = 'propeller'
+        m.header.stamp = stamp(self.stamp_base_ns + sample.stamp_ns)
+        self.pubs[name].publish(m)
+
+    def _variance(self, name: str) -> float:
+        """The white-noise variance of a sensor (0 when its noise is off)."""
+        noise = self.errors[name].config.noise
+        if not noise.enabled:
+            return 0.0
+        std = noise.std if isinstance(noise.std, (int, float)) else max(noise.std)
+        return float(std) ** 2
 
     def flush(self, timeout_s: float = 2.0):
         """Wait until reliable subscribers have acknowledged everything published."""

@@ -20,6 +20,8 @@
     dvl_rate_hz: 10.0                           # DVL output rate, Hz
     propeller_rate_hz: 10.0                     # propeller speed counter output rate, Hz
     ground_truth_rate_hz: 10.0                  # ground-truth odometry and fin angle rate, Hz
+    environment_file: ""                        # sensor errors and ocean current YAML; '' = the package default (config/environment.yaml), 'ideal' = config/ideal.yaml
+    seed: 0                                     # seed of every random process (sensor errors, random current)
     initial_speed: 1.0                          # initial surge speed, m/s (> 0)
     initial_depth: 10.0                         # initial depth, m, positive down
     initial_heading: 0.0                        # initial heading, rad clockwise from north

@@ -1,18 +1,11 @@
 """Ground truth stays separate: no control node subscribes to ground_truth/*, so a real
 sensor driver can replace the plant."""
-import pytest
 
-from ros_helpers import ProcessGroup, Probe, fresh_domain_id
+from ros_helpers import Probe
 
 NODES = {'speed_controller': 'speed_controller.py', 'heading_controller': 'heading_controller.py',
          'depth_controller': 'depth_controller.py', 'mission': 'mission.py'}
 
-
-@pytest.fixture
-def procs(tmp_path):
-    group = ProcessGroup(fresh_domain_id(), tmp_path / 'logs')
-    yield group
-    group.stop()
 
 
 def test_no_control_node_reads_ground_truth(procs):

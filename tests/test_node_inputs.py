@@ -1,20 +1,13 @@
 """Nodes as processes: parameter sets (accepted at once / refused with a reason), a bad
 mission file stops the mission node before it publishes, bad commands to the plant."""
 import math
-import time
 
 import pytest
 
-from ros_helpers import ProcessGroup, Probe, fresh_domain_id
+from ros_helpers import Probe
 
 DEG = math.pi / 180
 
-
-@pytest.fixture
-def procs(tmp_path):
-    group = ProcessGroup(fresh_domain_id(), tmp_path / 'logs')
-    yield group
-    group.stop()
 
 
 def stamp(msg, t):

@@ -4,17 +4,11 @@ import math
 
 import pytest
 
-from ros_helpers import ProcessGroup, Probe, fresh_domain_id
+from ros_helpers import Probe
 
 RATES = {'compass': 10.0, 'gyro': 10.0, 'inclinometer': 10.0, 'pressure': 10.0,
          'dvl': 10.0, 'propeller': 10.0}
 
-
-@pytest.fixture
-def procs(tmp_path):
-    group = ProcessGroup(fresh_domain_id(), tmp_path / 'logs')
-    yield group
-    group.stop()
 
 
 def stamp_s(msg):

@@ -5,7 +5,7 @@ import math
 import pytest
 import yaml
 
-from ros_helpers import ProcessGroup, Probe, fresh_domain_id
+from ros_helpers import Probe
 
 TOPICS = {  # topic: (type, messages in a 20 s run at its rate, t = 0 included)
     '/auv/sensors/compass': ('utm_auv_msgs/msg/CompassHeading', 201),
@@ -18,12 +18,6 @@ TOPICS = {  # topic: (type, messages in a 20 s run at its rate, t = 0 included)
     '/auv/ground_truth/fins': ('utm_auv_msgs/msg/FinAngles', 201),
 }
 
-
-@pytest.fixture
-def procs(tmp_path):
-    group = ProcessGroup(fresh_domain_id(), tmp_path / 'logs')
-    yield group
-    group.stop()
 
 
 def test_recorded_bag_reads_back_intact(procs, tmp_path):

@@ -241,42 +241,342 @@ def mass_matrix(p: VehicleParams) -> np.ndarray:
     return MRB + MA
 
 
+# The terms of tau, equation by equation (names: see ``dimensional_coefficients``, which
+# returns them in this order; ``_build_rhs`` unpacks them in this order, and checks it).
+_X_TERMS = ('Xvv Xww Xvr Xwq Xvp Xqq Xrr Xpq Xpr Xpp Xrdr Xqds Xqdb2 Xvdr Xwds Xwdb2 '
+            'Xdsds Xdrdr Xqdsn Xwdsn Xdsdsn Xprop Xst').split()
+_Y_TERMS = 'Yv Yvw Ydr Yp Yr Yvq Ywp Ywr Ypq Yqr Ypp Yrr Yctsp'.split()
+_Z_TERMS = 'Zw Zvv Zds Zdb2 Zq Zvp Zvr Zpp Zpr Zrr Zqr Zqq Zqn Zwn Zdsn Zcf Zctcp'.split()
+_K_TERMS = 'Kv Kvw Kdb2 Kprop Kp Kr Kvq Kwp Kwr Kpq Kqr Kpr Krr Kqq Kvp Kq Kpn Kctcp Kctsp'.split()
+_M_TERMS = 'Muw Mvv Mds Mdb2 Muq Mvp Mvr Mpp Mpr Mrr Mqr Mpq Mwq Mqn Mwn Mdsn Mst Mctcp'.split()
+_N_TERMS = 'Nv Nvw Ndr Nprop Np Nr Nvq Nwp Nwr Npq Nqr Npp Nqq Npr Nwq Nvr Nctsp Nst'.split()
+TERM_NAMES = _X_TERMS + _Y_TERMS + _Z_TERMS + _K_TERMS + _M_TERMS + _N_TERMS
+
+
+def dimensional_coefficients(p: VehicleParams) -> dict:
+    """The dimensional coefficient of every term of tau, one float per term.
+
+    A term is coefficient * monomial; the monomial is written with relative velocities
+    (u v w below are u_r v_r w_r, the velocities relative to the water) and with the
+    fins delta_r, delta_s and delta_b = delta_bp + delta_bs, eps (propeller-induced
+    fin effectiveness), Xprop = |eta| eta - 1, and the restoring angles st = sin theta,
+    ctsp = cos theta sin phi, ctcp = cos theta cos phi. Each coefficient is named after
+    the textbook derivative it carries (Healey & Lienard / MSS names) and is the prime
+    value times its scale factor r2..r5, with the rigid-body and inertia term of the same
+    monomial (M_RB Coriolis part) folded in. Names without a textbook derivative are the
+    pure rigid-body, inertia or restoring terms of that monomial (e.g. Xpq = -m yg,
+    Kq = m yg, Xst = -(W - B)). The cross-flow forces enter as -Cy, Zcf*Cz, -Cm, -Cn.
+
+    Both variant switches live here: ``mss_head_signs`` flips the heave rigid-body
+    Coriolis term (in Zq, Zvp, Zpp, Zpr, Zqr, Zqq) and the pitch gyroscopic term (in
+    Mpr); ``crossflow_heave_sign`` is Zcf.
+    """
+    h = p.hydro
+    L = p.L
+    r2 = 0.5 * p.rho * L ** 2
+    r3 = 0.5 * p.rho * L ** 3
+    r4 = 0.5 * p.rho * L ** 4
+    r5 = 0.5 * p.rho * L ** 5
+    m = p.mass
+    m_nd = m / r3                       # m' (prime mass) as in the MSS surge equation
+    xg, yg, zg = p.r_g
+    Ix, Iy, Iz, Ixy, Iyz, Ixz = p.Ix, p.Iy, p.Iz, p.Ixy, p.Iyz, p.Ixz
+    # Heave: Newton-Euler -m (v p - u q + xg p r + yg q r - zg (p^2 + q^2)); mss_head +m.
+    sz = 1.0 if p.mss_head_signs else -1.0
+    # Pitch: Newton-Euler +(Iz - Ix) p r; mss_head -(Iz - Ix) p r.
+    sm = -1.0 if p.mss_head_signs else 1.0
+    # Restoring: W - B, and the moment arms of weight and buoyancy r_g W - r_b B.
+    WmB = p.W - p.B
+    xW, yW, zW = (p.r_g[i] * p.W - p.r_b[i] * p.B for i in range(3))
+    c = {
+        # Surge X. Rigid body: m (v r - w q + xg (q^2 + r^2) - yg p q - zg p r).
+        'Xvv': r2 * h['Xvv'], 'Xww': r2 * h['Xww'],
+        'Xvr': r3 * (m_nd + h['Xvr']), 'Xwq': r3 * (h['Xwq'] - m_nd), 'Xvp': r3 * h['Xvp'],
+        'Xqq': r4 * (m_nd * xg / L + h['Xqq']), 'Xrr': r4 * (m_nd * xg / L + h['Xrr']),
+        'Xpq': -r4 * m_nd * yg / L, 'Xpr': r4 * (h['Xpr'] - m_nd * zg / L),
+        'Xpp': r4 * h['Xpp'],
+        'Xrdr': r3 * h['Xrdr'], 'Xqds': r3 * h['Xqds'], 'Xqdb2': r3 * h['Xqdb2'],
+        'Xvdr': r2 * h['Xvdr'], 'Xwds': r2 * h['Xwds'], 'Xwdb2': r2 * h['Xwdb2'],
+        'Xdsds': r2 * h['Xdsds'], 'Xdrdr': r2 * h['Xdrdr'],
+        'Xqdsn': r3 * h['Xqdsn'], 'Xwdsn': r2 * h['Xwdsn'], 'Xdsdsn': r2 * h['Xdsdsn'],
+        'Xprop': r2 * p.Cd0,                               # r2 u^2 Cd0 (|eta| eta - 1)
+        'Xst': -WmB,                                       # -(W - B) sin theta
+        # Sway Y. Rigid body: -m (u r - w p + xg p q - yg (p^2 + r^2) + zg q r).
+        'Yv': r2 * h['Yv'], 'Yvw': r2 * h['Yvw'], 'Ydr': r2 * h['Ydr'],
+        'Yp': r3 * h['Yp'], 'Yr': r3 * h['Yr'] - m, 'Yvq': r3 * h['Yvq'],
+        'Ywp': r3 * h['Ywp'] + m, 'Ywr': r3 * h['Ywr'],
+        'Ypq': r4 * h['Ypq'] - m * xg, 'Yqr': r4 * h['Yqr'] - m * zg,
+        'Ypp': m * yg, 'Yrr': m * yg,
+        'Yctsp': WmB,                                      # (W - B) cos theta sin phi
+        # Heave Z. Rigid body: sz m (v p - u q + xg p r + yg q r - zg (p^2 + q^2)).
+        'Zw': r2 * h['Zw'], 'Zvv': r2 * h['Zvv'], 'Zds': r2 * h['Zds'],
+        'Zdb2': r2 * h['Zdb2'],
+        'Zq': r3 * h['Zq'] - sz * m, 'Zvp': r3 * h['Zvp'] + sz * m, 'Zvr': r3 * h['Zvr'],
+        'Zpp': r4 * h['Zpp'] - sz * m * zg, 'Zpr': r4 * h['Zpr'] + sz * m * xg,
+        'Zrr': r4 * h['Zrr'], 'Zqr': sz * m * yg, 'Zqq': -sz * m * zg,
+        'Zqn': r3 * h['Zqn'], 'Zwn': r2 * h['Zwn'], 'Zdsn': r2 * h['Zdsn'],
+        'Zcf': p.crossflow_heave_sign,                     # sign of the cross-flow Cz
+        'Zctcp': WmB,                                      # (W - B) cos theta cos phi
+        # Roll K. Rigid body: (Iy - Iz) q r - Ixy p r - Iyz (r^2 - q^2) + Ixz p q
+        #                     - m (yg (v p - u q) - zg (u r - w p)).
+        'Kv': r3 * h['Kv'], 'Kvw': r3 * h['Kvw'], 'Kdb2': r3 * h['Kdb2'],
+        'Kprop': r3 * h['Kprop'],
+        'Kp': r4 * h['Kp'], 'Kr': r4 * h['Kr'] + m * zg, 'Kvq': r4 * h['Kvq'],
+        'Kwp': r4 * h['Kwp'] - m * zg, 'Kwr': r4 * h['Kwr'],
+        'Kpq': r5 * h['Kpq'] + Ixz, 'Kqr': r5 * h['Kqr'] + (Iy - Iz),
+        'Kpr': -Ixy, 'Krr': -Iyz, 'Kqq': Iyz, 'Kvp': -m * yg, 'Kq': m * yg,
+        'Kpn': r4 * h['Kpn'],
+        'Kctcp': yW, 'Kctsp': -zW,                         # yW ct cp - zW ct sp
+        # Pitch M. Rigid body: sm (Iz - Ix) p r + Ixy q r - Iyz p q - Ixz (p^2 - r^2)
+        #                      + m (xg (v p - u q) - zg (w q - v r)).
+        'Muw': r3 * h['Muw'], 'Mvv': r3 * h['Mvv'], 'Mds': r3 * h['Mds'],
+        'Mdb2': r3 * h['Mdb2'],
+        'Muq': r4 * h['Muq'] - m * xg, 'Mvp': r4 * h['Mvp'] + m * xg,
+        'Mvr': r4 * h['Mvr'] + m * zg,
+        'Mpp': r5 * h['Mpp'] - Ixz, 'Mpr': r5 * h['Mpr'] + sm * (Iz - Ix),
+        'Mrr': r5 * h['Mrr'] + Ixz, 'Mqr': Ixy, 'Mpq': -Iyz, 'Mwq': -m * zg,
+        'Mqn': r4 * h['Mqn'], 'Mwn': r3 * h['Mwn'], 'Mdsn': r3 * h['Mdsn'],
+        'Mst': -zW, 'Mctcp': -xW,                          # -zW st - xW ct cp
+        # Yaw N. Rigid body: (Ix - Iy) p q + Ixy (p^2 - q^2) + Iyz p r - Ixz q r
+        #                    - m (xg (u r - w p) - yg (w q - v r)).
+        'Nv': r3 * h['Nv'], 'Nvw': r3 * h['Nvw'], 'Ndr': r3 * h['Ndr'],
+        'Nprop': r3 * h['Nprop'],
+        'Np': r4 * h['Np'], 'Nr': r4 * h['Nr'] - m * xg, 'Nvq': r4 * h['Nvq'],
+        'Nwp': r4 * h['Nwp'] + m * xg, 'Nwr': r4 * h['Nwr'],
+        'Npq': r5 * h['Npq'] + (Ix - Iy), 'Nqr': r5 * h['Nqr'] - Ixz,
+        'Npp': Ixy, 'Nqq': -Ixy, 'Npr': Iyz, 'Nwq': m * yg, 'Nvr': -m * yg,
+        'Nctsp': xW, 'Nst': yW,                            # xW ct sp + yW st
+    }
+    if list(c) != TERM_NAMES:
+        raise AssertionError('dimensional_coefficients out of step with TERM_NAMES')
+    return {name: float(value) for name, value in c.items()}
+
+
+def model_constants(p: VehicleParams) -> dict:
+    """The non-hydrodynamic constants of the right-hand side, folded once."""
+    L = p.L
+    n = p.strip_count
+    cf = 0.5 * p.rho * L / (n - 1)      # rho/2 times the strip width
+    Ct1 = p.Ct_coefficient * L * L / 2.0
+    return {
+        # Strip stations: linspace, not arange (MSS note); each with weight L/(n-1).
+        'stations': tuple(float(x) for x in np.linspace(-L / 2, L / 2, n)),
+        'cf_y': float(cf * p.Cdy * p.Hx),   # rho/2 dx Cdy Hx
+        'cf_z': float(cf * p.Cdz * p.Bx),   # rho/2 dx Cdz Bx
+        'cf_guard': float(p.crossflow_guard),
+        'prop_guard': float(p.prop_guard),
+        'eta_coefficient': float(p.eta_coefficient),
+        'Ct1': float(Ct1),              # Ct = Ct1 |eta| eta
+        'Ct1_den': float(math.sqrt(Ct1 + 1.0) - 1.0 + p.prop_guard),
+        'fin_limit': float(p.fin_limit),
+        'propeller_limit': float(p.propeller_limit),
+        'inv_T': 1.0 / float(p.actuator_time_constant),
+    }
+
+
+def _build_rhs(params: VehicleParams):
+    """The right-hand side of one vehicle as a closure over its folded coefficients.
+
+    Every coefficient product is computed once here (``dimensional_coefficients``,
+    ``model_constants``) and bound to a local of this factory named after it; the
+    inner function reads them as closure cells, which costs no more than a local.
+    (Attribute and dict look-ups per call used to cost more than the arithmetic.)
+
+    ``rhs(x, cmd, current)`` returns dx/dt as a 17-tuple;
+    ``rhs(x, None, current, True)`` stops after the forces and returns
+    ``(tau, u_c, v_c)`` (``generalized_forces``); ``rhs(x, cmd, current, False, k, c)``
+    is dx/dt at the state x + c k (an RK4 stage, without building that state).
+    """
+    coef = dimensional_coefficients(params)
+    (Xvv, Xww, Xvr, Xwq, Xvp, Xqq, Xrr, Xpq, Xpr, Xpp, Xrdr, Xqds, Xqdb2, Xvdr, Xwds,
+     Xwdb2, Xdsds, Xdrdr, Xqdsn, Xwdsn, Xdsdsn, Xprop, Xst,
+     Yv, Yvw, Ydr, Yp, Yr, Yvq, Ywp, Ywr, Ypq, Yqr, Ypp, Yrr, Yctsp,
+     Zw, Zvv, Zds, Zdb2, Zq, Zvp, Zvr, Zpp, Zpr, Zrr, Zqr, Zqq, Zqn, Zwn, Zdsn, Zcf, Zctcp,
+     Kv, Kvw, Kdb2, Kprop, Kp, Kr, Kvq, Kwp, Kwr, Kpq, Kqr, Kpr, Krr, Kqq, Kvp, Kq, Kpn,
+     Kctcp, Kctsp,
+     Muw, Mvv, Mds, Mdb2, Muq, Mvp, Mvr, Mpp, Mpr, Mrr, Mqr, Mpq, Mwq, Mqn, Mwn, Mdsn,
+     Mst, Mctcp,
+     Nv, Nvw, Ndr, Nprop, Np, Nr, Nvq, Nwp, Nwr, Npq, Nqr, Npp, Nqq, Npr, Nwq, Nvr,
+     Nctsp, Nst) = coef.values()
+    _bound = locals()
+    if any(_bound[name] is not value for name, value in coef.items()):
+        raise AssertionError('coefficient unpacking out of step with TERM_NAMES')
+    del _bound
+
+    const = model_constants(params)
+    stations = const['stations']
+    cf_y, cf_z, cf_guard = const['cf_y'], const['cf_z'], const['cf_guard']
+    prop_guard, eta_coefficient, Ct1, Ct1_den = (
+        const['prop_guard'], const['eta_coefficient'], const['Ct1'], const['Ct1_den'])
+    fl, nl, inv_T = const['fin_limit'], const['propeller_limit'], const['inv_T']
+    (m00, m01, m02, m03, m04, m05,
+     m10, m11, m12, m13, m14, m15,
+     m20, m21, m22, m23, m24, m25,
+     m30, m31, m32, m33, m34, m35,
+     m40, m41, m42, m43, m44, m45,
+     m50, m51, m52, m53, m54, m55) = (float(v) for v in np.linalg.inv(mass_matrix(params)).ravel())
+    sqrt, sin, cos = math.sqrt, math.sin, math.cos
+
+    def rhs(x, cmd, current, forces_only=False, k=None, c=0.0):
+        if k is None:
+            u, v, w, p, q, r = x[0], x[1], x[2], x[3], x[4], x[5]
+            phi, theta, psi = x[9], x[10], x[11]
+            dr, ds, dbp, dbs, n = x[12], x[13], x[14], x[15], x[16]
+        else:
+            # At the RK4 stage state x + c k (formed here: the position is not needed).
+            u, v, w = x[0] + c * k[0], x[1] + c * k[1], x[2] + c * k[2]
+            p, q, r = x[3] + c * k[3], x[4] + c * k[4], x[5] + c * k[5]
+            phi, theta, psi = x[9] + c * k[9], x[10] + c * k[10], x[11] + c * k[11]
+            dr, ds = x[12] + c * k[12], x[13] + c * k[13]
+            dbp, dbs, n = x[14] + c * k[14], x[15] + c * k[15], x[16] + c * k[16]
+        # The model sees the actuator states saturated (fins +-20 deg, +-1500 rpm).
+        dr = fl if dr > fl else (-fl if dr < -fl else dr)
+        ds = fl if ds > fl else (-fl if ds < -fl else ds)
+        dbp = fl if dbp > fl else (-fl if dbp < -fl else dbp)
+        dbs = fl if dbs > fl else (-fl if dbs < -fl else dbs)
+        n = nl if n > nl else (-nl if n < -nl else n)
+        db = dbp + dbs
+
+        # Current: horizontal part rotated into the body by yaw only (as MSS).
+        Vc, beta_c, w_c = current
+        u_c = Vc * cos(beta_c - psi)
+        v_c = Vc * sin(beta_c - psi)
+        u_rel, v_rel, w_rel = u - u_c, v - v_c, w - w_c
+
+        # Propulsion: advance ratio eta uses the ground-relative u (as MSS).
+        u_eta = u + prop_guard
+        eta = eta_coefficient * n / u_eta
+        ae = abs(eta) * eta                 # |eta| eta; Xprop = Cd0 (|eta| eta - 1)
+        Ct1p = Ct1 * ae + 1.0               # Ct + 1, Ct = 0.008 L^2 |eta| eta / 2
+        sgn_n = 1.0 if n > 0.0 else (-1.0 if n < 0.0 else 0.0)
+        sgn_u = -1.0 if u_eta < 0.0 else 1.0        # sign(u), 0 counted as +
+        # The formula is only defined for Ct > -1 (reverse thrust is outside the
+        # model's validity; keep it finite there: max(Ct + 1, 0)).
+        eps = -1.0 + sgn_n / sgn_u * (sqrt(0.0 if Ct1p < 0.0 else Ct1p) - 1.0) / Ct1_den
+
+        # Cross-flow drag, strip theory (MSS head, including its pitch integrand);
+        # cf_y, cf_z carry rho/2, the strip width and Cdy Hx, Cdz Bx.
+        Cy = Cz = Cm = Cn = 0.0
+        for xL in stations:
+            xq = xL * q
+            vk = v_rel + xL * r
+            wk = w_rel - xq
+            vk2 = vk * vk
+            wk2 = wk * wk
+            D = (cf_y * vk2 + cf_z * wk2) / (sqrt(vk2 + wk2) + cf_guard)
+            Dv = D * vk
+            Cy += Dv
+            Cz += D * wk
+            Cm += D * (w_rel + xq) * xL
+            Cn += Dv * xL
+
+        # Attitude for the restoring forces (W, B) and the kinematics.
+        sphi, cphi = sin(phi), cos(phi)
+        sth, cth = sin(theta), cos(theta)
+        ctsp, ctcp = cth * sphi, cth * cphi
+
+        # Monomials: u v w here are the relative velocities u_r v_r w_r.
+        uu, uv, uw, up, uq, ur = (u_rel * u_rel, u_rel * v_rel, u_rel * w_rel,
+                                  u_rel * p, u_rel * q, u_rel * r)
+        vv, vw, vp, vq, vr = v_rel * v_rel, v_rel * w_rel, v_rel * p, v_rel * q, v_rel * r
+        ww, wp, wq, wr = w_rel * w_rel, w_rel * p, w_rel * q, w_rel * r
+        pp, qq, rr, pq, pr, qr = p * p, q * q, r * r, p * q, p * r, q * r
+        uudr, uuds, uudb = uu * dr, uu * ds, uu * db
+
+        # Surge: hydrodynamic and rigid-body velocity terms, then per fin
+        # (rudder; stern plane with its propeller-induced eps part; bow planes).
+        tX = (Xvv * vv + Xww * ww + Xvr * vr + Xwq * wq + Xvp * vp
+              + Xqq * qq + Xrr * rr + Xpq * pq + Xpr * pr + Xpp * pp
+              + dr * (Xrdr * ur + Xvdr * uv + Xdrdr * uudr)
+              + ds * (Xqds * uq + Xwds * uw + Xdsds * uuds
+                      + eps * (Xqdsn * uq + Xwdsn * uw + Xdsdsn * uuds))
+              + db * (Xqdb2 * uq + Xwdb2 * uw)
+              + Xprop * uu * (ae - 1.0)
+              + Xst * sth)
+        # Sway.
+        tY = (Yv * uv + Yvw * vw + Ydr * uudr
+              + Yp * up + Yr * ur + Yvq * vq + Ywp * wp + Ywr * wr
+              + Ypq * pq + Yqr * qr + Ypp * pp + Yrr * rr
+              - Cy
+              + Yctsp * ctsp)
+        # Heave (the rigid-body sign variant is in Zq Zvp Zpp Zpr Zqr Zqq).
+        tZ = (Zw * uw + Zvv * vv + Zds * uuds + Zdb2 * uudb
+              + Zq * uq + Zvp * vp + Zvr * vr
+              + Zpp * pp + Zpr * pr + Zrr * rr + Zqr * qr + Zqq * qq
+              + eps * (Zqn * uq + Zwn * uw + Zdsn * uuds)
+              + Zcf * Cz
+              + Zctcp * ctcp)
+        # Roll.
+        tK = (Kv * uv + Kvw * vw + Kdb2 * uudb + Kprop * uu
+              + Kp * up + Kr * ur + Kvq * vq + Kwp * wp + Kwr * wr
+              + Kpq * pq + Kqr * qr + Kpr * pr + Krr * rr + Kqq * qq
+              + Kvp * vp + Kq * uq
+              + eps * Kpn * up
+              + Kctcp * ctcp + Kctsp * ctsp)
+        # Pitch (the gyroscopic sign variant is in Mpr).
+        tM = (Muw * uw + Mvv * vv + Mds * uuds + Mdb2 * uudb
+              + Muq * uq + Mvp * vp + Mvr * vr
+              + Mpp * pp + Mpr * pr + Mrr * rr + Mqr * qr + Mpq * pq + Mwq * wq
+              + eps * (Mqn * uq + Mwn * uw + Mdsn * uuds)
+              - Cm
+              + Mst * sth + Mctcp * ctcp)
+        # Yaw.
+        tN = (Nv * uv + Nvw * vw + Ndr * uudr + Nprop * uu
+              + Np * up + Nr * ur + Nvq * vq + Nwp * wp + Nwr * wr
+              + Npq * pq + Nqr * qr + Npp * pp + Nqq * qq + Npr * pr
+              + Nwq * wq + Nvr * vr
+              - Cn
+              + Nctsp * ctsp + Nst * sth)
+        if forces_only:
+            return (tX, tY, tZ, tK, tM, tN), u_c, v_c
+
+        # nu_dot = M^-1 tau, plus the current term [v_c r, -u_c r, 0, 0, 0, 0].
+        udot = m00 * tX + m01 * tY + m02 * tZ + m03 * tK + m04 * tM + m05 * tN + v_c * r
+        vdot = m10 * tX + m11 * tY + m12 * tZ + m13 * tK + m14 * tM + m15 * tN - u_c * r
+        wdot = m20 * tX + m21 * tY + m22 * tZ + m23 * tK + m24 * tM + m25 * tN
+        pdot = m30 * tX + m31 * tY + m32 * tZ + m33 * tK + m34 * tM + m35 * tN
+        qdot = m40 * tX + m41 * tY + m42 * tZ + m43 * tK + m44 * tM + m45 * tN
+        rdot = m50 * tX + m51 * tY + m52 * tZ + m53 * tK + m54 * tM + m55 * tN
+
+        # Kinematics: NED position rate R_zyx nu_1 = R_z(psi) R_y(theta) R_x(phi) nu_1
+        # (absolute velocity), one elementary rotation at a time; Euler rates T_zyx nu_2.
+        cpsi, spsi = cos(psi), sin(psi)
+        vy = cphi * v - sphi * w                # R_x(phi) nu_1 = (u, vy, vz)
+        vz = sphi * v + cphi * w
+        ux = cth * u + sth * vz                 # R_y(theta): (ux, vy, zdot)
+        xdot = cpsi * ux - spsi * vy            # R_z(psi)
+        ydot = spsi * ux + cpsi * vy
+        zdot = cth * vz - sth * u
+        sq_cr = sphi * q + cphi * r
+        phidot = p + sq_cr * (sth / cth)
+        thetadot = cphi * q - sphi * r
+        psidot = sq_cr / cth
+
+        # Actuators: first-order lag towards the command, from the saturated state.
+        return (udot, vdot, wdot, pdot, qdot, rdot, xdot, ydot, zdot,
+                phidot, thetadot, psidot,
+                (cmd[0] - dr) * inv_T, (cmd[1] - ds) * inv_T, (cmd[2] - dbp) * inv_T,
+                (cmd[3] - dbs) * inv_T, (cmd[4] - n) * inv_T)
+
+    return rhs
+
+
 class NpsAuv2Model:
     """The 6-DOF model with its actuators; ``derivatives`` and ``rk4_step`` are the
     whole interface. Pure Python scalars: at this size numpy's per-call overhead costs
-    more than the arithmetic."""
+    more than the arithmetic (the right-hand side is ``_build_rhs``)."""
 
     def __init__(self, params: VehicleParams | None = None):
         self.params = params if params is not None else load_vehicle()
         p = self.params
         L = p.L
-        self.r2 = r2 = 0.5 * p.rho * L ** 2
-        self.r3 = r3 = 0.5 * p.rho * L ** 3
-        self.r4 = r4 = 0.5 * p.rho * L ** 4
-        self.r5 = r5 = 0.5 * p.rho * L ** 5
+        self.r2 = 0.5 * p.rho * L ** 2
+        self.r3 = 0.5 * p.rho * L ** 3
+        self.r4 = 0.5 * p.rho * L ** 4
+        self.r5 = 0.5 * p.rho * L ** 5
         self.M = mass_matrix(p)
-        Minv = np.linalg.inv(self.M)
-        self._Minv = tuple(tuple(float(v) for v in row) for row in Minv)
-        # Strip stations for the cross-flow integral: linspace, not arange (MSS note).
-        n = p.strip_count
-        self._stations = tuple(float(x) for x in np.linspace(-L / 2, L / 2, n))
-        self._dx = L / (n - 1)
-        # Dimensional coefficient for each term: scale factor times derivative.
-        h = p.hydro
-        k = {}
-        for name, value in h.items():
-            k[name] = value
-        m_nd = p.mass / r3
-        xg, yg, zg = p.r_g
-        self._k = k
-        self._m_nd = m_nd
-        self._Ct1 = p.Ct_coefficient * L ** 2 / 2.0
-        self._Ct1_den = math.sqrt(self._Ct1 + 1.0) - 1.0 + p.prop_guard
-        self._restoring = (p.W - p.B,
-                           p.r_g[0] * p.W - p.r_b[0] * p.B,
-                           p.r_g[1] * p.W - p.r_b[1] * p.B,
-                           p.r_g[2] * p.W - p.r_b[2] * p.B)
-        self._inv_T = 1.0 / p.actuator_time_constant
+        self.coefficients = dimensional_coefficients(p)
+        self._rhs = _build_rhs(p)
         self._limits = (p.fin_limit,) * 4 + (p.propeller_limit,)
 
     # ------------------------------------------------------------------ helpers
@@ -299,192 +599,23 @@ class NpsAuv2Model:
         """tau (6) acting on the vehicle for state x; also returns the body-frame current
         (u_c, v_c). ``current`` = (speed m/s, direction rad the current flows TOWARDS,
         clockwise from north, vertical component w_c m/s in the body z axis)."""
-        p = self.params
-        k = self._k
-        r2, r3, r4, r5 = self.r2, self.r3, self.r4, self.r5
-        L = p.L
-        mass = p.mass
-        m_nd = self._m_nd
-        xg, yg, zg = p.r_g
-        Ix, Iy, Iz, Ixy, Iyz, Ixz = p.Ix, p.Iy, p.Iz, p.Ixy, p.Iyz, p.Ixz
-
-        u, v, w, pp, q, r = x[0], x[1], x[2], x[3], x[4], x[5]
-        phi, theta, psi = x[9], x[10], x[11]
-        fl = p.fin_limit
-        dr = min(max(x[12], -fl), fl)
-        ds = min(max(x[13], -fl), fl)
-        dbp = min(max(x[14], -fl), fl)
-        dbs = min(max(x[15], -fl), fl)
-        nl = p.propeller_limit
-        n = min(max(x[16], -nl), nl)
-        db = dbp + dbs
-
-        # Current: horizontal part rotated into the body by yaw only (as MSS).
-        Vc, beta_c, w_c = current
-        u_c = Vc * math.cos(beta_c - psi)
-        v_c = Vc * math.sin(beta_c - psi)
-        ur, vr, wr = u - u_c, v - v_c, w - w_c
-
-        # Propulsion: advance ratio eta uses the ground-relative u (as MSS).
-        up = u + p.prop_guard
-        eta = p.eta_coefficient * n / up
-        Xprop = p.Cd0 * (abs(eta) * eta - 1.0)
-        Ct = p.Ct_coefficient * L * L * abs(eta) * eta / 2.0
-        sgn_n = (n > 0) - (n < 0)
-        sgn_u = (up > 0) - (up < 0) or 1
-        # max(): the formula is only defined for Ct > -1 (reverse thrust is outside
-        # the model's validity; keep it finite there).
-        eps = -1.0 + sgn_n / sgn_u * (math.sqrt(max(Ct + 1.0, 0.0)) - 1.0) / self._Ct1_den
-
-        # Cross-flow drag, strip theory (MSS head, including its pitch integrand).
-        Cdy_Hx = p.Cdy * p.Hx
-        Cdz_Bx = p.Cdz * p.Bx
-        guard = p.crossflow_guard
-        Cy = Cz = Cm = Cn = 0.0
-        for xL in self._stations:
-            vk = vr + xL * r
-            wk = wr - xL * q
-            Ucf = math.sqrt(vk * vk + wk * wk) + guard
-            D = (Cdy_Hx * vk * vk + Cdz_Bx * wk * wk) / Ucf
-            Cy += D * vk
-            Cz += D * wk
-            Cm += D * (wr + xL * q) * xL
-            Cn += D * vk * xL
-        cf = 0.5 * p.rho * self._dx
-        Cy *= cf
-        Cz *= cf
-        Cm *= cf
-        Cn *= cf
-
-        # Restoring forces (W, B) in the body frame.
-        st, ct = math.sin(theta), math.cos(theta)
-        sp, cp = math.sin(phi), math.cos(phi)
-        WmB, xW, yW, zW = self._restoring
-        gX = -WmB * st
-        gY = WmB * ct * sp
-        gZ = WmB * ct * cp
-        gK = yW * ct * cp - zW * ct * sp
-        gM = -zW * st - xW * ct * cp
-        gN = xW * ct * sp + yW * st
-
-        uu = ur * ur
-        # Surge.
-        tX = (r2 * (k['Xvv'] * vr * vr + k['Xww'] * wr * wr)
-              + r3 * ((m_nd + k['Xvr']) * vr * r + (k['Xwq'] - m_nd) * wr * q + k['Xvp'] * vr * pp)
-              + r4 * ((m_nd * xg / L + k['Xqq']) * q * q + (m_nd * xg / L + k['Xrr']) * r * r
-                      - m_nd * yg / L * pp * q + (k['Xpr'] - m_nd * zg / L) * pp * r
-                      + k['Xpp'] * pp * pp)
-              + r3 * (k['Xrdr'] * ur * r * dr + k['Xqds'] * ur * q * ds + k['Xqdb2'] * ur * q * db)
-              + r2 * (k['Xvdr'] * ur * vr * dr + k['Xwds'] * ur * wr * ds
-                      + k['Xwdb2'] * ur * wr * db + k['Xdsds'] * uu * ds * ds
-                      + k['Xdrdr'] * uu * dr * dr)
-              + eps * (r3 * k['Xqdsn'] * ur * q * ds + r2 * k['Xwdsn'] * ur * wr * ds
-                       + r2 * k['Xdsdsn'] * uu * ds * ds)
-              + r2 * uu * Xprop
-              + gX)
-        # Sway.
-        tY = (r2 * (k['Yv'] * ur * vr + k['Yvw'] * vr * wr + k['Ydr'] * uu * dr)
-              + r3 * (k['Yp'] * ur * pp + k['Yr'] * ur * r + k['Yvq'] * vr * q
-                      + k['Ywp'] * wr * pp + k['Ywr'] * wr * r)
-              + r4 * (k['Ypq'] * pp * q + k['Yqr'] * q * r)
-              - mass * (ur * r - wr * pp + xg * pp * q - yg * (pp * pp + r * r) + zg * q * r)
-              - Cy
-              + gY)
-        # Heave. Newton-Euler: -mass*(v p - u q + ...); mss_head has +mass*(...).
-        z_rb = mass * (vr * pp - ur * q + xg * pp * r + yg * q * r - zg * (pp * pp + q * q))
-        tZ = (r2 * (k['Zw'] * ur * wr + k['Zvv'] * vr * vr
-                    + uu * (k['Zds'] * ds + k['Zdb2'] * db))
-              + r3 * (k['Zq'] * ur * q + k['Zvp'] * vr * pp + k['Zvr'] * vr * r)
-              + r4 * (k['Zpp'] * pp * pp + k['Zpr'] * pp * r + k['Zrr'] * r * r)
-              + (z_rb if p.mss_head_signs else -z_rb)
-              + eps * (r3 * k['Zqn'] * ur * q + r2 * (k['Zwn'] * ur * wr + k['Zdsn'] * uu * ds))
-              + p.crossflow_heave_sign * Cz
-              + gZ)
-        # Roll.
-        tK = (r3 * (k['Kv'] * ur * vr + k['Kvw'] * vr * wr + k['Kdb2'] * uu * db
-                    + k['Kprop'] * uu)
-              + r4 * (k['Kp'] * ur * pp + k['Kr'] * ur * r + k['Kvq'] * vr * q
-                      + k['Kwp'] * wr * pp + k['Kwr'] * wr * r)
-              + r5 * (k['Kpq'] * pp * q + k['Kqr'] * q * r)
-              + (Iy - Iz) * q * r - Ixy * pp * r - Iyz * (r * r - q * q) + Ixz * pp * q
-              - mass * (yg * (vr * pp - ur * q) - zg * (ur * r - wr * pp))
-              + eps * r4 * k['Kpn'] * ur * pp
-              + gK)
-        # Pitch. Newton-Euler: +(Iz-Ix) p r; mss_head has -(Iz-Ix) p r.
-        m_gyro = (Iz - Ix) * pp * r
-        tM = (r3 * (k['Muw'] * ur * wr + k['Mvv'] * vr * vr
-                    + uu * (k['Mds'] * ds + k['Mdb2'] * db))
-              + r4 * (k['Muq'] * ur * q + k['Mvp'] * vr * pp + k['Mvr'] * vr * r)
-              + r5 * (k['Mpp'] * pp * pp + k['Mpr'] * pp * r + k['Mrr'] * r * r)
-              + (-m_gyro if p.mss_head_signs else m_gyro)
-              + Ixy * q * r - Iyz * pp * q - Ixz * (pp * pp - r * r)
-              + mass * (xg * (vr * pp - ur * q) - zg * (wr * q - vr * r))
-              + eps * (r4 * k['Mqn'] * ur * q + r3 * (k['Mwn'] * wr * ur + k['Mdsn'] * uu * ds))
-              - Cm
-              + gM)
-        # Yaw.
-        tN = (r3 * (k['Nv'] * ur * vr + k['Nvw'] * vr * wr + k['Ndr'] * uu * dr
-                    + k['Nprop'] * uu)
-              + r4 * (k['Np'] * ur * pp + k['Nr'] * ur * r + k['Nvq'] * vr * q
-                      + k['Nwp'] * wr * pp + k['Nwr'] * wr * r)
-              + r5 * (k['Npq'] * pp * q + k['Nqr'] * q * r)
-              + (Ix - Iy) * pp * q + (pp * pp - q * q) * Ixy + Iyz * pp * r - Ixz * q * r
-              - mass * (xg * (ur * r - wr * pp) - yg * (wr * q - vr * r))
-              - Cn
-              + gN)
-        return (tX, tY, tZ, tK, tM, tN), u_c, v_c
+        return self._rhs(x, None, current, True)
 
     def derivatives(self, x: Sequence[float], cmd: Sequence[float],
                     current=(0.0, 0.0, 0.0)) -> list:
         """dx/dt for state x (17) and actuator command cmd (5)."""
-        tau, u_c, v_c = self.generalized_forces(x, current)
-        Mi = self._Minv
-        t0, t1, t2, t3, t4, t5 = tau
-        nu_dot = [row[0] * t0 + row[1] * t1 + row[2] * t2 + row[3] * t3 + row[4] * t4
-                  + row[5] * t5 for row in Mi]
-        r = x[5]
-        nu_dot[0] += v_c * r
-        nu_dot[1] -= u_c * r
-
-        # Kinematics: NED position rate R_zyx nu_1 (absolute velocity), Euler rates T_zyx nu_2.
-        u, v, w, pp, q = x[0], x[1], x[2], x[3], x[4]
-        phi, theta, psi = x[9], x[10], x[11]
-        cphi, sphi = math.cos(phi), math.sin(phi)
-        cth, sth = math.cos(theta), math.sin(theta)
-        cpsi, spsi = math.cos(psi), math.sin(psi)
-        xdot = (cpsi * cth * u + (-spsi * cphi + cpsi * sth * sphi) * v
-                + (spsi * sphi + cpsi * cphi * sth) * w)
-        ydot = (spsi * cth * u + (cpsi * cphi + sphi * sth * spsi) * v
-                + (-cpsi * sphi + sth * spsi * cphi) * w)
-        zdot = -sth * u + cth * sphi * v + cth * cphi * w
-        tth = sth / cth
-        phidot = pp + (sphi * q + cphi * r) * tth
-        thetadot = cphi * q - sphi * r
-        psidot = (sphi * q + cphi * r) / cth
-
-        # Actuators: first-order lag towards the command, state saturated (MSS head).
-        inv_T = self._inv_T
-        act = []
-        for i, lim in enumerate(self._limits):
-            a = x[12 + i]
-            a = lim if a > lim else (-lim if a < -lim else a)
-            act.append((cmd[i] - a) * inv_T)
-
-        return nu_dot + [xdot, ydot, zdot, phidot, thetadot, psidot] + act
+        return list(self._rhs(x, cmd, current))
 
     def rk4_step(self, x: Sequence[float], cmd: Sequence[float], h: float,
                  current=(0.0, 0.0, 0.0)) -> list:
         """One classical Runge-Kutta step of length h (s); the command and current are
         held constant over the step (zero-order hold)."""
-        f = self.derivatives
-        k1 = f(x, cmd, current)
+        f = self._rhs
         hh = 0.5 * h
-        x2 = [a + hh * b for a, b in zip(x, k1)]
-        k2 = f(x2, cmd, current)
-        x3 = [a + hh * b for a, b in zip(x, k2)]
-        k3 = f(x3, cmd, current)
-        x4 = [a + h * b for a, b in zip(x, k3)]
-        k4 = f(x4, cmd, current)
+        k1 = f(x, cmd, current)
+        k2 = f(x, cmd, current, False, k1, hh)     # at x + h/2 k1
+        k3 = f(x, cmd, current, False, k2, hh)     # at x + h/2 k2
+        k4 = f(x, cmd, current, False, k3, h)      # at x + h k3
         h6 = h / 6.0
         return [a + h6 * (b1 + 2.0 * (b2 + b3) + b4)
                 for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]

@@ -1,0 +1,639 @@
+#!/usr/bin/env python3
+"""Benchmark: the whole node graph as `scripts/run_mission.py` starts it.
+
+    ./auv exec python benchmarks/bench_graph.py [--runs 3] [--factors 5,10,20] [--quick]
+
+(a) lockstep speed: the paper mission (350 s simulated) with --no-figures, ``--runs``
+    times with the bag recorder and as often with --no-bag; the figure is the plant's
+    own "350 s simulated in X s wall" (clock start to the last instant, so start-up is
+    excluded), as simulated seconds per wall second. Target >= 20x.
+(b) free running: --free-run --factor F for each F of ``--factors``; kept up = the
+    plant's largest command lag (sim time from a sample to the command computed from
+    it arriving back) < 0.2 s, with the mission's step metrics next to lockstep's.
+    Reports lockstep speed / highest factor that kept up.
+(c) start-up: wall time from launching run_mission.py to the first /auv/cmd/rudder
+    message at a subscriber of this script (median of the lockstep runs; target <= 5 s).
+    With the bag, the subscriber is created only after the recorder's, since
+    run_mission waits for one subscriber on the command topics before it starts the plant.
+(d) CPU (% of one core, utime+stime from /proc/<pid>/stat) of every process of the
+    run, from the first rudder command to the plant's exit, and resident memory
+    (VmRSS, largest sample; VmHWM) per node, for the lockstep runs and for a
+    --real-time run of a 30 s mission (target <= 30 % of one core for the graph).
+
+Every run gets its own ROS_DOMAIN_ID (150-174, one no process uses) with
+ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST; every process started is stopped (process
+groups), also on errors and Ctrl-C. Prints tables and writes benchmarks/results/graph.json.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import re
+import shutil
+import signal
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPTS = ROOT / 'scripts'
+sys.path.insert(0, str(SCRIPTS))
+
+import _auv_env  # noqa: E402
+
+_auv_env.ensure()
+
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+os.environ.pop('ROS_STATIC_PEERS', None)
+
+DOMAINS = range(150, 175)
+CLK_TCK = os.sysconf('SC_CLK_TCK')
+# argv[1] basename -> label of the process in the tables
+LABELS = {'run_mission.py': 'run_mission', 'plant.py': 'plant', 'speed_controller.py': 'speed',
+          'heading_controller.py': 'heading', 'depth_controller.py': 'depth',
+          'mission.py': 'mission', 'record_bag.py': 'recorder'}
+GRAPH_NODES = ('plant', 'speed', 'heading', 'depth', 'mission', 'recorder')
+RT_MISSION = """\
+name: rt30
+legs:
+  - name: turn_and_dive
+    speed: {m_s: 1.3}
+    heading: {deg: 20}
+    depth: {m: 14}
+    end: {duration_s: 30}
+"""
+SPEED_RE = re.compile(r'([\d.]+) s simulated in ([\d.]+) s wall')
+LAG_RE = re.compile(r'largest command lag ([\d.]+) s')
+WARN_LAG_RE = re.compile(r'command computed from samples ([\d.]+) s old')
+CLOCK_RE = re.compile(r'\[INFO\] \[([\d.]+)\] \[[^\]]*plant\]: subscribers ready: clock started')
+PLANT_UP_RE = re.compile(r'\[INFO\] \[([\d.]+)\] \[[^\]]*plant\]: plant: ')
+END_RE = re.compile(r'\[INFO\] \[([\d.]+)\] \[[^\]]*plant\]: duration reached')
+
+
+# ----------------------------------------------------------------- processes
+def _read(path: Path) -> bytes:
+    try:
+        return path.read_bytes()
+    except OSError:
+        return b''
+
+
+def domain_processes(domain: int) -> dict:
+    """pid -> label of the project's processes (scripts/*.py, benchmark roles) whose
+    environment has ROS_DOMAIN_ID=domain."""
+    out = {}
+    key = f'ROS_DOMAIN_ID={domain}\0'.encode()
+    me = os.getpid()
+    for entry in Path('/proc').iterdir():
+        if not entry.name.isdigit() or int(entry.name) == me:
+            continue
+        argv = _read(entry / 'cmdline').split(b'\0')
+        if len(argv) < 2 or key not in _read(entry / 'environ'):
+            continue
+        script = os.path.basename(argv[1].decode(errors='replace'))
+        if script in LABELS or script.startswith('bench_'):
+            out[int(entry.name)] = LABELS.get(script, script)
+    return out
+
+
+def free_domain(used: set) -> int:
+    """A domain of DOMAINS no process on this machine uses (other benchmark or test runs)."""
+    busy = set()
+    for entry in Path('/proc').iterdir():
+        if entry.name.isdigit():
+            m = re.search(rb'ROS_DOMAIN_ID=(\d+)\0', _read(entry / 'environ'))
+            if m:
+                busy.add(int(m.group(1)))
+    for _ in range(2):
+        for d in DOMAINS:
+            if d not in busy and d not in used:
+                used.add(d)
+                return d
+        used.clear()
+    raise RuntimeError(f'every ROS_DOMAIN_ID in {DOMAINS} is in use by some process')
+
+
+def ros_env(domain: int) -> dict:
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               PYTHONUNBUFFERED='1')
+    env.pop('ROS_STATIC_PEERS', None)
+    return env
+
+
+def stop_group(proc: subprocess.Popen, grace: float = 15.0):
+    """SIGINT the process group of proc, SIGKILL it after ``grace`` seconds."""
+    if proc.poll() is None:
+        try:
+            os.killpg(proc.pid, signal.SIGINT)
+        except ProcessLookupError:
+            pass
+        try:
+            proc.wait(timeout=grace)
+        except subprocess.TimeoutExpired:
+            try:
+                os.killpg(proc.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            proc.wait()
+
+
+def kill_leftovers(domain: int):
+    """Processes of this run that outlived their parent (run_mission starts each node
+    in its own session): SIGTERM, then SIGKILL, each by pid / its own group."""
+    pids = domain_processes(domain)
+    for pid in pids:
+        try:
+            os.kill(pid, signal.SIGTERM)
+        except ProcessLookupError:
+            pass
+    deadline = time.monotonic() + 5.0
+    while pids and time.monotonic() < deadline:
+        pids = {p: n for p, n in pids.items() if Path(f'/proc/{p}').exists()
+                and b'zombie' not in _read(Path(f'/proc/{p}/status'))[:200].lower()}
+        time.sleep(0.1)
+    for pid in pids:
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    return sorted(pids.values())
+
+
+def machine_busy_ticks() -> int:
+    """Busy CPU time of the whole machine (all cores), clock ticks, from /proc/stat."""
+    f = _read(Path('/proc/stat')).split(b'\n', 1)[0].split()[1:]
+    user, nice, system, idle, iowait, irq, softirq, steal = (int(x) for x in f[:8])
+    return user + nice + system + irq + softirq + steal
+
+
+def self_ticks() -> int:
+    t = os.times()
+    return round((t.user + t.system) * CLK_TCK)
+
+
+class Sampler:
+    """utime+stime and VmRSS/VmHWM of the processes of one domain, sampled together."""
+
+    def __init__(self, domain: int, expected: set):
+        self.domain = domain
+        self.expected = set(expected)
+        self.pids: dict[int, str] = {}
+        self.samples: list = []     # (t, {pid: (ticks, rss_kb, hwm_kb)})
+        self._next_scan = 0.0
+
+    def sample(self, now: float):
+        if set(self.pids.values()) < self.expected and now >= self._next_scan:
+            self.pids.update(domain_processes(self.domain))
+            self._next_scan = now + 0.3
+        row = {}
+        for pid in self.pids:
+            stat = _read(Path(f'/proc/{pid}/stat'))
+            if not stat:
+                continue
+            fields = stat.rsplit(b')', 1)[1].split()
+            if fields[0] == b'Z':
+                continue
+            ticks = int(fields[11]) + int(fields[12])     # utime, stime
+            status = _read(Path(f'/proc/{pid}/status')).decode(errors='replace')
+            rss = re.search(r'VmRSS:\s+(\d+)', status)
+            hwm = re.search(r'VmHWM:\s+(\d+)', status)
+            row[pid] = (ticks, int(rss.group(1)) if rss else 0, int(hwm.group(1)) if hwm else 0)
+        row['_machine'] = (machine_busy_ticks(), 0, 0)
+        row['_self'] = (self_ticks(), 0, 0)
+        self.samples.append((now, row))
+
+    def alive_until(self, label: str) -> float | None:
+        pids = {p for p, n in self.pids.items() if n == label}
+        ts = [t for t, row in self.samples if pids & set(row)]
+        return ts[-1] if ts else None
+
+    def usage(self, t_from: float, t_to: float) -> dict:
+        """label -> {'cpu_pct', 'rss_mb', 'hwm_mb'} over [t_from, t_to]."""
+        rows = [(t, r) for t, r in self.samples if t_from <= t <= t_to]
+        if len(rows) < 2:
+            return {}
+        (ta, a), (tb, b) = rows[0], rows[-1]
+        out = {}
+        for pid, label in self.pids.items():
+            if pid not in a or pid not in b:
+                continue
+            rss = max(r[pid][1] for _, r in rows if pid in r)
+            name = label if label not in out else f'{label}:{pid}'
+            out[name] = {'cpu_pct': 100.0 * (b[pid][0] - a[pid][0]) / CLK_TCK / (tb - ta),
+                         'rss_mb': rss / 1024.0, 'hwm_mb': b[pid][2] / 1024.0}
+        return out
+
+    def background(self, t_from: float, t_to: float) -> dict:
+        """Machine busy % (of one core) over the window, and what processes other than
+        this run's and this script used of it."""
+        rows = [(t, r) for t, r in self.samples if t_from <= t <= t_to]
+        if len(rows) < 2:
+            return {}
+        (ta, a), (tb, b) = rows[0], rows[-1]
+        pct = {k: 100.0 * (b[k][0] - a[k][0]) / CLK_TCK / (tb - ta) for k in ('_machine', '_self')}
+        run = sum(v['cpu_pct'] for v in self.usage(t_from, t_to).values())
+        return {'machine_pct': pct['_machine'], 'bench_script_pct': pct['_self'],
+                'others_pct': pct['_machine'] - pct['_self'] - run}
+
+
+class Probe:
+    """An rclpy node of this script on one domain (own context), persistent
+    EventsExecutor driven by spin_once."""
+
+    def __init__(self, domain: int):
+        import rclpy
+        from rclpy.experimental import EventsExecutor
+        self.rclpy = rclpy
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx, domain_id=domain)
+        self.node = rclpy.create_node('bench_graph_probe', context=self.ctx)
+        self.executor = EventsExecutor(context=self.ctx)
+        self.executor.add_node(self.node)
+
+    def spin_once(self, timeout: float):
+        self.executor.spin_once(timeout_sec=timeout)
+
+    def close(self):
+        try:
+            self.executor.shutdown()
+            self.node.destroy_node()
+        finally:
+            self.rclpy.try_shutdown(context=self.ctx)
+
+
+# ----------------------------------------------------------------- one run
+def fly(out: Path, domain: int, *extra: str, bag: bool = True, timeout: float = 300.0,
+        mission: Path | None = None, abort_behind: float = 0.0,
+        with_metrics: bool = True) -> dict:
+    """Run run_mission.py once; return what was measured."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from utm_auv_msgs.msg import FinCommand
+    out.mkdir(parents=True, exist_ok=True)
+    cmd = [sys.executable, str(SCRIPTS / 'run_mission.py'), '--no-figures', '--output',
+           str(out / 'run'), '--domain-id', str(domain), '--progress-every', '1000', *extra]
+    if not bag:
+        cmd.append('--no-bag')
+    if mission is not None:
+        cmd += ['--mission', str(mission)]
+    expected = {'run_mission', 'plant', 'speed', 'heading', 'depth', 'mission'} | (
+        {'recorder'} if bag else set())
+    sampler = Sampler(domain, expected)
+    probe = Probe(domain)
+    first = {}
+    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.VOLATILE)
+
+    def on_rudder(msg):
+        if 'rudder' not in first:
+            first['rudder'] = time.monotonic()
+
+    subscribed = False
+    stdout = open(out / 'run_mission.out', 'w')
+    t_launch_wall = time.time()
+    t_launch = time.monotonic()
+    proc = subprocess.Popen(cmd, env=ros_env(domain), stdout=stdout, stderr=subprocess.STDOUT,
+                            stdin=subprocess.DEVNULL, start_new_session=True)
+    leftovers = []
+    aborted = False
+    plant_log_path = out / 'run' / 'logs' / 'plant.log'
+    try:
+        next_sample = next_log_check = t_launch
+        while proc.poll() is None:
+            now = time.monotonic()
+            if now - t_launch > timeout:
+                raise TimeoutError(f'run_mission did not finish within {timeout:g} s')
+            if abort_behind and now >= next_log_check:
+                # The plant warns (at most every 5 s) when a command lags by > 0.5 s;
+                # once one lags by more than a 0.25 s wall-clock stall would explain, the
+                # graph is falling behind for good: stop early.
+                next_log_check = now + 1.0
+                lags = [float(x) for x in WARN_LAG_RE.findall(
+                    _read(plant_log_path).decode(errors='replace'))]
+                if lags and max(lags) >= abort_behind:
+                    aborted = True
+                    sampler.sample(now)
+                    break
+            if not subscribed and (not bag or probe.node.count_subscribers('/auv/cmd/rudder') >= 1):
+                probe.node.create_subscription(FinCommand, '/auv/cmd/rudder', on_rudder, qos)
+                subscribed = True
+            if now >= next_sample:
+                sampler.sample(now)
+                next_sample = now + 0.25
+            probe.spin_once(0.02)
+        sampler.sample(time.monotonic())
+    finally:
+        stop_group(proc)
+        leftovers = kill_leftovers(domain)
+        probe.close()
+        stdout.close()
+    logs = out / 'run' / 'logs'
+    plant_log = _read(logs / 'plant.log').decode(errors='replace')
+    text = (out / 'run_mission.out').read_text(errors='replace')
+    result = {'returncode': proc.returncode, 'leftover_processes': leftovers,
+              'completed': 'mission completed' in text and not aborted,
+              'aborted_falling_behind': aborted}
+    speeds = SPEED_RE.findall(plant_log)
+    if speeds:
+        sim, wall = (float(v) for v in speeds[-1])
+        result.update(sim_s=sim, wall_s=wall, speed=sim / wall if wall > 0 else None)
+    lag = LAG_RE.findall(plant_log)
+    result['max_command_lag_s'] = float(lag[-1]) if lag else None
+    result['lag_warnings'] = plant_log.count('falling behind the clock')
+    result['lockstep_timeouts'] = plant_log.count('lockstep: no ')
+    for key, regex in (('plant_up_s', PLANT_UP_RE), ('clock_started_s', CLOCK_RE),
+                       ('duration_reached_s', END_RE)):
+        m = regex.search(plant_log)     # log stamps are wall clock: relative to the launch
+        result[key] = float(m.group(1)) - t_launch_wall if m else None
+    result['first_rudder_s'] = first['rudder'] - t_launch if 'rudder' in first else None
+    m = re.search(r'mission \S+ after ([\d.]+) s wall time', text)
+    result['run_mission_wall_s'] = float(m.group(1)) if m else None
+    plant_alive = sampler.alive_until('plant')
+    result['plant_alive_until_s'] = plant_alive - t_launch if plant_alive else None
+    # CPU window: first command to the plant's last instant (lockstep: 'duration
+    # reached'; the plant then waits for acknowledgements before it exits) or its exit.
+    t_end = plant_alive
+    if result['duration_reached_s'] is not None:
+        t_end = min(t_end or 1e300, t_launch + result['duration_reached_s'])
+    if 'rudder' in first and t_end is not None:
+        result['usage'] = sampler.usage(first['rudder'], t_end)
+        result['usage_window_s'] = t_end - first['rudder']
+        result['background'] = sampler.background(first['rudder'], t_end)
+    if bag and (out / 'run' / 'bag' / 'metadata.yaml').exists():
+        if with_metrics and not aborted:
+            result['step_metrics'] = step_metrics_of(out / 'run' / 'bag')
+        if '--free-run' in extra:
+            result['bag_command_lag_s'] = command_lags_from_bag(out / 'run' / 'bag')
+    if not aborted and (proc.returncode != 0 or not result['completed']):
+        result['error'] = text[-2000:]
+    return result
+
+
+def command_lags_from_bag(bag: Path) -> dict:
+    """Lag of every command at the recorder, sim time: log time (the recorder's /clock
+    at receipt) - header stamp (the sample it was computed from); p50/p99/max in s."""
+    import numpy as np
+    import mission_report
+    from rosbags.highlevel import AnyReader
+    lags = []
+    try:
+        with AnyReader([bag], default_typestore=mission_report.typestore()) as reader:
+            conns = [c for c in reader.connections if c.topic.startswith('/auv/cmd/')]
+            for conn, t_log, data in reader.messages(connections=conns):
+                st = reader.deserialize(data, conn.msgtype).header.stamp
+                lags.append((t_log - (st.sec * 1_000_000_000 + st.nanosec)) * 1e-9)
+    except Exception as exc:     # a bag cut short: report what there is
+        return {'error': str(exc), 'n': len(lags)}
+    if not lags:
+        return {'n': 0}
+    v = np.asarray(lags)
+    return {'n': len(v), 'p50': float(np.percentile(v, 50)), 'p99': float(np.percentile(v, 99)),
+            'max': float(v.max())}
+
+
+def step_metrics_of(bag: Path) -> dict:
+    import mission_report
+    out = {}
+    for key, (m, unit) in mission_report.manoeuvre_metrics(mission_report.read_bag(bag)).items():
+        out[key] = {'unit': unit, 'rise_s': m.rise_time, 'overshoot': m.overshoot,
+                    'settling_s': m.settling_time, 'steady_state_error': m.steady_state_error}
+    return out
+
+
+# ----------------------------------------------------------------- reporting
+def spread(values):
+    return [min(values), max(values)] if values else None
+
+
+def metric(name, unit, values, target=None, op=None, note=''):
+    values = [v for v in values if v is not None]
+    med = statistics.median(values) if values else None
+    met = None
+    if target is not None and med is not None:
+        met = med >= target if op == '>=' else med <= target
+    return {'benchmark': 'graph', 'metric': name, 'unit': unit, 'median': med,
+            'spread': spread(values), 'n': len(values), 'samples': values,
+            'target': f'{op} {target:g}' if target is not None else None,
+            'target_op': op, 'target_value': target, 'met': met, 'note': note}
+
+
+def fmt(v, nd=2):
+    return '-' if v is None else f'{v:.{nd}f}'
+
+
+def print_metrics(metrics):
+    print(f"\n{'metric':<52}{'median':>10}{'spread':>20}{'target':>10}{'met':>6}")
+    for m in metrics:
+        sp = m['spread']
+        sp = f'{sp[0]:.2f}..{sp[1]:.2f}' if sp and len(m['samples']) > 1 else '-'
+        met = '-' if m['met'] is None else ('yes' if m['met'] else 'NO')
+        print(f"{m['metric'] + ' [' + m['unit'] + ']':<52}{fmt(m['median']):>10}{sp:>20}"
+              f"{m['target'] or '-':>10}{met:>6}")
+
+
+def usage_table(title, usages):
+    """Median over runs of each process's CPU % and largest RSS."""
+    labels = []
+    for u in usages:
+        labels += [k for k in u if k not in labels]
+    print(f"\n{title}\n{'process':<14}{'CPU % of a core':>16}{'RSS MB':>9}{'HWM MB':>9}")
+    table = {}
+    for label in labels:
+        rows = [u[label] for u in usages if label in u]
+        table[label] = {k: statistics.median(r[k] for r in rows) for k in rows[0]}
+        t = table[label]
+        print(f"{label:<14}{t['cpu_pct']:>16.1f}{t['rss_mb']:>9.1f}{t['hwm_mb']:>9.1f}")
+    graph = [sum(v['cpu_pct'] for k, v in u.items() if k.split(':')[0] in GRAPH_NODES)
+             for u in usages]
+    everything = [sum(v['cpu_pct'] for v in u.values()) for u in usages]
+    rss = [sum(v['rss_mb'] for v in u.values()) for u in usages]
+    print(f"{'graph nodes':<14}{statistics.median(graph):>16.1f}"
+          f"{statistics.median(sum(v['rss_mb'] for k, v in u.items() if k.split(':')[0] in GRAPH_NODES) for u in usages):>9.1f}")
+    print(f"{'+ run_mission':<14}{statistics.median(everything):>16.1f}"
+          f"{statistics.median(rss):>9.1f}")
+    return table, graph, everything
+
+
+# ----------------------------------------------------------------- main
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    ap.add_argument('--runs', type=int, default=3, help='lockstep runs with and without bag')
+    ap.add_argument('--factors', default='5,10,20', help='free-run factors, comma separated')
+    ap.add_argument('--lag-limit', type=float, default=0.2, help='kept up: largest lag below, s')
+    ap.add_argument('--full-free-runs', action='store_true',
+                    help='fly every free run to the end, also once the plant warns that the '
+                         'graph falls behind (default: stop it there, it did not keep up)')
+    ap.add_argument('--rt-seconds', type=float, default=30.0, help='real-time mission length')
+    ap.add_argument('--quick', action='store_true',
+                    help='1 lockstep run each, free-run factors 5,10, 15 s real-time mission')
+    ap.add_argument('--skip', default='', help='comma separated parts to skip: a,b,d')
+    ap.add_argument('--keep', action='store_true', help='keep the run folders (bags, logs)')
+    ap.add_argument('--json', type=Path, default=ROOT / 'benchmarks/results/graph.json')
+    args = ap.parse_args(argv)
+    if args.quick:
+        args.runs, args.factors, args.rt_seconds = 1, '5,10', 15.0
+    factors = [float(f) for f in args.factors.split(',') if f.strip()]
+    skip = set(args.skip.split(','))
+    signal.signal(signal.SIGTERM, _interrupt)
+    work = Path(tempfile.mkdtemp(prefix='bench_graph_'))
+    used: set = set()
+    runs = {'lockstep_bag': [], 'lockstep_nobag': [], 'free_run': {}, 'realtime': None}
+    t0 = time.monotonic()
+    load0 = os.getloadavg()
+
+    def run(tag, *extra, **kw):
+        d = free_domain(used)
+        print(f'[bench_graph] {tag} (domain {d}) ...', end=' ', flush=True)
+        try:
+            r = fly(work / tag, d, *extra, **kw)
+        except (TimeoutError, RuntimeError, OSError) as exc:
+            r = {'error': f'{type(exc).__name__}: {exc}', 'completed': False,
+                 'leftover_processes': [], 'lag_warnings': 0}
+            print(f'failed: {r["error"]}', end='; ')
+        r['domain'] = d
+        print(f"speed {fmt(r.get('speed'), 1)}x, first rudder {fmt(r.get('first_rudder_s'))} s, "
+              f"lag {fmt(r.get('max_command_lag_s'), 3)} s, "
+              f"{'completed' if r['completed'] else 'NOT completed'}, "
+              f"other processes {fmt(r.get('background', {}).get('others_pct'), 0)} % CPU"
+              + (', stopped: falling behind' if r.get('aborted_falling_behind') else '')
+              + (f", leftovers {r['leftover_processes']}" if r['leftover_processes'] else ''),
+              flush=True)
+        return r
+
+    try:
+        if 'a' not in skip:
+            for i in range(args.runs):
+                runs['lockstep_bag'].append(run(f'lockstep_bag_{i}', with_metrics=i == 0))
+                runs['lockstep_nobag'].append(run(f'lockstep_nobag_{i}', bag=False))
+        if 'b' not in skip:
+            for f in factors:
+                runs['free_run'][f'{f:g}'] = run(f'free_{f:g}', '--free-run', '--factor', f'{f:g}',
+                                                 timeout=350.0 / f + 120.0,
+                                                 abort_behind=0.0 if args.full_free_runs
+                                                 else max(1.0, 0.25 * f))
+        if 'd' not in skip:
+            mission = work / 'rt.yaml'
+            mission.write_text(RT_MISSION.replace('30}', f'{args.rt_seconds:g}}}'))
+            runs['realtime'] = run('realtime', '--real-time', mission=mission,
+                                   timeout=args.rt_seconds + 120.0)
+    except KeyboardInterrupt:
+        print('\n[bench_graph] interrupted; processes stopped')
+        return 130
+    finally:
+        if not args.keep:
+            shutil.rmtree(work, ignore_errors=True)
+        else:
+            print(f'[bench_graph] run folders kept in {work}')
+
+    metrics = []
+    bag_runs, nobag_runs = runs['lockstep_bag'], runs['lockstep_nobag']
+    lock_speed = [r.get('speed') for r in bag_runs if r['completed']]
+    if bag_runs:
+        metrics.append(metric('lockstep speed, with bag', 'x', lock_speed, 20, '>=',
+                              'sim s per wall s, clock start to end (plant log)'))
+        metrics.append(metric('lockstep speed, --no-bag', 'x',
+                              [r.get('speed') for r in nobag_runs if r['completed']], 20, '>='))
+        metrics.append(metric('start-up to first rudder cmd, with bag', 's',
+                              [r.get('first_rudder_s') for r in bag_runs], 5, '<='))
+        metrics.append(metric('start-up to first rudder cmd, --no-bag', 's',
+                              [r.get('first_rudder_s') for r in nobag_runs], 5, '<='))
+        for tag, rs in (('with bag', bag_runs), ('--no-bag', nobag_runs)):
+            metrics.append(metric(f'start-up: launch to plant node up, {tag}', 's',
+                                  [r.get('plant_up_s') for r in rs]))
+            metrics.append(metric(f'start-up: plant up to clock start, {tag}', 's',
+                                  [r['clock_started_s'] - r['plant_up_s'] for r in rs
+                                   if None not in (r.get('clock_started_s'), r.get('plant_up_s'))]))
+        metrics.append(metric('plant exit after its last instant (flush)', 's',
+                              [r['plant_alive_until_s'] - r['duration_reached_s']
+                               for r in bag_runs + nobag_runs
+                               if None not in (r.get('plant_alive_until_s'),
+                                               r.get('duration_reached_s'))]))
+    free = runs['free_run']
+    reference = next((r['step_metrics'] for r in bag_runs if r.get('step_metrics')), None)
+    if free:
+        print(f"\nfree running (kept up: largest command lag < {args.lag_limit:g} s sim time)")
+        print(f"{'factor':>7}{'achieved':>10}{'max lag s':>11}{'bag lag p50/p99/max s':>24}"
+              f"{'kept up':>9}{'CPU %':>7}  step metrics minus lockstep's (rise s / overshoot / "
+              f"settling s / steady-state error)")
+        for f, r in free.items():
+            lag = r.get('max_command_lag_s')
+            r['kept_up'] = bool(r['completed'] and lag is not None and lag < args.lag_limit)
+            deltas = []
+            for key, m in (r.get('step_metrics') or {}).items():
+                ref = (reference or {}).get(key)
+                if ref:
+                    d = {k: (m[k] - ref[k]) if None not in (m[k], ref[k]) else None
+                         for k in ('rise_s', 'overshoot', 'settling_s', 'steady_state_error')}
+                    r.setdefault('step_metrics_delta', {})[key] = d
+                    deltas.append(f"{key}: {fmt(d['rise_s'])} / {fmt(d['overshoot'], 3)} / "
+                                  f"{fmt(d['settling_s'])} / {fmt(d['steady_state_error'], 4)}")
+            cpu = sum(v['cpu_pct'] for v in r['usage'].values()) if r.get('usage') else None
+            bl = r.get('bag_command_lag_s') or {}
+            bls = f"{fmt(bl.get('p50'), 3)}/{fmt(bl.get('p99'), 3)}/{fmt(bl.get('max'), 2)}"
+            print(f"{f:>7}{fmt(r.get('speed'), 1):>10}{fmt(lag, 3):>11}{bls:>24}"
+                  f"{'yes' if r['kept_up'] else 'NO':>9}{fmt(cpu, 0):>7}  "
+                  + ('; '.join(deltas) or ('stopped early: falling behind'
+                                           if r.get('aborted_falling_behind') else '-')))
+        ok = [float(f) for f, r in free.items() if r['kept_up']]
+        best = max(ok) if ok else None
+        metrics.append(metric('highest free-run factor, largest lag < 0.2 s', 'x',
+                              [best] if best else [], note=f'tried {list(free)}'))
+        ratio = (statistics.median(lock_speed) / best) if best and lock_speed else None
+        metrics.append(metric('lockstep speed / that factor', '-', [ratio] if ratio else []))
+        ok99 = [float(f) for f, r in free.items() if r['completed']
+                and (r.get('bag_command_lag_s') or {}).get('p99', 1e9) < args.lag_limit]
+        best99 = max(ok99) if ok99 else None
+        metrics.append(metric('highest free-run factor, bag lag p99 < 0.2 s', 'x',
+                              [best99] if best99 else [], note='robust to one stall'))
+        if best99 and lock_speed:
+            metrics.append(metric('lockstep speed / that factor (p99)', '-',
+                                  [statistics.median(lock_speed) / best99]))
+    all_runs = bag_runs + nobag_runs + list(free.values()) + ([runs['realtime']] if runs['realtime'] else [])
+    metrics.append(metric('CPU of other processes during the runs', '% core',
+                          [r.get('background', {}).get('others_pct') for r in all_runs],
+                          note='machine busy minus this run and this script; not part of '
+                               'any target: high values mean the numbers above are disturbed'))
+    tables = {}
+    if bag_runs:
+        u = [r['usage'] for r in bag_runs if r.get('usage')]
+        if u:
+            tables['lockstep_bag'], graph, everything = usage_table(
+                'lockstep, with bag: CPU from first command to plant exit (median of runs)', u)
+            metrics.append(metric('CPU lockstep, graph nodes (with bag)', '% core', graph))
+            metrics.append(metric('CPU lockstep, graph + run_mission', '% core', everything))
+        u = [r['usage'] for r in nobag_runs if r.get('usage')]
+        if u:
+            tables['lockstep_nobag'], graph, _ = usage_table('lockstep, --no-bag', u)
+            metrics.append(metric('CPU lockstep, graph nodes (--no-bag)', '% core', graph))
+    rt = runs['realtime']
+    if rt and rt.get('usage'):
+        tables['realtime'], graph, everything = usage_table(
+            f'--real-time, {args.rt_seconds:g} s mission, with bag: CPU from first command '
+            'to plant exit', [rt['usage']])
+        metrics.append(metric('CPU real time, graph nodes (with bag)', '% core', graph, 30, '<='))
+        metrics.append(metric('CPU real time, graph + run_mission', '% core', everything, 30, '<='))
+        metrics.append(metric('RSS real time, graph nodes total', 'MB', [sum(
+            v['rss_mb'] for k, v in rt['usage'].items() if k.split(':')[0] in GRAPH_NODES)]))
+    print_metrics(metrics)
+    result = {'benchmark': 'graph', 'metrics': metrics, 'usage_tables': tables, 'runs': runs,
+              'settings': vars(args) | {'json': str(args.json)},
+              'total_wall_s': time.monotonic() - t0, 'loadavg_start': load0,
+              'loadavg_end': os.getloadavg(), 'python': platform.python_version(),
+              'machine': platform.machine(), 'cpus': os.cpu_count(),
+              'time': time.strftime('%Y-%m-%d %H:%M:%S')}
+    args.json.parent.mkdir(parents=True, exist_ok=True)
+    args.json.write_text(json.dumps(result, indent=2, default=str))
+    print(f'wrote {args.json} ({time.monotonic() - t0:.0f} s)')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

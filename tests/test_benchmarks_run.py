@@ -1,0 +1,30 @@
+"""Benchmarks are not tests: these only check that the fast benchmark scripts run and
+print and write their fields (no timing is asserted)."""
+import json
+import subprocess
+import sys
+
+from ros_helpers import ROOT
+
+
+def run(args, json_path):
+    out = subprocess.run([sys.executable, *args, '--json', str(json_path)], cwd=ROOT,
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    return out.stdout, json.loads(json_path.read_text())
+
+
+def test_model_benchmark_prints_and_writes_its_fields(tmp_path):
+    stdout, result = run(['benchmarks/bench_model.py', '--repeats', '2', '--steps', '50'],
+                         tmp_path / 'model.json')
+    assert 'RK4 step, full model (us)' in stdout
+    assert result['benchmark'] == 'model_rk4_step' and result['unit'] == 'us/step'
+    assert len(result['samples']) == 2 and result['min'] <= result['median'] <= result['max']
+
+
+def test_batch_benchmark_prints_and_writes_its_fields(tmp_path):
+    stdout, result = run(['benchmarks/bench_batch.py', '--sizes', '10', '--repeats', '1',
+                          '--scaling-n', '10', '--short', '1', '--long', '2',
+                          '--scaling-repeats', '1'], tmp_path / 'batch.json')
+    assert 'veh-steps/s' in stdout and 'cost ratio' in stdout
+    assert result['benchmark'] and result['throughput'] and result['scaling']

@@ -227,7 +227,7 @@ class PlantNode(Node):
             self.publishers_wait_start = None
         self.wall_start = None
         self.stamp_base_ns = 0
-        # The main loop calls _on_tick every tick_period (wall clock); not a ROS timer,
+        # The main loop calls _on_tick at next_tick_time() (wall clock); not a ROS timer,
         # which the EventsExecutor of this rclpy sometimes never fires.
         self.tick_period = 0.05 if self.lockstep else max(self.plant.dt / self.factor, 0.002)
         self.done = False
@@ -357,6 +357,14 @@ class PlantNode(Node):
             self._advance_lockstep()
 
     # ---------------------------------------------------------------- time
+    def next_tick_time(self, now: float) -> float:
+        """Monotonic time of the next _on_tick: in the paced modes the nominal wall time of
+        the next integration step, so each sample is published when its stamp comes due
+        (not up to a tick later); otherwise (waiting, lockstep) tick_period from now."""
+        if self.lockstep or self.wall_start is None:
+            return now + self.tick_period
+        return self.wall_start + (self.plant.step_index + 1) * self.plant.dt / self.factor
+
     def _on_tick(self):
         now = time.monotonic()
         if self.wall_start is None:
@@ -371,7 +379,7 @@ class PlantNode(Node):
         if self.lockstep:
             self._check_lockstep_timeout()
             return
-        target = int((now - self.wall_start) * self.factor / self.plant.dt)
+        target = int((now - self.wall_start) * self.factor / self.plant.dt + 1e-6)
         # Catch up after a stall, but never more than 1 s of simulated time per tick.
         target = min(target, self.plant.step_index + int(1.0 / self.plant.dt))
         while self.plant.step_index < target and not self.done:
@@ -551,7 +559,7 @@ def main(args=None):
             now = time.monotonic()
             if now >= next_tick:
                 node._on_tick()
-                next_tick = max(next_tick + node.tick_period, now)
+                next_tick = node.next_tick_time(time.monotonic())
             executor.spin_once(timeout_sec=max(0.0, next_tick - time.monotonic()))
         if node.done:
             node.flush()

@@ -516,7 +516,7 @@ def main(argv=None):
     ap.add_argument('--seconds', type=float, default=60.0, help='graph latency phase, wall s')
     ap.add_argument('--baseline-seconds', type=float, default=30.0,
                     help='latency baseline phase, wall s')
-    ap.add_argument('--jitter-seconds', type=float, default=40.0,
+    ap.add_argument('--jitter-seconds', type=float, default=30.0,
                     help='each jitter phase, wall s')
     ap.add_argument('--ping-rate-hz', type=float, default=30.0,
                     help='baseline ping rate (the graph sends 3 commands x 10 Hz)')

@@ -241,18 +241,19 @@ class BatchModel:
         self.coefficients = {name: _stack_or_share([c[name] for c in coefs])
                              for name in TERM_NAMES}
         k = {name: _stack_or_share([c[name] for c in consts])
-             for name in consts[0] if name != 'stations'}
+             for name in consts[0] if 'station' not in name}
         # Cross-flow strips as two matrix products. Strip velocities
         #   [v + x r; w - x q; w + x q] (3 n_s, N) = A @ [v; w; p; q; r]
         # and the integrals [Cy, Cz, Cm, Cn] = B @ (D * strip velocities), with the
         # stations x of the vehicle file. If L differs across the batch the stations are
-        # L xi (xi from -1/2 to 1/2), and L goes onto q, r and onto Cm, Cn instead.
+        # L xi (xi the stations for L = 1), and L goes onto q, r and onto Cm, Cn instead.
         stations = np.array([c['stations'] for c in consts])       # (N, n_s)
         L = _stack_or_share([p.L for p in plist])
         if np.all(stations == stations[:1]):
             xs, self._L = stations[0], None
         else:
-            xs, self._L = np.linspace(-0.5, 0.5, stations.shape[1]), L
+            unit = model_constants(plist[0].replace(L=1.0))['stations']   # xi, L = 1
+            xs, self._L = np.array(unit), L
             self._L_rows = np.array([np.ones_like(L)] * 3 + [L, L])    # on v w p q r
         ns = len(xs)
         one, zero = np.ones(ns), np.zeros(ns)
@@ -373,7 +374,7 @@ class BatchModel:
         Ct1p = self._Ct1 * ae + 1.0                        # Ct + 1
         np.maximum(Ct1p, 0.0, out=Ct1p)                    # keep reverse thrust finite
         sign = np.sign(nprop)
-        sign *= np.copysign(1.0, u_eta)                    # sign(n) / sign(u); u_eta != -0.0
+        sign *= np.copysign(1.0, u_eta)                    # / sign(u), 0 counted as +
         eps = W[9]
         np.sqrt(Ct1p, out=eps)
         eps -= 1.0
@@ -382,12 +383,11 @@ class BatchModel:
         eps -= 1.0                                         # -1 + sign (sqrt(Ct+1) - 1) / den
 
         # Cross-flow drag, strip theory (MSS head, including its pitch integrand).
-        G = work.strips                                    # (3, n_s, N)
+        G = work.strips                      # (3, n_s, N): v + x r, w - x q, w + x q
         if self._L is None:
             np.matmul(self._strip_A, W[1:6], out=G.reshape(-1, n))
         else:
             np.matmul(self._strip_A, W[1:6] * self._L_rows, out=G.reshape(-1, n))
-        vk, wk = G[0], G[1]                                # v + x r, w - x q
         sq = work.sq
         np.multiply(G[0:2], G[0:2], out=sq)
         den = work.den

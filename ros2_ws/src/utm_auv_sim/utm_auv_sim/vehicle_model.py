@@ -354,13 +354,19 @@ def dimensional_coefficients(p: VehicleParams) -> dict:
 
 def model_constants(p: VehicleParams) -> dict:
     """The non-hydrodynamic constants of the right-hand side, folded once."""
-    L = p.L
+    L = float(p.L)
     n = p.strip_count
-    cf = 0.5 * p.rho * L / (n - 1)      # rho/2 times the strip width
+    dx = L / (n - 1)                    # strip width
+    cf = 0.5 * p.rho * dx               # rho/2 times the strip width
     Ct1 = p.Ct_coefficient * L * L / 2.0
+    # Strip stations from -L/2 to L/2 in n steps (linspace, not arange: MSS note), built
+    # symmetric, +-(L/2 - k dx) and 0 for odd n, so fore and aft strips come in pairs.
+    fore = tuple(L / 2 - k * dx for k in range(n // 2))
+    stations = tuple(-x for x in fore) + ((0.0,) if n % 2 else ()) + fore[::-1]
     return {
-        # Strip stations: linspace, not arange (MSS note); each with weight L/(n-1).
-        'stations': tuple(float(x) for x in np.linspace(-L / 2, L / 2, n)),
+        'stations': stations,
+        'fore_stations': fore,          # x > 0; their aft partners are -x
+        'centre_station': n % 2 == 1,   # a strip at x = 0
         'cf_y': float(cf * p.Cdy * p.Hx),   # rho/2 dx Cdy Hx
         'cf_z': float(cf * p.Cdz * p.Bx),   # rho/2 dx Cdz Bx
         'cf_guard': float(p.crossflow_guard),
@@ -404,7 +410,7 @@ def _build_rhs(params: VehicleParams):
     del _bound
 
     const = model_constants(params)
-    stations = const['stations']
+    fore, centre = const['fore_stations'], const['centre_station']
     cf_y, cf_z, cf_guard = const['cf_y'], const['cf_z'], const['cf_guard']
     prop_guard, eta_coefficient, Ct1, Ct1_den = (
         const['prop_guard'], const['eta_coefficient'], const['Ct1'], const['Ct1_den'])
@@ -454,21 +460,37 @@ def _build_rhs(params: VehicleParams):
         # model's validity; keep it finite there: max(Ct + 1, 0)).
         eps = -1.0 + sgn_n / sgn_u * (sqrt(0.0 if Ct1p < 0.0 else Ct1p) - 1.0) / Ct1_den
 
-        # Cross-flow drag, strip theory (MSS head, including its pitch integrand);
-        # cf_y, cf_z carry rho/2, the strip width and Cdy Hx, Cdz Bx.
-        Cy = Cz = Cm = Cn = 0.0
-        for xL in stations:
-            xq = xL * q
-            vk = v_rel + xL * r
-            wk = w_rel - xq
-            vk2 = vk * vk
-            wk2 = wk * wk
+        # Cross-flow drag, strip theory (MSS head, including its pitch integrand):
+        #   D_k = rho/2 dx (Cdy Hx v_k^2 + Cdz Bx w_k^2) / |(v_k, w_k)|,
+        #   v_k = v + x_k r, w_k = w - x_k q;  Cy = sum D_k v_k, Cz = sum D_k w_k,
+        #   Cm = sum D_k (w + x_k q) x_k, Cn = sum D_k v_k x_k.
+        # cf_y, cf_z carry rho/2, dx and Cdy Hx, Cdz Bx. The strips are summed in
+        # fore/aft pairs at +x and -x (x r and x q shared), the centre strip first.
+        if centre:
+            vk2, wk2 = v_rel * v_rel, w_rel * w_rel
             D = (cf_y * vk2 + cf_z * wk2) / (sqrt(vk2 + wk2) + cf_guard)
-            Dv = D * vk
-            Cy += Dv
-            Cz += D * wk
-            Cm += D * (w_rel + xq) * xL
-            Cn += Dv * xL
+            Cy, Cz, Cm, Cn = D * v_rel, D * w_rel, 0.0, 0.0
+        else:
+            Cy = Cz = Cm = Cn = 0.0
+        for x in fore:
+            xr = x * r
+            xq = x * q
+            vf = v_rel + xr                 # fore strip, +x
+            wf = w_rel - xq
+            va = v_rel - xr                 # aft strip, -x
+            wa = w_rel + xq
+            vf2 = vf * vf
+            wf2 = wf * wf
+            va2 = va * va
+            wa2 = wa * wa
+            Df = (cf_y * vf2 + cf_z * wf2) / (sqrt(vf2 + wf2) + cf_guard)
+            Da = (cf_y * va2 + cf_z * wa2) / (sqrt(va2 + wa2) + cf_guard)
+            Dvf = Df * vf
+            Dva = Da * va
+            Cy += Dvf + Dva
+            Cz += Df * wf + Da * wa
+            Cm += (Df * wa - Da * wf) * x   # w + x q is wa at +x; w - x q is wf at -x
+            Cn += (Dvf - Dva) * x
 
         # Attitude for the restoring forces (W, B) and the kinematics.
         sphi, cphi = sin(phi), cos(phi)

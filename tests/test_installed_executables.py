@@ -44,8 +44,12 @@ def test_installed_control_nodes_start_and_stop_cleanly(node, tmp_path):
                             start_new_session=True, cwd=tmp_path)
     try:
         with Probe(domain) as probe:
+            # Up = in the graph with its subscriptions made (its __init__ is done).
             assert probe.spin_for(30.0, until=lambda: (node, '/auv') in
-                                  probe.node.get_node_names_and_namespaces())
+                                  probe.node.get_node_names_and_namespaces() and
+                                  probe.node.get_subscriber_names_and_types_by_node(
+                                      node, '/auv'))
+            probe.spin_for(0.5)
         os.killpg(proc.pid, signal.SIGINT)
         out, _ = proc.communicate(timeout=15)
         assert proc.returncode == 0, out

@@ -258,6 +258,10 @@ def run_node(node_factory, args=None):
     except ValueError as exc:
         print(f'error: {exc}', file=sys.stderr)
         code = 2
+    except Exception:
+        if rclpy.ok():
+            raise
+        # Ctrl-C / SIGTERM arrived while the node was being built: a clean stop.
     finally:
         if node is not None:
             node.destroy_node()

@@ -568,8 +568,12 @@ def main(args=None):
     except (VehicleFileError, ValueError) as exc:
         print(f'plant: error: {exc}', file=sys.stderr)
         code = 2
+    except Exception:
+        if rclpy.ok():
+            raise
+        # Ctrl-C / SIGTERM arrived while the node was being built: a clean stop.
     finally:
-        if node is not None:
+        if node is not None and hasattr(node, 'plant'):
             if not node.done:
                 print(f'plant: stopped: {node.summary()}', flush=True)
             node.destroy_node()

@@ -176,6 +176,20 @@ def self_ticks() -> int:
     return round((t.user + t.system) * CLK_TCK)
 
 
+def wait_quiet(max_wait: float, limit: float = 25.0) -> float | None:
+    """Wait (at most max_wait s) until the machine's busy CPU over 2 s is below
+    ``limit`` % of one core; returns the last reading (None when not waiting)."""
+    if max_wait <= 0:
+        return None
+    deadline = time.monotonic() + max_wait
+    while True:
+        a, t = machine_busy_ticks(), time.monotonic()
+        time.sleep(2.0)
+        busy = 100.0 * (machine_busy_ticks() - a) / CLK_TCK / (time.monotonic() - t)
+        if busy < limit or time.monotonic() >= deadline:
+            return busy
+
+
 class Sampler:
     """utime+stime and VmRSS/VmHWM of the processes of one domain, sampled together."""
 
@@ -451,8 +465,10 @@ def usage_table(title, usages):
              for u in usages]
     everything = [sum(v['cpu_pct'] for v in u.values()) for u in usages]
     rss = [sum(v['rss_mb'] for v in u.values()) for u in usages]
+    graph_rss = [sum(v['rss_mb'] for k, v in u.items() if k.split(':')[0] in GRAPH_NODES)
+                 for u in usages]
     print(f"{'graph nodes':<14}{statistics.median(graph):>16.1f}"
-          f"{statistics.median(sum(v['rss_mb'] for k, v in u.items() if k.split(':')[0] in GRAPH_NODES) for u in usages):>9.1f}")
+          f"{statistics.median(graph_rss):>9.1f}")
     print(f"{'+ run_mission':<14}{statistics.median(everything):>16.1f}"
           f"{statistics.median(rss):>9.1f}")
     return table, graph, everything
@@ -476,6 +492,9 @@ def main(argv=None):
                     help='1 lockstep run each, free-run factors 5,10, 15 s real-time mission')
     ap.add_argument('--skip', default='', help='comma separated parts to skip: a,b,d')
     ap.add_argument('--keep', action='store_true', help='keep the run folders (bags, logs)')
+    ap.add_argument('--wait-quiet', type=float, default=0.0, metavar='S',
+                    help='before each run wait up to S s for the machine to be idle '
+                         '(< 25 %% of a core busy): for shared machines')
     ap.add_argument('--json', type=Path, default=ROOT / 'benchmarks/results/graph.json')
     args = ap.parse_args(argv)
     if args.quick:
@@ -490,6 +509,9 @@ def main(argv=None):
     load0 = os.getloadavg()
 
     def run(tag, *extra, **kw):
+        busy = wait_quiet(args.wait_quiet)
+        if busy is not None:
+            print(f'[bench_graph] machine busy {busy:.0f} % of a core before {tag}', flush=True)
         d = free_domain(used)
         print(f'[bench_graph] {tag} (domain {d}) ...', end=' ', flush=True)
         try:
@@ -596,7 +618,8 @@ def main(argv=None):
         if best99 and lock_speed:
             metrics.append(metric('lockstep speed / that factor (p99)', '-',
                                   [statistics.median(lock_speed) / best99]))
-    all_runs = bag_runs + nobag_runs + list(free.values()) + ([runs['realtime']] if runs['realtime'] else [])
+    all_runs = (bag_runs + nobag_runs + list(free.values())
+                + ([runs['realtime']] if runs['realtime'] else []))
     metrics.append(metric('CPU of other processes during the runs', '% core',
                           [r.get('background', {}).get('others_pct') for r in all_runs],
                           note='machine busy minus this run and this script; not part of '
@@ -623,6 +646,11 @@ def main(argv=None):
         metrics.append(metric('RSS real time, graph nodes total', 'MB', [sum(
             v['rss_mb'] for k, v in rt['usage'].items() if k.split(':')[0] in GRAPH_NODES)]))
     print_metrics(metrics)
+    others = [r.get('background', {}).get('others_pct') for r in all_runs]
+    others = [o for o in others if o is not None]
+    if others and statistics.median(others) > 25:
+        print(f'WARNING: other processes used {statistics.median(others):.0f} % of a core '
+              '(median over the runs): the numbers above are disturbed')
     result = {'benchmark': 'graph', 'metrics': metrics, 'usage_tables': tables, 'runs': runs,
               'settings': vars(args) | {'json': str(args.json)},
               'total_wall_s': time.monotonic() - t0, 'loadavg_start': load0,

@@ -219,6 +219,20 @@ def _machine_ticks() -> int:
     return user + nice + system + irq + softirq + steal
 
 
+def wait_quiet(max_wait: float, limit: float = 25.0) -> float | None:
+    """Wait (at most max_wait s) until the machine's busy CPU over 2 s is below
+    ``limit`` % of one core; returns the last reading (None when not waiting)."""
+    if max_wait <= 0:
+        return None
+    deadline = time.monotonic() + max_wait
+    while True:
+        a, t = _machine_ticks(), time.monotonic()
+        time.sleep(2.0)
+        busy = 100.0 * (_machine_ticks() - a) / CLK_TCK / (time.monotonic() - t)
+        if busy < limit or time.monotonic() >= deadline:
+            return busy
+
+
 class CpuWindow:
     """CPU (% of one core) of the phase's processes, of this script and of the rest of
     the machine between start() and stop()."""
@@ -448,7 +462,8 @@ def phase_plant_jitter(domain, work, seconds, warmup, rate_hz):
     probe = Probe(domain, 'bench_jitter_probe')
     try:
         procs.script('plant', 'plant.py', '-p', 'time_mode:=realtime',
-                     '-p', 'integration_rate_hz:=100.0', '-p', f'compass_rate_hz:={float(rate_hz)!r}',
+                     '-p', 'integration_rate_hz:=100.0',
+                     '-p', f'compass_rate_hz:={float(rate_hz)!r}',
                      '-p', f'gyro_rate_hz:={float(rate_hz)!r}',
                      '-p', f'duration:={float(warmup + seconds + 2)!r}',
                      '-p', 'wait_for_subscribers:=[sensors/compass=1]')
@@ -497,11 +512,11 @@ def print_table(title, rows):
 
 
 def print_metrics(metrics):
-    print(f"\n{'metric':<46}{'value':>9}{'spread (quarters)':>20}  {'target':<26}{'met':>4}")
+    print(f"\n{'metric':<54}{'value':>9}{'spread (quarters)':>20}  {'target':<26}{'met':>4}")
     for m in metrics:
         sp = f"{m['spread'][0]:.3f}..{m['spread'][1]:.3f}" if m['spread'] else '-'
         met = '-' if m['met'] is None else ('yes' if m['met'] else 'NO')
-        print(f"{m['metric'] + ' [' + m['unit'] + ']':<46}{fmt(m['median']):>9}{sp:>20}  "
+        print(f"{m['metric'] + ' [' + m['unit'] + ']':<54}{fmt(m['median']):>9}{sp:>20}  "
               f"{m['target'] or '-':<26}{met:>4}")
 
 
@@ -521,10 +536,14 @@ def main(argv=None):
     ap.add_argument('--ping-rate-hz', type=float, default=30.0,
                     help='baseline ping rate (the graph sends 3 commands x 10 Hz)')
     ap.add_argument('--jitter-rate-hz', type=float, default=50.0)
-    ap.add_argument('--warmup', type=float, default=2.0, help='left out at the start of each phase, s')
+    ap.add_argument('--warmup', type=float, default=2.0,
+                    help='left out at the start of each phase, s')
     ap.add_argument('--no-sensor-probe', action='store_true',
                     help='do not also subscribe to sensors/compass in the latency phase')
     ap.add_argument('--quick', action='store_true', help='20 s graph, 10 s baseline, 15 s jitter')
+    ap.add_argument('--wait-quiet', type=float, default=0.0, metavar='S',
+                    help='before each phase wait up to S s for the machine to be idle '
+                         '(< 25 %% of a core busy): for shared machines')
     ap.add_argument('--json', type=Path, default=ROOT / 'benchmarks/results/realtime.json')
     args = ap.parse_args(argv)
     if args.role == 'echo':
@@ -559,7 +578,10 @@ def main(argv=None):
     ]
     try:
         for key, title, fn in phases:
-            print(f'[bench_realtime] {title} ...', flush=True)
+            busy = wait_quiet(args.wait_quiet)
+            print(f'[bench_realtime] {title} ...'
+                  + (f' (machine busy {busy:.0f} % of a core)' if busy is not None else ''),
+                  flush=True)
             try:
                 res[key] = fn(free_domain(used))
             except (RuntimeError, ValueError, OSError) as exc:
@@ -606,7 +628,8 @@ def main(argv=None):
         c = r.get('cpu')
         if c:
             nodes = ', '.join(f'{n} {v:.1f}' for n, v in c['nodes_pct'].items() if v is not None)
-            print(f"  {key:<18} {c['nodes_total_pct']:6.1f} ({nodes}) / {c['bench_script_pct']:5.1f}"
+            print(f"  {key:<18} {c['nodes_total_pct']:6.1f} ({nodes}) / "
+                  f"{c['bench_script_pct']:5.1f}"
                   f" / {c['others_pct']:6.1f}")
     base_lat99 = b_one['p99']
     base_jit99 = bj_j['p99']
@@ -627,7 +650,8 @@ def main(argv=None):
     ]
     gc = g.get('cpu')
     if gc:
-        metrics.append({'benchmark': 'realtime', 'metric': 'CPU real time, plant+controllers+mission',
+        metrics.append({'benchmark': 'realtime',
+                        'metric': 'CPU real time, plant+controllers+mission',
                         'unit': '% core', 'median': gc['nodes_total_pct'], 'spread': None,
                         'n': 1, 'target': None, 'target_op': None, 'target_value': None,
                         'met': None, 'note': 'latency phase, no recorder'})
@@ -640,8 +664,12 @@ def main(argv=None):
                         'note': 'machine busy minus the phase and this script; high values '
                                 'mean the numbers are disturbed'})
     print_metrics(metrics)
+    if others and max(others) > 25:
+        print(f'WARNING: other processes used up to {max(others):.0f} % of a core during a '
+              'phase: its numbers are disturbed (see the CPU lines above)')
     result = {'benchmark': 'realtime', 'metrics': metrics, 'phases': res,
-              'settings': {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()},
+              'settings': {k: (str(v) if isinstance(v, Path) else v)
+                           for k, v in vars(args).items()},
               'total_wall_s': time.monotonic() - t0, 'loadavg_start': load0,
               'loadavg_end': os.getloadavg(), 'python': platform.python_version(),
               'machine': platform.machine(), 'cpus': os.cpu_count(),

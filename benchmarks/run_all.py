@@ -106,6 +106,9 @@ def main(argv=None):
     ap.add_argument('--quick', action='store_true', help='shorter runs where supported')
     ap.add_argument('--full', action='store_true',
                     help="every benchmark with its own defaults (bench_batch's take ~13 min)")
+    ap.add_argument('--wait-quiet', type=float, default=0.0, metavar='S',
+                    help='passed to bench_graph and bench_realtime: wait up to S s for an '
+                         'idle machine before each run/phase')
     ap.add_argument('--timeout', type=float, default=1200.0,
                     help='stop a benchmark after this many seconds')
     args = ap.parse_args(argv)
@@ -128,6 +131,8 @@ def main(argv=None):
         cmd = [sys.executable, str(path), *([] if args.full else extra)]
         if args.quick and "'--quick'" in path.read_text(errors='replace') and '--quick' not in cmd:
             cmd.append('--quick')
+        if args.wait_quiet > 0 and name in ('graph', 'realtime'):
+            cmd += ['--wait-quiet', f'{args.wait_quiet:g}']
         print(f"\n[run_all] ===== {' '.join(cmd[1:])}", flush=True)
         before = snapshot()
         t0 = time.monotonic()

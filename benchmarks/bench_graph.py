@@ -201,7 +201,7 @@ class Sampler:
         self._next_scan = 0.0
 
     def sample(self, now: float):
-        if set(self.pids.values()) < self.expected and now >= self._next_scan:
+        if not self.expected <= set(self.pids.values()) and now >= self._next_scan:
             self.pids.update(domain_processes(self.domain))
             self._next_scan = now + 0.3
         row = {}
@@ -377,6 +377,7 @@ def fly(out: Path, domain: int, *extra: str, bag: bool = True, timeout: float = 
         result['usage'] = sampler.usage(first['rudder'], t_end)
         result['usage_window_s'] = t_end - first['rudder']
         result['background'] = sampler.background(first['rudder'], t_end)
+    result['processes'] = {str(pid): label for pid, label in sampler.pids.items()}
     if bag and (out / 'run' / 'bag' / 'metadata.yaml').exists():
         if with_metrics and not aborted:
             result['step_metrics'] = step_metrics_of(out / 'run' / 'bag')

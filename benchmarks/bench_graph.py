@@ -252,7 +252,7 @@ class Sampler:
         pct = {k: 100.0 * (b[k][0] - a[k][0]) / CLK_TCK / (tb - ta) for k in ('_machine', '_self')}
         run = sum(v['cpu_pct'] for v in self.usage(t_from, t_to).values())
         return {'machine_pct': pct['_machine'], 'bench_script_pct': pct['_self'],
-                'others_pct': pct['_machine'] - pct['_self'] - run}
+                'others_pct': max(0.0, pct['_machine'] - pct['_self'] - run)}
 
 
 class Probe:

@@ -260,7 +260,7 @@ class CpuWindow:
         machine, me = pct(a[1], b[1]), pct(a[2], b[2])
         return {'window_s': dt, 'nodes_pct': nodes, 'nodes_total_pct': mine,
                 'bench_script_pct': me, 'machine_pct': machine,
-                'others_pct': machine - me - mine}
+                'others_pct': max(0.0, machine - me - mine)}
 
 
 class Probe:

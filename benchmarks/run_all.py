@@ -3,10 +3,11 @@
 
     ./auv bench [--quick] [NAME ...]        # NAME: model, batch, graph, realtime (default all)
 
-Each benchmark runs as its own process (same interpreter) and writes
-benchmarks/results/<name>.json; this script collects the JSON files written during the
-run (a benchmark that fails or writes nothing shows as such, never with an old file)
-and prints name, metric, median, spread, target and whether it is met. bench_batch.py
+Each benchmark runs as its own process (same interpreter); one that takes --json
+writes to a file of this run (so a benchmark someone else runs at the same time cannot
+mix in), which is then copied to benchmarks/results/<name>.json. A benchmark that fails
+or writes nothing shows as such, never with an old file. The table gives name, metric,
+median, spread, target and whether it is met. bench_batch.py
 is skipped when absent and runs with its --quick unless --full (its full run alone
 takes about 13 minutes). --quick is passed to every benchmark that accepts it. The
 summary also goes to benchmarks/results/summary.json.
@@ -18,20 +19,24 @@ import json
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 BENCH = ROOT / 'benchmarks'
 RESULTS = BENCH / 'results'
-# name, script, extra arguments by default (bench_batch's own default flies 3 x 600 s
-# of 1000 vehicles, some 13 minutes alone: its --quick unless --full)
+# name (= results/<name>.json), script, extra arguments by default (bench_batch's own
+# default flies 3 x 600 s of 1000 vehicles, some 13 minutes alone: its --quick unless --full)
 BENCHMARKS = [('model', 'bench_model.py', []), ('batch', 'bench_batch.py', ['--quick']),
               ('graph', 'bench_graph.py', []), ('realtime', 'bench_realtime.py', [])]
 
 
-def snapshot() -> dict:
-    return {p: p.stat().st_mtime_ns for p in RESULTS.glob('*.json')} if RESULTS.exists() else {}
+def mtime(path: Path):
+    try:
+        return path.stat().st_mtime_ns
+    except OSError:
+        return None
 
 
 def rows_of(name: str, data: dict) -> list:
@@ -120,6 +125,7 @@ def main(argv=None):
     signal.signal(signal.SIGTERM, signal.default_int_handler)
     t_all = time.monotonic()
     rows, runs = [], []
+    tmp = tempfile.TemporaryDirectory(prefix='run_all_')
     for name, script, extra in BENCHMARKS:
         if args.names and name not in args.names:
             continue
@@ -129,12 +135,19 @@ def main(argv=None):
             runs.append({'name': name, 'status': 'absent'})
             continue
         cmd = [sys.executable, str(path), *([] if args.full else extra)]
-        if args.quick and "'--quick'" in path.read_text(errors='replace') and '--quick' not in cmd:
+        source = path.read_text(errors='replace')
+        if args.quick and "'--quick'" in source and '--quick' not in cmd:
             cmd.append('--quick')
         if args.wait_quiet > 0 and name in ('graph', 'realtime'):
             cmd += ['--wait-quiet', f'{args.wait_quiet:g}']
         print(f"\n[run_all] ===== {' '.join(cmd[1:])}", flush=True)
-        before = snapshot()
+        # The result goes to a file of this run (others may run a benchmark at the same
+        # time and write results/<name>.json), then is copied to results/<name>.json.
+        final = RESULTS / f'{name}.json'
+        own = Path(tmp.name) / f'{name}.json' if "'--json'" in source else final
+        if own != final:
+            cmd += ['--json', str(own)]
+        before = mtime(own)
         t0 = time.monotonic()
         proc = subprocess.Popen(cmd, cwd=ROOT)
         status = None
@@ -155,16 +168,18 @@ def main(argv=None):
             return 130
         wall = time.monotonic() - t0
         status = status or ('ok' if proc.returncode == 0 else f'exit code {proc.returncode}')
-        written = [p for p, m in snapshot().items() if before.get(p) != m
-                   and p.name != 'summary.json']
-        runs.append({'name': name, 'status': status, 'wall_s': wall,
-                     'files': [str(p.relative_to(ROOT)) for p in written]})
         got = []
-        for p in sorted(written):
+        if mtime(own) is not None and mtime(own) != before:
             try:
-                got += rows_of(name, json.loads(p.read_text()))
+                data = json.loads(own.read_text())
+                got = rows_of(name, data)
+                if own != final:
+                    RESULTS.mkdir(parents=True, exist_ok=True)
+                    final.write_text(own.read_text())
             except (OSError, ValueError) as exc:
-                print(f'[run_all] cannot read {p}: {exc}')
+                print(f'[run_all] cannot read {own}: {exc}')
+        runs.append({'name': name, 'status': status, 'wall_s': wall,
+                     'file': str(final.relative_to(ROOT)) if got else None})
         if not got:
             got = [{'name': name, 'metric': f'no result ({status})', 'unit': '', 'median': None,
                     'spread': None, 'target': None, 'met': None}]

@@ -16,7 +16,8 @@
     With the bag, the subscriber is created only after the recorder's, since
     run_mission waits for one subscriber on the command topics before it starts the plant.
 (d) CPU (% of one core, utime+stime from /proc/<pid>/stat) of every process of the
-    run, from the first rudder command to the plant's exit, and resident memory
+    run, from the first rudder command to the plant's last instant (lockstep) or until
+    run_mission starts stopping the processes, and resident memory
     (VmRSS, largest sample; VmHWM) per node, for the lockstep runs and for a
     --real-time run of a 30 s mission (target <= 30 % of one core for the graph).
 
@@ -164,11 +165,12 @@ def kill_leftovers(domain: int):
     return sorted(pids.values())
 
 
-def machine_busy_ticks() -> int:
-    """Busy CPU time of the whole machine (all cores), clock ticks, from /proc/stat."""
+def machine_ticks() -> tuple:
+    """(busy, steal) CPU time of the whole machine (all cores), clock ticks, from
+    /proc/stat; steal = time the hypervisor gave this VM's CPUs to someone else."""
     f = _read(Path('/proc/stat')).split(b'\n', 1)[0].split()[1:]
     user, nice, system, idle, iowait, irq, softirq, steal = (int(x) for x in f[:8])
-    return user + nice + system + irq + softirq + steal
+    return user + nice + system + irq + softirq, steal
 
 
 def self_ticks() -> int:
@@ -183,9 +185,9 @@ def wait_quiet(max_wait: float, limit: float = 25.0) -> float | None:
         return None
     deadline = time.monotonic() + max_wait
     while True:
-        a, t = machine_busy_ticks(), time.monotonic()
+        a, t = sum(machine_ticks()), time.monotonic()
         time.sleep(2.0)
-        busy = 100.0 * (machine_busy_ticks() - a) / CLK_TCK / (time.monotonic() - t)
+        busy = 100.0 * (sum(machine_ticks()) - a) / CLK_TCK / (time.monotonic() - t)
         if busy < limit or time.monotonic() >= deadline:
             return busy
 
@@ -217,13 +219,22 @@ class Sampler:
             rss = re.search(r'VmRSS:\s+(\d+)', status)
             hwm = re.search(r'VmHWM:\s+(\d+)', status)
             row[pid] = (ticks, int(rss.group(1)) if rss else 0, int(hwm.group(1)) if hwm else 0)
-        row['_machine'] = (machine_busy_ticks(), 0, 0)
+        busy, steal = machine_ticks()
+        row['_machine'] = (busy, 0, 0)
+        row['_steal'] = (steal, 0, 0)
         row['_self'] = (self_ticks(), 0, 0)
         self.samples.append((now, row))
 
     def alive_until(self, label: str) -> float | None:
         pids = {p for p, n in self.pids.items() if n == label}
         ts = [t for t, row in self.samples if pids & set(row)]
+        return ts[-1] if ts else None
+
+    def all_alive_until(self) -> float | None:
+        """The last sample at which every expected process was running (at the end
+        run_mission stops them all at once, and they exit in any order)."""
+        ts = [t for t, row in self.samples
+              if self.expected <= {self.pids[p] for p in row if p in self.pids}]
         return ts[-1] if ts else None
 
     def usage(self, t_from: float, t_to: float) -> dict:
@@ -243,15 +254,17 @@ class Sampler:
         return out
 
     def background(self, t_from: float, t_to: float) -> dict:
-        """Machine busy % (of one core) over the window, and what processes other than
-        this run's and this script used of it."""
+        """Machine busy % (of one core) over the window, what processes other than
+        this run's and this script used of it, and the hypervisor's steal time."""
         rows = [(t, r) for t, r in self.samples if t_from <= t <= t_to]
         if len(rows) < 2:
             return {}
         (ta, a), (tb, b) = rows[0], rows[-1]
-        pct = {k: 100.0 * (b[k][0] - a[k][0]) / CLK_TCK / (tb - ta) for k in ('_machine', '_self')}
+        pct = {k: 100.0 * (b[k][0] - a[k][0]) / CLK_TCK / (tb - ta)
+               for k in ('_machine', '_steal', '_self')}
         run = sum(v['cpu_pct'] for v in self.usage(t_from, t_to).values())
-        return {'machine_pct': pct['_machine'], 'bench_script_pct': pct['_self'],
+        return {'machine_pct': pct['_machine'], 'steal_pct': pct['_steal'],
+                'bench_script_pct': pct['_self'],
                 'others_pct': max(0.0, pct['_machine'] - pct['_self'] - run)}
 
 
@@ -369,8 +382,9 @@ def fly(out: Path, domain: int, *extra: str, bag: bool = True, timeout: float = 
     plant_alive = sampler.alive_until('plant')
     result['plant_alive_until_s'] = plant_alive - t_launch if plant_alive else None
     # CPU window: first command to the plant's last instant (lockstep: 'duration
-    # reached'; the plant then waits for acknowledgements before it exits) or its exit.
-    t_end = plant_alive
+    # reached'; the plant then waits for acknowledgements before it exits) or to the
+    # last sample with every process of the run still running.
+    t_end = sampler.all_alive_until()
     if result['duration_reached_s'] is not None:
         t_end = min(t_end or 1e300, t_launch + result['duration_reached_s'])
     if 'rudder' in first and t_end is not None:
@@ -525,7 +539,8 @@ def main(argv=None):
         print(f"speed {fmt(r.get('speed'), 1)}x, first rudder {fmt(r.get('first_rudder_s'))} s, "
               f"lag {fmt(r.get('max_command_lag_s'), 3)} s, "
               f"{'completed' if r['completed'] else 'NOT completed'}, "
-              f"other processes {fmt(r.get('background', {}).get('others_pct'), 0)} % CPU"
+              f"other processes {fmt(r.get('background', {}).get('others_pct'), 0)} % CPU, "
+              f"steal {fmt(r.get('background', {}).get('steal_pct'), 0)} %"
               + (', stopped: falling behind' if r.get('aborted_falling_behind') else '')
               + (f", leftovers {r['leftover_processes']}" if r['leftover_processes'] else ''),
               flush=True)
@@ -625,12 +640,15 @@ def main(argv=None):
                           [r.get('background', {}).get('others_pct') for r in all_runs],
                           note='machine busy minus this run and this script; not part of '
                                'any target: high values mean the numbers above are disturbed'))
+    metrics.append(metric('CPU steal (hypervisor) during the runs', '% core',
+                          [r.get('background', {}).get('steal_pct') for r in all_runs]))
     tables = {}
     if bag_runs:
         u = [r['usage'] for r in bag_runs if r.get('usage')]
         if u:
             tables['lockstep_bag'], graph, everything = usage_table(
-                'lockstep, with bag: CPU from first command to plant exit (median of runs)', u)
+                'lockstep, with bag: CPU from first command to the last instant '
+                '(median of runs)', u)
             metrics.append(metric('CPU lockstep, graph nodes (with bag)', '% core', graph))
             metrics.append(metric('CPU lockstep, graph + run_mission', '% core', everything))
         u = [r['usage'] for r in nobag_runs if r.get('usage')]
@@ -641,7 +659,7 @@ def main(argv=None):
     if rt and rt.get('usage'):
         tables['realtime'], graph, everything = usage_table(
             f'--real-time, {args.rt_seconds:g} s mission, with bag: CPU from first command '
-            'to plant exit', [rt['usage']])
+            'to the end of the mission', [rt['usage']])
         metrics.append(metric('CPU real time, graph nodes (with bag)', '% core', graph, 30, '<='))
         metrics.append(metric('CPU real time, graph + run_mission', '% core', everything, 30, '<='))
         metrics.append(metric('RSS real time, graph nodes total', 'MB', [sum(

@@ -213,10 +213,11 @@ def _ticks(pid) -> int | None:
     return int(f[11]) + int(f[12])
 
 
-def _machine_ticks() -> int:
+def _machine_ticks() -> tuple:
+    """(busy, steal) clock ticks of the whole machine from /proc/stat."""
     f = _read(Path('/proc/stat')).split(b'\n', 1)[0].split()[1:]
     user, nice, system, idle, iowait, irq, softirq, steal = (int(x) for x in f[:8])
-    return user + nice + system + irq + softirq + steal
+    return user + nice + system + irq + softirq, steal
 
 
 def wait_quiet(max_wait: float, limit: float = 25.0) -> float | None:
@@ -226,9 +227,9 @@ def wait_quiet(max_wait: float, limit: float = 25.0) -> float | None:
         return None
     deadline = time.monotonic() + max_wait
     while True:
-        a, t = _machine_ticks(), time.monotonic()
+        a, t = sum(_machine_ticks()), time.monotonic()
         time.sleep(2.0)
-        busy = 100.0 * (_machine_ticks() - a) / CLK_TCK / (time.monotonic() - t)
+        busy = 100.0 * (sum(_machine_ticks()) - a) / CLK_TCK / (time.monotonic() - t)
         if busy < limit or time.monotonic() >= deadline:
             return busy
 
@@ -257,9 +258,10 @@ class CpuWindow:
             return None if x is None or y is None else 100.0 * (y - x) / CLK_TCK / dt
         nodes = {n: pct(a[3].get(n), b[3][n]) for n in b[3]}
         mine = sum(v for v in nodes.values() if v is not None)
-        machine, me = pct(a[1], b[1]), pct(a[2], b[2])
+        machine, steal = pct(a[1][0], b[1][0]), pct(a[1][1], b[1][1])
+        me = pct(a[2], b[2])
         return {'window_s': dt, 'nodes_pct': nodes, 'nodes_total_pct': mine,
-                'bench_script_pct': me, 'machine_pct': machine,
+                'bench_script_pct': me, 'machine_pct': machine, 'steal_pct': steal,
                 'others_pct': max(0.0, machine - me - mine)}
 
 
@@ -623,14 +625,14 @@ def main(argv=None):
     bj_j = bj.get('jitter_ms', empty)
     pj_j = pj.get('jitter_ms', empty)
     print('\nCPU, % of one core, during each phase (this phase\'s processes / this script / '
-          'other processes on the machine):')
+          'other processes on the machine / hypervisor steal):')
     for key, r in res.items():
         c = r.get('cpu')
         if c:
             nodes = ', '.join(f'{n} {v:.1f}' for n, v in c['nodes_pct'].items() if v is not None)
             print(f"  {key:<18} {c['nodes_total_pct']:6.1f} ({nodes}) / "
-                  f"{c['bench_script_pct']:5.1f}"
-                  f" / {c['others_pct']:6.1f}")
+                  f"{c['bench_script_pct']:5.1f} / {c['others_pct']:6.1f} / "
+                  f"{c['steal_pct']:5.1f}")
     base_lat99 = b_one['p99']
     base_jit99 = bj_j['p99']
     metrics = [
@@ -663,6 +665,12 @@ def main(argv=None):
                         'target_op': None, 'target_value': None, 'met': None,
                         'note': 'machine busy minus the phase and this script; high values '
                                 'mean the numbers are disturbed'})
+    steal = [r['cpu']['steal_pct'] for r in res.values() if r.get('cpu')]
+    if steal:
+        metrics.append({'benchmark': 'realtime', 'metric': 'CPU steal, hypervisor (worst phase)',
+                        'unit': '% core', 'median': max(steal),
+                        'spread': [min(steal), max(steal)], 'n': len(steal), 'target': None,
+                        'target_op': None, 'target_value': None, 'met': None, 'note': ''})
     print_metrics(metrics)
     if others and max(others) > 25:
         print(f'WARNING: other processes used up to {max(others):.0f} % of a core during a '

@@ -46,6 +46,7 @@ SCRIPTS = ROOT / 'scripts'
 sys.path.insert(0, str(SCRIPTS))
 
 import _auv_env  # noqa: E402
+from _machine import CLK_TCK, free_domain, machine_ticks, read, wait_quiet  # noqa: E402
 
 _auv_env.ensure()
 
@@ -53,7 +54,6 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.pop('ROS_STATIC_PEERS', None)
 
 DOMAINS = range(150, 175)
-CLK_TCK = os.sysconf('SC_CLK_TCK')
 # argv[1] basename -> label of the process in the tables
 LABELS = {'run_mission.py': 'run_mission', 'plant.py': 'plant', 'speed_controller.py': 'speed',
           'heading_controller.py': 'heading', 'depth_controller.py': 'depth',
@@ -77,12 +77,6 @@ END_RE = re.compile(r'\[INFO\] \[([\d.]+)\] \[[^\]]*plant\]: duration reached')
 
 
 # ----------------------------------------------------------------- processes
-def _read(path: Path) -> bytes:
-    try:
-        return path.read_bytes()
-    except OSError:
-        return b''
-
 
 def domain_processes(domain: int) -> dict:
     """pid -> label of the project's processes (scripts/*.py, benchmark roles) whose
@@ -93,30 +87,13 @@ def domain_processes(domain: int) -> dict:
     for entry in Path('/proc').iterdir():
         if not entry.name.isdigit() or int(entry.name) == me:
             continue
-        argv = _read(entry / 'cmdline').split(b'\0')
-        if len(argv) < 2 or key not in _read(entry / 'environ'):
+        argv = read(entry / 'cmdline').split(b'\0')
+        if len(argv) < 2 or key not in read(entry / 'environ'):
             continue
         script = os.path.basename(argv[1].decode(errors='replace'))
         if script in LABELS or script.startswith('bench_'):
             out[int(entry.name)] = LABELS.get(script, script)
     return out
-
-
-def free_domain(used: set) -> int:
-    """A domain of DOMAINS no process on this machine uses (other benchmark or test runs)."""
-    busy = set()
-    for entry in Path('/proc').iterdir():
-        if entry.name.isdigit():
-            m = re.search(rb'ROS_DOMAIN_ID=(\d+)\0', _read(entry / 'environ'))
-            if m:
-                busy.add(int(m.group(1)))
-    for _ in range(2):
-        for d in DOMAINS:
-            if d not in busy and d not in used:
-                used.add(d)
-                return d
-        used.clear()
-    raise RuntimeError(f'every ROS_DOMAIN_ID in {DOMAINS} is in use by some process')
 
 
 def ros_env(domain: int) -> dict:
@@ -155,7 +132,7 @@ def kill_leftovers(domain: int):
     deadline = time.monotonic() + 5.0
     while pids and time.monotonic() < deadline:
         pids = {p: n for p, n in pids.items() if Path(f'/proc/{p}').exists()
-                and b'zombie' not in _read(Path(f'/proc/{p}/status'))[:200].lower()}
+                and b'zombie' not in read(Path(f'/proc/{p}/status'))[:200].lower()}
         time.sleep(0.1)
     for pid in pids:
         try:
@@ -165,31 +142,9 @@ def kill_leftovers(domain: int):
     return sorted(pids.values())
 
 
-def machine_ticks() -> tuple:
-    """(busy, steal) CPU time of the whole machine (all cores), clock ticks, from
-    /proc/stat; steal = time the hypervisor gave this VM's CPUs to someone else."""
-    f = _read(Path('/proc/stat')).split(b'\n', 1)[0].split()[1:]
-    user, nice, system, idle, iowait, irq, softirq, steal = (int(x) for x in f[:8])
-    return user + nice + system + irq + softirq, steal
-
-
 def self_ticks() -> int:
     t = os.times()
     return round((t.user + t.system) * CLK_TCK)
-
-
-def wait_quiet(max_wait: float, limit: float = 25.0) -> float | None:
-    """Wait (at most max_wait s) until the machine's busy CPU over 2 s is below
-    ``limit`` % of one core; returns the last reading (None when not waiting)."""
-    if max_wait <= 0:
-        return None
-    deadline = time.monotonic() + max_wait
-    while True:
-        a, t = sum(machine_ticks()), time.monotonic()
-        time.sleep(2.0)
-        busy = 100.0 * (sum(machine_ticks()) - a) / CLK_TCK / (time.monotonic() - t)
-        if busy < limit or time.monotonic() >= deadline:
-            return busy
 
 
 class Sampler:
@@ -208,14 +163,14 @@ class Sampler:
             self._next_scan = now + 0.3
         row = {}
         for pid in self.pids:
-            stat = _read(Path(f'/proc/{pid}/stat'))
+            stat = read(Path(f'/proc/{pid}/stat'))
             if not stat:
                 continue
             fields = stat.rsplit(b')', 1)[1].split()
             if fields[0] == b'Z':
                 continue
             ticks = int(fields[11]) + int(fields[12])     # utime, stime
-            status = _read(Path(f'/proc/{pid}/status')).decode(errors='replace')
+            status = read(Path(f'/proc/{pid}/status')).decode(errors='replace')
             rss = re.search(r'VmRSS:\s+(\d+)', status)
             hwm = re.search(r'VmHWM:\s+(\d+)', status)
             row[pid] = (ticks, int(rss.group(1)) if rss else 0, int(hwm.group(1)) if hwm else 0)
@@ -340,7 +295,7 @@ def fly(out: Path, domain: int, *extra: str, bag: bool = True, timeout: float = 
                 # graph is falling behind for good: stop early.
                 next_log_check = now + 1.0
                 lags = [float(x) for x in WARN_LAG_RE.findall(
-                    _read(plant_log_path).decode(errors='replace'))]
+                    read(plant_log_path).decode(errors='replace'))]
                 if lags and max(lags) >= abort_behind:
                     aborted = True
                     sampler.sample(now)
@@ -359,7 +314,7 @@ def fly(out: Path, domain: int, *extra: str, bag: bool = True, timeout: float = 
         probe.close()
         stdout.close()
     logs = out / 'run' / 'logs'
-    plant_log = _read(logs / 'plant.log').decode(errors='replace')
+    plant_log = read(logs / 'plant.log').decode(errors='replace')
     text = (out / 'run_mission.out').read_text(errors='replace')
     result = {'returncode': proc.returncode, 'leftover_processes': leftovers,
               'completed': 'mission completed' in text and not aborted,
@@ -527,7 +482,7 @@ def main(argv=None):
         busy = wait_quiet(args.wait_quiet)
         if busy is not None:
             print(f'[bench_graph] machine busy {busy:.0f} % of a core before {tag}', flush=True)
-        d = free_domain(used)
+        d = free_domain(used, DOMAINS)
         print(f'[bench_graph] {tag} (domain {d}) ...', end=' ', flush=True)
         try:
             r = fly(work / tag, d, *extra, **kw)

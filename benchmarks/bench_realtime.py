@@ -53,6 +53,7 @@ SCRIPTS = ROOT / 'scripts'
 sys.path.insert(0, str(SCRIPTS))
 
 import _auv_env  # noqa: E402
+from _machine import CLK_TCK, free_domain, machine_ticks, read, wait_quiet  # noqa: E402
 
 _auv_env.ensure()
 
@@ -131,29 +132,6 @@ def timer_pub(node, rate_hz: float = 50.0):
 
 
 # ----------------------------------------------------------------- processes
-def _read(path: Path) -> bytes:
-    try:
-        return path.read_bytes()
-    except OSError:
-        return b''
-
-
-def free_domain(used: set) -> int:
-    """A domain of DOMAINS no process on this machine uses (other benchmark or test runs)."""
-    busy = set()
-    for entry in Path('/proc').iterdir():
-        if entry.name.isdigit():
-            m = re.search(rb'ROS_DOMAIN_ID=(\d+)\0', _read(entry / 'environ'))
-            if m:
-                busy.add(int(m.group(1)))
-    for _ in range(2):
-        for d in DOMAINS:
-            if d not in busy and d not in used:
-                used.add(d)
-                return d
-        used.clear()
-    raise RuntimeError(f'every ROS_DOMAIN_ID in {DOMAINS} is in use by some process')
-
 
 class Processes:
     """Child processes of one phase, each in its own process group, on one domain."""
@@ -178,7 +156,7 @@ class Processes:
         self.start(name, [str(Path(__file__).resolve()), '--role', role, *args])
 
     def log(self, name: str) -> str:
-        return _read(self.log_dir / f'{name}.log').decode(errors='replace')
+        return read(self.log_dir / f'{name}.log').decode(errors='replace')
 
     def dead(self) -> dict:
         return {n: p.returncode for n, p in self.procs.items() if p.poll() is not None}
@@ -202,36 +180,14 @@ class Processes:
                 p.wait()
 
 
-CLK_TCK = os.sysconf('SC_CLK_TCK')
 
 
 def _ticks(pid) -> int | None:
-    stat = _read(Path(f'/proc/{pid}/stat'))
+    stat = read(Path(f'/proc/{pid}/stat'))
     if not stat:
         return None
     f = stat.rsplit(b')', 1)[1].split()
     return int(f[11]) + int(f[12])
-
-
-def _machine_ticks() -> tuple:
-    """(busy, steal) clock ticks of the whole machine from /proc/stat."""
-    f = _read(Path('/proc/stat')).split(b'\n', 1)[0].split()[1:]
-    user, nice, system, idle, iowait, irq, softirq, steal = (int(x) for x in f[:8])
-    return user + nice + system + irq + softirq, steal
-
-
-def wait_quiet(max_wait: float, limit: float = 25.0) -> float | None:
-    """Wait (at most max_wait s) until the machine's busy CPU over 2 s is below
-    ``limit`` % of one core; returns the last reading (None when not waiting)."""
-    if max_wait <= 0:
-        return None
-    deadline = time.monotonic() + max_wait
-    while True:
-        a, t = sum(_machine_ticks()), time.monotonic()
-        time.sleep(2.0)
-        busy = 100.0 * (sum(_machine_ticks()) - a) / CLK_TCK / (time.monotonic() - t)
-        if busy < limit or time.monotonic() >= deadline:
-            return busy
 
 
 class CpuWindow:
@@ -243,7 +199,7 @@ class CpuWindow:
 
     def _snap(self):
         pids = {n: p.pid for n, p in self.procs.procs.items()}
-        return (time.monotonic(), _machine_ticks(), _ticks(os.getpid()),
+        return (time.monotonic(), machine_ticks(), _ticks(os.getpid()),
                 {n: _ticks(pid) for n, pid in pids.items()})
 
     def start(self):
@@ -585,7 +541,7 @@ def main(argv=None):
                   + (f' (machine busy {busy:.0f} % of a core)' if busy is not None else ''),
                   flush=True)
             try:
-                res[key] = fn(free_domain(used))
+                res[key] = fn(free_domain(used, DOMAINS))
             except (RuntimeError, ValueError, OSError) as exc:
                 print(f'[bench_realtime] {key} failed: {exc}', flush=True)
                 res[key] = {'error': str(exc)}

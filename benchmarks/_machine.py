@@ -1,0 +1,56 @@
+"""What the benchmarks read from /proc: other processes' DDS domains, machine CPU
+ticks (busy and steal), and a wait for an idle machine. Shared by bench_graph.py and
+bench_realtime.py."""
+import os
+import re
+import time
+from pathlib import Path
+
+CLK_TCK = os.sysconf('SC_CLK_TCK')
+
+
+def read(path: Path) -> bytes:
+    try:
+        return path.read_bytes()
+    except OSError:
+        return b''
+
+
+def free_domain(used: set, domains) -> int:
+    """A domain of ``domains`` no process on this machine uses (other benchmark or test
+    runs); ``used`` collects the ones this run handed out."""
+    busy = set()
+    for entry in Path('/proc').iterdir():
+        if entry.name.isdigit():
+            m = re.search(rb'ROS_DOMAIN_ID=(\d+)\0', read(entry / 'environ'))
+            if m:
+                busy.add(int(m.group(1)))
+    for _ in range(2):
+        for d in domains:
+            if d not in busy and d not in used:
+                used.add(d)
+                return d
+        used.clear()
+    raise RuntimeError(f'every ROS_DOMAIN_ID in {domains} is in use by some process')
+
+
+def machine_ticks() -> tuple:
+    """(busy, steal) CPU time of the whole machine (all cores), clock ticks, from
+    /proc/stat; steal = time the hypervisor gave this VM's CPUs to someone else."""
+    f = read(Path('/proc/stat')).split(b'\n', 1)[0].split()[1:]
+    user, nice, system, idle, iowait, irq, softirq, steal = (int(x) for x in f[:8])
+    return user + nice + system + irq + softirq, steal
+
+
+def wait_quiet(max_wait: float, limit: float = 25.0) -> float | None:
+    """Wait (at most max_wait s) until the machine's busy CPU over 2 s is below
+    ``limit`` % of one core; returns the last reading (None when not waiting)."""
+    if max_wait <= 0:
+        return None
+    deadline = time.monotonic() + max_wait
+    while True:
+        a, t = sum(machine_ticks()), time.monotonic()
+        time.sleep(2.0)
+        busy = 100.0 * (sum(machine_ticks()) - a) / CLK_TCK / (time.monotonic() - t)
+        if busy < limit or time.monotonic() >= deadline:
+            return busy

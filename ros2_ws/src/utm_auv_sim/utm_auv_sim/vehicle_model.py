@@ -415,6 +415,7 @@ def _build_rhs(params: VehicleParams):
     prop_guard, eta_coefficient, Ct1, Ct1_den = (
         const['prop_guard'], const['eta_coefficient'], const['Ct1'], const['Ct1_den'])
     fl, nl, inv_T = const['fin_limit'], const['propeller_limit'], const['inv_T']
+    nfl, nnl = -fl, -nl
     (m00, m01, m02, m03, m04, m05,
      m10, m11, m12, m13, m14, m15,
      m20, m21, m22, m23, m24, m25,
@@ -436,11 +437,11 @@ def _build_rhs(params: VehicleParams):
             dr, ds = x[12] + c * k[12], x[13] + c * k[13]
             dbp, dbs, n = x[14] + c * k[14], x[15] + c * k[15], x[16] + c * k[16]
         # The model sees the actuator states saturated (fins +-20 deg, +-1500 rpm).
-        dr = fl if dr > fl else (-fl if dr < -fl else dr)
-        ds = fl if ds > fl else (-fl if ds < -fl else ds)
-        dbp = fl if dbp > fl else (-fl if dbp < -fl else dbp)
-        dbs = fl if dbs > fl else (-fl if dbs < -fl else dbs)
-        n = nl if n > nl else (-nl if n < -nl else n)
+        dr = fl if dr > fl else (nfl if dr < nfl else dr)
+        ds = fl if ds > fl else (nfl if ds < nfl else ds)
+        dbp = fl if dbp > fl else (nfl if dbp < nfl else dbp)
+        dbs = fl if dbs > fl else (nfl if dbs < nfl else dbs)
+        n = nl if n > nl else (nnl if n < nnl else n)
         db = dbp + dbs
 
         # Current: horizontal part rotated into the body by yaw only (as MSS).
@@ -639,8 +640,28 @@ class NpsAuv2Model:
         k3 = f(x, cmd, current, False, k2, hh)     # at x + h/2 k2
         k4 = f(x, cmd, current, False, k3, h)      # at x + h k3
         h6 = h / 6.0
-        return [a + h6 * (b1 + 2.0 * (b2 + b3) + b4)
-                for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
+        # x + h/6 (k1 + 2 (k2 + k3) + k4), written out (no zip/comprehension per step).
+        (a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14, a15, a16) = k1
+        (b0, b1, b2, b3, b4, b5, b6, b7, b8, b9, b10, b11, b12, b13, b14, b15, b16) = k2
+        (c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11, c12, c13, c14, c15, c16) = k3
+        (d0, d1, d2, d3, d4, d5, d6, d7, d8, d9, d10, d11, d12, d13, d14, d15, d16) = k4
+        return [x[0] + h6 * (a0 + 2.0 * (b0 + c0) + d0),
+                x[1] + h6 * (a1 + 2.0 * (b1 + c1) + d1),
+                x[2] + h6 * (a2 + 2.0 * (b2 + c2) + d2),
+                x[3] + h6 * (a3 + 2.0 * (b3 + c3) + d3),
+                x[4] + h6 * (a4 + 2.0 * (b4 + c4) + d4),
+                x[5] + h6 * (a5 + 2.0 * (b5 + c5) + d5),
+                x[6] + h6 * (a6 + 2.0 * (b6 + c6) + d6),
+                x[7] + h6 * (a7 + 2.0 * (b7 + c7) + d7),
+                x[8] + h6 * (a8 + 2.0 * (b8 + c8) + d8),
+                x[9] + h6 * (a9 + 2.0 * (b9 + c9) + d9),
+                x[10] + h6 * (a10 + 2.0 * (b10 + c10) + d10),
+                x[11] + h6 * (a11 + 2.0 * (b11 + c11) + d11),
+                x[12] + h6 * (a12 + 2.0 * (b12 + c12) + d12),
+                x[13] + h6 * (a13 + 2.0 * (b13 + c13) + d13),
+                x[14] + h6 * (a14 + 2.0 * (b14 + c14) + d14),
+                x[15] + h6 * (a15 + 2.0 * (b15 + c15) + d15),
+                x[16] + h6 * (a16 + 2.0 * (b16 + c16) + d16)]
 
 
 _STATE_NAMES = ('u v w p q r x y z phi theta psi delta_r delta_s delta_bp delta_bs n').split()

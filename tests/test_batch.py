@@ -173,3 +173,22 @@ def test_batch_size_and_shape_errors(params):
         batch.rk4_step(np.tile(x0, (2, 1)), np.zeros(4), H)
     with pytest.raises(KeyError, match='Zq_typo'):
         BatchModel(params, overrides={'Zq_typo': [1.0]})
+
+
+def test_derivatives_match_scalar_at_extreme_angles(params):
+    """sin/cos of the Euler angles come from tan(angle / 2) in the batch: check headings
+    at and beyond +-pi (unwrapped), pitch near +-80 deg and large roll against the scalar
+    model's math.sin / math.cos."""
+    scalar = vm.NpsAuv2Model(params)
+    angles = [(0.0, 0.0, math.pi), (0.0, 0.0, -math.pi), (0.1, 1.4, 1.5 * math.pi),
+              (-0.3, -1.4, 7.0), (math.pi - 1e-9, 0.2, -20.0), (1.0, -0.7, 2 * math.pi),
+              (0.0, 1e-12, -1e-12), (2.5, 0.5, 100.0)]
+    X = np.array([scalar.initial_state(u=1.5, depth=10.0, rpm=1200.0, phi=a, theta=b,
+                                       heading=c, v=0.1, w=-0.05, q=0.02, r=-0.03)
+                  for a, b, c in angles])
+    U = np.tile([5 * DEG, -3 * DEG, 1 * DEG, 0.0, 1200 * RPM], (len(angles), 1))
+    current = (0.3, 0.7, 0.02)
+    D = BatchModel(params).derivatives(X, U, current)
+    for i in range(len(angles)):
+        ref = scalar.derivatives(X[i].tolist(), U[i].tolist(), current)
+        np.testing.assert_allclose(D[i], ref, rtol=1e-12, atol=1e-15)

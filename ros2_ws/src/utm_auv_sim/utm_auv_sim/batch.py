@@ -3,7 +3,7 @@
 No rclpy here. Same equations, same coefficients (``dimensional_coefficients``) and the
 same conventions as the scalar ``NpsAuv2Model`` (see its module docstring for frames,
 units and the 17-state / 5-command layout); the batch agrees with it to floating-point
-reassociation.
+reassociation (and an ulp or two in sin and cos, formed from tan of the half angle).
 
     model = BatchModel(load_vehicle())                          # one coefficient set
     model = BatchModel([p0, p1, ...])                           # one set per vehicle
@@ -21,7 +21,8 @@ cross-flow integrals) and their products (``TERMS`` below names each term's mono
 ``PRODUCT_BLOCKS`` how the products are formed, a row times a block of rows per numpy
 call). C phi is one matrix product for the coefficients shared by the whole batch; the
 per-vehicle coefficients (Monte Carlo) are added elementwise. The cross-flow strips are
-two more matrix products (strip velocities from [v w p q r], and the four integrals).
+two more matrix products (strip velocities from [v w p q r], and three moments of the
+strip drag, from which the four integrals follow).
 Internally the states are kept as (17, N) so that each state is a contiguous row; the
 public arrays are (N, 17). At N = 1 numpy's per-call overhead dominates: use the scalar
 model for one vehicle.
@@ -99,6 +100,8 @@ class BatchLog(NamedTuple):
 # The products of the factors, as blocks: (factor, first source monomial, count) makes
 # ``count`` rows, factor times each of the ``count`` consecutive rows from the source.
 # One block is one vectorised multiply of a row into a block of rows.
+# An optional fourth entry is a stride over the source rows (a strided view, no copy):
+# only the fin and eps products the equations use are formed.
 PRODUCT_BLOCKS = (
     ('u', 'u', 6),            # u u, u v, u w, u p, u q, u r
     ('v', 'v', 5),            # v v, v w, v p, v q, v r
@@ -107,10 +110,10 @@ PRODUCT_BLOCKS = (
     ('q', 'q', 2),            # q q, q r
     ('r', 'r', 1),            # r r
     ('dr', 'u u', 6),         # u u dr, u v dr, ..., u r dr
-    ('ds', 'u u', 6),         # u u ds, ..., u r ds
-    ('db', 'u u', 6),         # u u db, ..., u r db
-    ('eps', 'u u', 6),        # eps u u, ..., eps u r
-    ('eps', 'u u ds', 6),     # eps u u ds, ..., eps u r ds
+    ('ds', 'u u', 3, 2),      # u u ds, u w ds, u q ds
+    ('db', 'u u', 3, 2),      # u u db, u w db, u q db
+    ('eps', 'u w', 3),        # eps u w, eps u p, eps u q
+    ('eps', 'u u ds', 3),     # eps u u ds, eps u w ds, eps u q ds
     ('dr', 'u u dr', 1),      # u u dr dr
     ('ds', 'u u ds', 1),      # u u ds ds
     ('eps', 'u u ds ds', 1),  # eps u u ds ds
@@ -120,8 +123,8 @@ PRODUCT_BLOCKS = (
 
 def _regressor_plan(monomials):
     """Rows of the regressor array phi: the FACTORS, then the PRODUCT_BLOCKS. Returns
-    (row of each monomial, [(first out row, factor row, first source row, count)],
-    number of rows)."""
+    (row of each monomial, [(first out row, factor row, first source row, count,
+    source stride)], number of rows)."""
     index = {f: i for i, f in enumerate(FACTORS)}
 
     def key(mono):
@@ -130,16 +133,17 @@ def _regressor_plan(monomials):
     rows = {(f,): i for i, f in enumerate(FACTORS)}
     names = list(rows)
     blocks = []
-    for factor, source, count in PRODUCT_BLOCKS:
+    for factor, source, count, *stride in PRODUCT_BLOCKS:
+        step = stride[0] if stride else 1
         first_src = rows[key(source)]
         first_out = len(names)
         for i in range(count):
-            product = key(' '.join(names[first_src + i] + (factor,)))
+            product = key(' '.join(names[first_src + i * step] + (factor,)))
             if product in rows:
                 raise ValueError(f'product block repeats {" ".join(product)}')
             rows[product] = len(names)
             names.append(product)
-        blocks.append((first_out, index[factor], first_src, count))
+        blocks.append((first_out, index[factor], first_src, count, step))
     missing = [m for m in monomials if key(m) not in rows]
     if missing:
         raise ValueError(f'PRODUCT_BLOCKS do not form the monomials {missing}')
@@ -182,10 +186,16 @@ class _Work:
     def __init__(self, n_rows: int, n_strips: int, products, limits, n: int):
         self.phi = phi = np.empty((n_rows, n))        # factors and regressors
         # (out, factor, source) views: phi[out] = phi[factor] * phi[source]
-        self.products = [(phi[o:o + m], phi[f], phi[a:a + m]) for o, f, a, m in products]
-        self.strips = np.empty((3, n_strips, n))      # strip velocities, then D * them
+        self.products = [(phi[o:o + m], phi[f], phi[a:a + (m - 1) * st + 1:st])
+                         for o, f, a, m, st in products]
+        self.strips = np.empty((2, n_strips, n))      # strip velocities v_k, w_k
         self.sq = np.empty((2, n_strips, n))          # their squares
         self.den = np.empty((n_strips, n))
+        self.moments = np.empty((3, n))               # sum D, sum D x, sum D x^2
+        self.pair = np.empty((2, n))
+        self.half = np.empty((3, n))                  # tan of half the Euler angles
+        self.half2 = np.empty((3, n))
+        self.trig = np.empty((2, 3, n))               # sin, cos of phi theta psi
         self.tau = np.empty((6, n))
         self.act = np.empty((COMMAND_SIZE, n))        # saturated actuator states
         self.hi = np.repeat(limits, n, axis=1) if limits.shape[1] == 1 else limits
@@ -243,10 +253,13 @@ class BatchModel:
         k = {name: _stack_or_share([c[name] for c in consts])
              for name in consts[0] if 'station' not in name}
         # Cross-flow strips as two matrix products. Strip velocities
-        #   [v + x r; w - x q; w + x q] (3 n_s, N) = A @ [v; w; p; q; r]
-        # and the integrals [Cy, Cz, Cm, Cn] = B @ (D * strip velocities), with the
-        # stations x of the vehicle file. If L differs across the batch the stations are
-        # L xi (xi the stations for L = 1), and L goes onto q, r and onto Cm, Cn instead.
+        #   [v + x r; w - x q] (2 n_s, N) = A @ [v; w; p; q; r]
+        # and the moments of the strip drag D, [m0; m1; m2] = B @ D = sum D [1; x; x^2],
+        # with the stations x of the vehicle file; the integrals are linear in them:
+        #   Cy = sum D (v + x r) = v m0 + r m1,   Cn = sum D (v + x r) x = v m1 + r m2,
+        #   Cz = sum D (w - x q) = w m0 - q m1,   Cm = sum D (w + x q) x = w m1 + q m2.
+        # If L differs across the batch the stations are L xi (xi the stations for
+        # L = 1), and L goes onto q, r and onto m1, m2 (L, L^2) instead.
         stations = np.array([c['stations'] for c in consts])       # (N, n_s)
         L = _stack_or_share([p.L for p in plist])
         if np.all(stations == stations[:1]):
@@ -259,12 +272,15 @@ class BatchModel:
         one, zero = np.ones(ns), np.zeros(ns)
         self._strip_A = np.block([
             [one[:, None], zero[:, None], zero[:, None], zero[:, None], xs[:, None]],
-            [zero[:, None], one[:, None], zero[:, None], -xs[:, None], zero[:, None]],
-            [zero[:, None], one[:, None], zero[:, None], xs[:, None], zero[:, None]]])
-        self._strip_B = np.block([
-            [one, zero, zero], [zero, one, zero], [zero, zero, xs], [xs, zero, zero]])
+            [zero[:, None], one[:, None], zero[:, None], -xs[:, None], zero[:, None]]])
+        self._strip_B = np.array([one, xs, xs * xs])
         self._n_strips = ns
         self._cf_y, self._cf_z, self._cf_guard = k['cf_y'], k['cf_z'], k['cf_guard']
+        # D = cf_y (v_k^2 + cf_z / cf_y w_k^2) / U_cf: a shared cf_y goes into B.
+        self._cf_ratio = None
+        if isinstance(self._cf_y, float) and self._cf_y != 0.0:
+            self._cf_ratio = self._cf_z / self._cf_y
+            self._strip_B = self._cf_y * self._strip_B
         self._prop_guard, self._eta_coefficient = k['prop_guard'], k['eta_coefficient']
         self._Ct1, self._Ct1_den = k['Ct1'], k['Ct1_den']
         self._inv_T = k['inv_T']
@@ -346,8 +362,19 @@ class BatchModel:
         np.maximum(S[12:17], work.lo, out=act)
         np.minimum(act, work.hi, out=act)
         nprop = act[4]
-        sphi, sth, spsi = np.sin(S[9:12])
-        cphi, cth, cpsi = np.cos(S[9:12])
+        # sin and cos of phi, theta, psi from t = tan(angle / 2): sin = 2 t / (1 + t^2),
+        # cos = 1 - t^2 2 / (1 + t^2) (within an ulp or two of np.sin / np.cos, whose
+        # float64 loops are scalar; numpy's tan is vectorised, one call for both).
+        t, t2, trig = work.half, work.half2, work.trig
+        np.multiply(S[9:12], 0.5, out=t)
+        np.tan(t, out=t)
+        np.multiply(t, t, out=t2)
+        d = t2 + 1.0
+        np.divide(2.0, d, out=d)                           # 2 / (1 + t^2)
+        np.multiply(t, d, out=trig[0])
+        np.multiply(t2, d, out=trig[1])
+        np.subtract(1.0, trig[1], out=trig[1])
+        (sphi, sth, spsi), (cphi, cth, cpsi) = trig
 
         # Current: horizontal part rotated into the body by yaw only (as MSS):
         # u_c = V cos(beta - psi), v_c = V sin(beta - psi), by the angle-difference rule.
@@ -383,26 +410,40 @@ class BatchModel:
         eps -= 1.0                                         # -1 + sign (sqrt(Ct+1) - 1) / den
 
         # Cross-flow drag, strip theory (MSS head, including its pitch integrand).
-        G = work.strips                      # (3, n_s, N): v + x r, w - x q, w + x q
+        G = work.strips                      # (2, n_s, N): v_k = v + x r, w_k = w - x q
         if self._L is None:
             np.matmul(self._strip_A, W[1:6], out=G.reshape(-1, n))
         else:
             np.matmul(self._strip_A, W[1:6] * self._L_rows, out=G.reshape(-1, n))
         sq = work.sq
-        np.multiply(G[0:2], G[0:2], out=sq)
+        np.multiply(G, G, out=sq)
         den = work.den
         np.add(sq[0], sq[1], out=den)
         np.sqrt(den, out=den)
         den += self._cf_guard                              # U_cf + guard
-        sq[0] *= self._cf_y
-        sq[1] *= self._cf_z
+        if self._cf_ratio is not None:                     # cf_y is in B
+            sq[1] *= self._cf_ratio
+        else:
+            sq[0] *= self._cf_y
+            sq[1] *= self._cf_z
         D = sq[0]
         D += sq[1]
         D /= den                                           # D = (cy v_k^2 + cz w_k^2) / U_cf
-        G *= D                                             # D [v_k; w_k; w + x q]
-        np.matmul(self._strip_B, G.reshape(-1, n), out=W[14:18])   # Cy, Cz, Cm, Cn
+        mom = work.moments
+        np.matmul(self._strip_B, D, out=mom)               # sum D [1; x; x^2]
         if self._L is not None:
-            W[16:18] *= self._L
+            mom[1] *= self._L
+            mom[2] *= self._L * self._L
+        # [Cy, Cn] = v [m0, m1] + r [m1, m2];  [Cz, Cm] = w [m0, m1] + q [-m1, m2].
+        pair = work.pair
+        CyCn = W[14:18:3]
+        np.multiply(v_rel, mom[0:2], out=CyCn)
+        np.multiply(W[5], mom[1:3], out=pair)
+        CyCn += pair
+        np.multiply(w_rel, mom[0:2], out=W[15:17])
+        np.multiply(W[4], mom[1:3], out=pair)
+        W[15] -= pair[0]
+        W[16] += pair[1]
 
         # Restoring angles.
         W[11] = sth

@@ -63,7 +63,7 @@ os.environ.pop('ROS_STATIC_PEERS', None)
 DOMAINS = range(175, 200)
 NS = '/auv'
 # Plant topics and their subscribers in the graph (as run_mission.py's CONSUMERS).
-CONSUMERS = {'sensors/compass': 2, 'sensors/gyro': 2, 'sensors/inclinometer': 1,
+CONSUMERS = {'sensors/compass': 2, 'sensors/gyro': 3, 'sensors/inclinometer': 2,
              'sensors/pressure': 2, 'sensors/dvl': 2}
 COMMANDS = ('propeller', 'rudder', 'stern_plane')
 

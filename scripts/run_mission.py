@@ -43,8 +43,8 @@ NAMESPACE = '/auv'
 # Who subscribes to which plant topic (the plant starts its clock only when all have).
 CONSUMERS = {
     'sensors/compass': ('heading', 'mission'),
-    'sensors/gyro': ('heading', 'depth'),
-    'sensors/inclinometer': ('depth',),
+    'sensors/gyro': ('heading', 'depth', 'mission'),
+    'sensors/inclinometer': ('depth', 'mission'),
     'sensors/pressure': ('depth', 'mission'),
     'sensors/dvl': ('speed', 'mission'),
     'sensors/propeller': (),

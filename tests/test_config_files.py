@@ -23,15 +23,17 @@ def test_vehicle_yaml_has_every_coefficient_of_the_model():
 
 def test_controller_yaml_matches_declared_defaults():
     from utm_auv_control import depth_controller, heading_controller, speed_controller
-    from utm_auv_control.controller_node import LOCKSTEP, SYNC_SLOP
+    from utm_auv_control.controller_node import COMMON_SPECS
     from utm_auv_control.depth_node import DEPTH_SPECS
+    from utm_auv_control.heading_node import HEADING_SPECS
+    from utm_auv_control.speed_node import SPEED_SPECS
     doc = yaml.safe_load((ROOT / 'ros2_ws/src/utm_auv_control/utm_auv_control/config/'
                                  'controllers.yaml').read_text())
-    for node, mod, extra in (('speed_controller', speed_controller, ()),
-                             ('heading_controller', heading_controller, ()),
+    for node, mod, extra in (('speed_controller', speed_controller, SPEED_SPECS),
+                             ('heading_controller', heading_controller, HEADING_SPECS),
                              ('depth_controller', depth_controller, DEPTH_SPECS)):
         params = doc[f'/**/{node}']['ros__parameters']
-        specs = {s.name: s for s in [*mod.PARAMETERS.values(), SYNC_SLOP, LOCKSTEP, *extra]}
+        specs = {s.name: s for s in [*mod.PARAMETERS.values(), *COMMON_SPECS, *extra]}
         assert set(params) == set(specs), node
         for name, spec in specs.items():
             assert params[name] == spec.default, (node, name)

@@ -102,8 +102,17 @@ def reference(tmp_path_factory):
     return d, mission, fly(d / 'run1', mission)
 
 
+# /diagnostics is the one topic left out: its reports carry wall-clock measurements
+# (update times, loop overruns) and are sent on the node clock between instants, by
+# design not reproducible. Every topic of the vehicle's data is compared.
+NOT_COMPARED = ('/diagnostics',)
+
+
 def assert_identical(a: dict, b: dict):
+    a = {k: v for k, v in a.items() if k not in NOT_COMPARED}
+    b = {k: v for k, v in b.items() if k not in NOT_COMPARED}
     assert sorted(a) == sorted(b)
+    assert len(a) >= 14, sorted(a)
     for topic in a:
         assert len(a[topic]) == len(b[topic]), topic
         assert a[topic] == b[topic], topic

@@ -53,11 +53,15 @@ def test_heading_gain_set_takes_effect_and_bad_values_are_refused(procs):
             '/auv/sensors/gyro') > 0 and probe.node.count_publishers('/auv/cmd/rudder') > 0)
 
         def sample(t):
-            n = len(rudder)
+            # The command computed from this sample carries its stamp (between samples
+            # more than input_timeout apart the watchdog sends safe commands too).
+            key = (int(t), int(round((t % 1) * 1e9)))
+            mine = lambda: [m for m in rudder
+                            if (m.header.stamp.sec, m.header.stamp.nanosec) == key]
             gyro.publish(stamp(Imu(), t))
             compass.publish(stamp(CompassHeading(heading=0.0), t))
-            assert probe.spin_for(10.0, until=lambda: len(rudder) > n), procs.log('heading')
-            return rudder[-1]
+            assert probe.spin_for(10.0, until=mine), procs.log('heading')
+            return mine()[0]
 
         probe.spin_for(1.0)
         first = sample(1.0)

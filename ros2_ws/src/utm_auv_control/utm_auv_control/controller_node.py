@@ -13,22 +13,38 @@ Setpoints: normally the setpoint in force at t is the newest one stamped <= t (s
 `ros2 topic pub` of a Setpoint works). With ``lockstep: true`` each sample is paired
 with the setpoint stamped exactly t (the mission node publishes one per sample), which
 makes the result independent of message arrival order.
+
+Watchdog (``watchdog.LoopGuard``): every input has the staleness timeout
+``input_timeout`` (s, on the node clock: sim time with use_sim_time). When one is stale
+the node publishes ``safe_output`` instead of the controller's output -- on each primary
+sample and, when the primary itself is missing, once per control_period on the node
+clock, stamped with the clock -- reports it (ControllerState.active = false, an ERROR
+on /diagnostics, a log line) and recovers by itself (controller reset, WARN->OK) as soon
+as every input is fresh again.
+
+Diagnostics: one diagnostic_msgs/DiagnosticStatus '<node>: <loop> loop' on /diagnostics
+every ``diagnostics_period`` s of node clock and at every watchdog transition (see
+``health.py`` for the levels).
 """
 
 from __future__ import annotations
 
 import math
+import time
 from bisect import bisect_right
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from utm_auv_msgs.msg import ControllerState, Setpoint
 
+from .health import Health
 from .input_sync import StampSync
 from .parameters import ControlOutput, ParamSpec, validate
-from .qos import SENSOR_QOS, SETPOINT_QOS, STATE_QOS
+from .qos import DIAGNOSTICS_QOS, SENSOR_QOS, SETPOINT_QOS, STATE_QOS
+from .watchdog import LoopGuard
 
 NODE_PARAMETERS = {
     'topic_namespace': ('', 'prefix for all topics; empty = the node namespace'),
@@ -37,6 +53,16 @@ SYNC_SLOP = ParamSpec('sync_slop', 0.025, 0.0, 1.0, 's',
                       'largest stamp difference between paired inputs (0 = exact)')
 LOCKSTEP = ParamSpec('lockstep', False, type=bool,
                      description='pair each sample with the setpoint of the same stamp')
+INPUT_TIMEOUT = ParamSpec('input_timeout', 1.0, 0.05, 60.0, 's',
+                          'an input with no valid sample for this long is stale: the loop '
+                          'flies safe_output until every input is fresh again')
+SATURATION_WARN_TIME = ParamSpec('saturation_warn_time', 5.0, 0.1, 3600.0, 's',
+                                 'output saturated for longer than this is a WARN diagnostic')
+DIAGNOSTICS_PERIOD = ParamSpec('diagnostics_period', 1.0, 0.05, 60.0, 's',
+                               'time between /diagnostics reports (node clock)')
+
+COMMON_SPECS = (SYNC_SLOP, LOCKSTEP, INPUT_TIMEOUT, SATURATION_WARN_TIME, DIAGNOSTICS_PERIOD)
+"""Node parameters of every loop (each node adds its own, e.g. safe_output)."""
 
 
 def stamp_ns(msg) -> int:
@@ -87,7 +113,7 @@ class ControllerNode(Node):
         super().__init__(node_name, **kwargs)
         self.controller = controller
         self.specs = dict(controller.PARAMETERS)
-        self.node_specs = {s.name: s for s in (SYNC_SLOP, LOCKSTEP, *extra_specs)}
+        self.node_specs = {s.name: s for s in (*COMMON_SPECS, *extra_specs)}
         for name, spec in {**self.specs, **self.node_specs}.items():
             self.declare_parameter(name, spec.default, _descriptor(spec))
         for name, (default, description) in NODE_PARAMETERS.items():
@@ -111,15 +137,51 @@ class ControllerNode(Node):
         self.last_output = None
         self.updates = 0
         self.skipped = 0
+        self.health = Health(saturation_warn_time=self.node_values['saturation_warn_time'])
+        self.next_tick_ns = None
+        self.next_diagnostics_ns = None
+        self.last_primary_ns = None
 
-    def setup(self, setpoint_topic: str, secondary_names):
+    def setup(self, setpoint_topic: str, secondary_names, primary_name: str):
+        """Subscriptions and publishers common to the loops; the inputs the watchdog
+        supervises are the primary and the secondary ones."""
         self.lockstep = bool(self.node_values['lockstep'])
         names = tuple(secondary_names) + (('setpoint',) if self.lockstep else ())
         self.sync = StampSync(names, slop_ns=int(self.node_values['sync_slop'] * 1e9))
+        self.primary_name = primary_name
+        limit = self.output_limit()
+        self.guard = LoopGuard((primary_name, *secondary_names),
+                               self.node_values['input_timeout'],
+                               self.node_values['safe_output'], limit)
         self.create_subscription(Setpoint, self.prefix + setpoint_topic, self._on_setpoint,
                                  SETPOINT_QOS)
         self.state_pub = self.create_publisher(
             ControllerState, self.prefix + f'control/{self.loop_name}/state', STATE_QOS)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', DIAGNOSTICS_QOS)
+
+    def output_limit(self) -> float:
+        """The largest |command| the loop sends (its saturation), in the output unit."""
+        raise NotImplementedError
+
+    def input_subscription(self, msg_type, name: str, topic: str, primary: bool = False):
+        """Subscribe one input: valid samples feed the watchdog, every sample goes to the
+        stamp pairing (so the controller sees, and rejects, the invalid ones)."""
+        def callback(msg):
+            t_ns = stamp_ns(msg)
+            now_ns = self.get_clock().now().nanoseconds
+            if self.input_valid(name, msg):
+                self.guard.feed(name, now_ns * 1e-9)
+            if primary:
+                self.last_primary_ns = now_ns
+                self.process(self.sync.add_primary(t_ns, msg))
+            else:
+                self.process(self.sync.add_secondary(name, t_ns, msg))
+        return self.sensor_subscription(msg_type, topic, callback)
+
+    def input_valid(self, name: str, msg) -> bool:
+        """True when a sample is usable feedback (finite values, DVL with bottom lock);
+        see the subclasses."""
+        raise NotImplementedError
 
     def topic(self, name: str) -> str:
         return self.prefix + name
@@ -135,12 +197,24 @@ class ControllerNode(Node):
                 reason = validate(specs, p.name, p.value)
                 if reason:
                     return SetParametersResult(successful=False, reason=reason)
+                if p.name == 'safe_output' and abs(p.value) > self.output_limit():
+                    return SetParametersResult(successful=False, reason=(
+                        f'safe_output {p.value!r} is beyond the output limit '
+                        f'+-{self.output_limit():g}'))
         for p in params:
             if p.name in self.specs:
                 self.controller.set_parameter(p.name, p.value)
-                self.get_logger().info(f'{p.name} set to {p.value}')
             elif p.name in self.node_specs:
                 self.node_values[p.name] = p.value
+                if p.name == 'input_timeout' and hasattr(self, 'guard'):
+                    self.guard.set_timeout(float(p.value))
+                elif p.name == 'safe_output' and hasattr(self, 'guard'):
+                    self.guard.safe_output = float(p.value)
+                elif p.name == 'saturation_warn_time':
+                    self.health.saturation_warn_time = float(p.value)
+            else:
+                continue
+            self.get_logger().info(f'{p.name} set to {p.value}')
         return SetParametersResult(successful=True)
 
     # -------------------------------------------------------------- inputs
@@ -155,14 +229,89 @@ class ControllerNode(Node):
 
     def process(self, samples):
         """Publish one command per released input sample (a SyncedSample), stamped with
-        the sample's stamp; ``compute`` (subclass) returns its value or None."""
+        the sample's stamp; ``compute`` (subclass) returns its value or None. With a
+        stale input the command is the safe output."""
         for sample in samples:
-            value = self.compute(sample)
+            started = time.perf_counter()
+            if self.guarded(self.get_clock().now().nanoseconds):
+                value = self.guard.safe_output
+            else:
+                value = self.compute(sample)
             if value is None:
                 continue
             cmd = self.command_message(value)
             cmd.header.stamp = sample.primary.header.stamp
             self.cmd_pub.publish(cmd)
+            self.health.update_time(time.perf_counter() - started,
+                                    self.controller.parameters['control_period'])
+
+    def guarded(self, t_ns: int) -> bool:
+        """Evaluate the watchdog at t; on a transition log, reset and report. True while
+        the loop must fly its safe output."""
+        d = self.guard.evaluate(t_ns * 1e-9)
+        self.health.stale_reason = d.reason
+        if d.transition == 'tripped':
+            self.get_logger().error(f'{self.loop_name} loop: {d.reason}: flying the safe '
+                                    f'output {self.guard.safe_output:g}')
+            self.controller.reset()
+            self.last_output = self.guard.safe_output
+            self.publish_diagnostics(t_ns)
+        elif d.transition == 'recovered':
+            self.get_logger().info(f'{self.loop_name} loop: inputs fresh again at '
+                                   f'{t_ns * 1e-9:.3f} s: control resumed')
+            self.controller.reset()
+            self.last_update_ns = None
+            self.publish_diagnostics(t_ns)
+        if d.safe:
+            self.publish_inactive_state(t_ns)
+        return d.safe
+
+    def on_loop(self):
+        """Called by run_node between executor turns: once per control_period of node
+        clock, the watchdog of a loop whose primary input has stopped (no sample to
+        trigger an update) and the periodic diagnostics."""
+        now = self.get_clock().now().nanoseconds
+        if now <= 0:
+            return          # sim time before the first /clock
+        period_ns = int(self.controller.parameters['control_period'] * 1e9)
+        if self.next_tick_ns is None or now < self.next_tick_ns - 10 * period_ns:
+            self.next_tick_ns = now            # first call, or the clock jumped back
+        if now >= self.next_tick_ns:
+            self.next_tick_ns = now + period_ns
+            primary_age = (math.inf if self.last_primary_ns is None
+                           else (now - self.last_primary_ns) * 1e-9)
+            if primary_age > 1.5 * self.controller.parameters['control_period']                     and self.guarded(now):
+                cmd = self.command_message(self.guard.safe_output)
+                cmd.header.stamp.sec, cmd.header.stamp.nanosec = divmod(now, 1_000_000_000)
+                self.cmd_pub.publish(cmd)
+        if self.next_diagnostics_ns is None or now >= self.next_diagnostics_ns \
+                or now < self.next_diagnostics_ns - 2 * int(
+                    self.node_values['diagnostics_period'] * 1e9):
+            self.next_diagnostics_ns = now + int(self.node_values['diagnostics_period'] * 1e9)
+            self.publish_diagnostics(now)
+
+    def publish_diagnostics(self, t_ns: int):
+        level, message, values = self.health.report(t_ns * 1e-9)
+        values = {'updates': self.updates, 'skipped_updates': self.skipped,
+                  'safe_output_trips': self.guard.trips,
+                  **{f'age_{n}_s': round(a, 3) for n, a in
+                     self.guard.watchdog.ages(t_ns * 1e-9).items()}, **values}
+        arr = DiagnosticArray()
+        arr.header.stamp.sec, arr.header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
+        arr.status = [DiagnosticStatus(
+            level=bytes([level]), name=f'{self.get_name()}: {self.loop_name} loop',
+            message=message, hardware_id='utm_auv_control',
+            values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])]
+        self.diag_pub.publish(arr)
+
+    def publish_inactive_state(self, t_ns: int):
+        m = ControllerState(controller=self.loop_name, setpoint=math.nan,
+                            measurement=math.nan, error=math.nan,
+                            output=self.guard.safe_output,
+                            output_unsaturated=self.guard.safe_output, saturated=False,
+                            integral=0.0, inner_setpoint=math.nan, active=False)
+        m.header.stamp.sec, m.header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
+        self.state_pub.publish(m)
 
     def compute(self, sample):
         """The command value for one synced sample, or None; see the subclasses."""
@@ -198,12 +347,14 @@ class ControllerNode(Node):
             out: ControlOutput = compute(sp[0])
         except ValueError as exc:
             self.skipped += 1
+            self.health.reject(str(exc))
             self.get_logger().warning(f'{self.loop_name}: input rejected: {exc}',
                                       throttle_duration_sec=1.0)
             return self.last_output
         self.last_update_ns = t_ns
         self.last_output = out.output
         self.updates += 1
+        self.health.saturation(t_ns * 1e-9, out.saturated)
         self.publish_state(t_ns, out)
         return out.output
 
@@ -251,8 +402,11 @@ def run_node(node_factory, args=None):
         node = node_factory()
         executor = make_executor()
         executor.add_node(node)
+        on_loop = getattr(node, 'on_loop', None)
         while rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
+            executor.spin_once(timeout_sec=0.02)
+            if on_loop is not None:
+                on_loop()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ValueError as exc:

@@ -7,12 +7,13 @@ Subscribes sensors/pressure (sensor_msgs/FluidPressure, Pa absolute; depth =
 setpoint/depth (Setpoint, m). Publishes cmd/stern_plane (FinCommand, rad) and
 control/depth/state. One update per pressure sample paired by stamp.
 """
+import math
 import sys
 
 from sensor_msgs.msg import FluidPressure, Imu
 from utm_auv_msgs.msg import FinCommand, Inclinometer
 
-from .controller_node import ControllerNode, run_node, stamp_ns
+from .controller_node import ControllerNode, run_node
 from .depth_controller import DepthController
 from .parameters import ParamSpec
 from .qos import COMMAND_QOS
@@ -23,6 +24,9 @@ DEPTH_SPECS = (
     ParamSpec('atmospheric_pressure', 101325.0, 80000.0, 110000.0, 'Pa',
               'atmospheric pressure at the surface'),
     ParamSpec('gravity', 9.81, 9.7, 9.9, 'm/s^2', 'local gravity'),
+    ParamSpec('safe_output', math.radians(-5.0), -math.pi / 2, math.pi / 2, 'rad',
+              'stern plane command while pressure, inclinometer or gyro is stale: '
+              'negative = nose up, so the vehicle rises (-5 deg); within +-max_stern_plane'),
 )
 
 
@@ -31,15 +35,22 @@ class DepthNode(ControllerNode):
 
     def __init__(self, **kwargs):
         super().__init__('depth_controller', DepthController(), DEPTH_SPECS, **kwargs)
-        self.setup('setpoint/depth', ('inclinometer', 'gyro'))
+        self.setup('setpoint/depth', ('inclinometer', 'gyro'), 'pressure')
         self.cmd_pub = self.create_publisher(FinCommand, self.topic('cmd/stern_plane'),
                                              COMMAND_QOS)
-        self.sensor_subscription(FluidPressure, 'sensors/pressure',
-                                 lambda m: self.process(self.sync.add_primary(stamp_ns(m), m)))
-        self.sensor_subscription(Inclinometer, 'sensors/inclinometer', lambda m: self.process(
-            self.sync.add_secondary('inclinometer', stamp_ns(m), m)))
-        self.sensor_subscription(Imu, 'sensors/gyro', lambda m: self.process(
-            self.sync.add_secondary('gyro', stamp_ns(m), m)))
+        self.input_subscription(FluidPressure, 'pressure', 'sensors/pressure', primary=True)
+        self.input_subscription(Inclinometer, 'inclinometer', 'sensors/inclinometer')
+        self.input_subscription(Imu, 'gyro', 'sensors/gyro')
+
+    def output_limit(self):
+        return self.controller.parameters['max_stern_plane']
+
+    def input_valid(self, name, m):
+        if name == 'pressure':
+            return math.isfinite(m.fluid_pressure) and m.fluid_pressure >= 0.0
+        if name == 'inclinometer':
+            return math.isfinite(m.pitch)
+        return math.isfinite(m.angular_velocity.y)
 
     def depth(self, pressure_pa: float) -> float:
         v = self.node_values

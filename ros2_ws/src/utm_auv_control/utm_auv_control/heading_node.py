@@ -6,27 +6,40 @@ clockwise from north). Publishes cmd/rudder (FinCommand, rad) and
 control/heading/state. One update per compass sample paired with the gyro sample of
 the same stamp (within sync_slop), stamped with that stamp.
 """
+import math
 import sys
 
 from sensor_msgs.msg import Imu
 from utm_auv_msgs.msg import CompassHeading, FinCommand
 
-from .controller_node import ControllerNode, run_node, stamp_ns
+from .controller_node import ControllerNode, run_node
 from .heading_controller import HeadingController
+from .parameters import ParamSpec
 from .qos import COMMAND_QOS
+
+SAFE_OUTPUT = ParamSpec('safe_output', 0.0, -math.pi / 2, math.pi / 2, 'rad',
+                        'rudder command while the compass or gyro is stale (0 = neutral); '
+                        'within +-max_rudder')
+HEADING_SPECS = (SAFE_OUTPUT,)
 
 
 class HeadingNode(ControllerNode):
     loop_name = 'heading'
 
     def __init__(self, **kwargs):
-        super().__init__('heading_controller', HeadingController(), **kwargs)
-        self.setup('setpoint/heading', ('gyro',))
+        super().__init__('heading_controller', HeadingController(), HEADING_SPECS, **kwargs)
+        self.setup('setpoint/heading', ('gyro',), 'compass')
         self.cmd_pub = self.create_publisher(FinCommand, self.topic('cmd/rudder'), COMMAND_QOS)
-        self.sensor_subscription(CompassHeading, 'sensors/compass',
-                                 lambda m: self.process(self.sync.add_primary(stamp_ns(m), m)))
-        self.sensor_subscription(Imu, 'sensors/gyro', lambda m: self.process(
-            self.sync.add_secondary('gyro', stamp_ns(m), m)))
+        self.input_subscription(CompassHeading, 'compass', 'sensors/compass', primary=True)
+        self.input_subscription(Imu, 'gyro', 'sensors/gyro')
+
+    def output_limit(self):
+        return self.controller.parameters['max_rudder']
+
+    def input_valid(self, name, m):
+        if name == 'compass':
+            return math.isfinite(m.heading)
+        return math.isfinite(m.angular_velocity.z)
 
     def compute(self, s):
         gyro = s.secondary['gyro']

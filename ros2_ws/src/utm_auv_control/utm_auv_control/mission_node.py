@@ -10,6 +10,17 @@ sync_slop, for 'reached' end conditions), so results do not depend on arrival or
 Publishes setpoint/speed, setpoint/heading, setpoint/depth (Setpoint, latched) and
 mission/status (MissionStatus, latched), all on every update, stamped with the
 pressure sample's stamp.
+
+Safety supervisor (``supervisor.py``): the node also subscribes sensors/inclinometer
+and sensors/gyro and checks the envelope (max_depth, min_altitude with DVL bottom lock,
+max_pitch, max_roll, max_mission_time, max_sensor_age of every supervised sensor) on
+every update, and the sensor ages also once per ``check_period`` of node clock (so a
+lost pressure sensor, the mission clock, is still noticed). A violation, or a call of
+the service mission/abort (std_srvs/Trigger), aborts the mission: MissionStatus state
+ABORTED with the reason in ``message`` (recorded in the bag like every status), an ERROR
+on /diagnostics, and the abort setpoints from then on (``abort_action``: 'surface'
+climbs to 0 m at about ``abort_pitch`` at ``abort_speed``; 'surface_now' steps the
+depth setpoint to 0), published on every update and every check_period.
 """
 
 from __future__ import annotations
@@ -18,15 +29,18 @@ import math
 import sys
 from pathlib import Path
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
-from sensor_msgs.msg import FluidPressure
-from utm_auv_msgs.msg import CompassHeading, DvlVelocity, MissionStatus, Setpoint
+from sensor_msgs.msg import FluidPressure, Imu
+from std_srvs.srv import Trigger
+from utm_auv_msgs.msg import CompassHeading, DvlVelocity, Inclinometer, MissionStatus, Setpoint
 
 from .controller_node import run_node, stamp_ns
 from .input_sync import StampSync
 from .mission import STATE_NAMES, Measurement, MissionRunner, load_mission
-from .qos import SENSOR_QOS, SETPOINT_QOS
+from .qos import DIAGNOSTICS_QOS, SENSOR_QOS, SETPOINT_QOS
+from .supervisor import AbortPlan, Envelope, Reading, Supervisor
 
 DEFAULT_MISSION = Path(__file__).resolve().parent / 'missions' / 'paper.yaml'
 
@@ -39,6 +53,18 @@ PARAMETERS = {
     'gravity': (9.81, 'm/s^2, for depth from pressure'),
     'sync_slop': (0.025, 's, largest stamp difference between paired sensor samples'),
     'topic_namespace': ('', 'prefix for all topics; empty = the node namespace'),
+    # Safety supervisor (see supervisor.py); SI units, depth positive down.
+    'supervisor': (True, 'check the envelope and abort on a violation'),
+    'max_depth': (100.0, 'm, abort deeper than this'),
+    'min_altitude': (2.0, 'm over the sea floor (DVL with bottom lock), abort below'),
+    'max_pitch': (math.radians(30.0), 'rad, abort beyond |pitch|'),
+    'max_roll': (math.radians(30.0), 'rad, abort beyond |roll|'),
+    'max_mission_time': (3600.0, 's, abort when the mission runs longer'),
+    'max_sensor_age': (2.0, 's, abort when a supervised sensor gave no valid sample for longer'),
+    'abort_action': ('surface', "'surface' (climb at abort_pitch) or 'surface_now'"),
+    'abort_speed': (1.0, 'm/s, speed setpoint after an abort'),
+    'abort_pitch': (math.radians(10.0), 'rad, climb pitch of the surface ramp after an abort'),
+    'check_period': (0.1, 's of node clock between sensor-age checks'),
 }
 
 
@@ -67,18 +93,133 @@ class MissionNode(Node):
                               for name in ('speed', 'heading', 'depth')}
         self.status_pub = self.create_publisher(MissionStatus, prefix + 'mission/status',
                                                 SETPOINT_QOS)
+        self.supervisor_on = bool(g('supervisor').value)
+        self.supervisor = Supervisor(Envelope(
+            **{k: float(g(k).value) for k in ('max_depth', 'min_altitude', 'max_pitch',
+                                              'max_roll', 'max_mission_time',
+                                              'max_sensor_age')}))
+        self.abort_plan = AbortPlan(str(g('abort_action').value), float(g('abort_speed').value),
+                                    float(g('abort_pitch').value))
+        self.check_period_ns = int(float(g('check_period').value) * 1e9)
+        if self.check_period_ns <= 0:
+            raise ValueError('check_period must be > 0 s')
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', DIAGNOSTICS_QOS)
         self.sync = StampSync(('compass', 'dvl'),
                               slop_ns=int(float(g('sync_slop').value) * 1e9))
+        self.last = {}                  # sensor -> latest valid message
         self.create_subscription(FluidPressure, prefix + 'sensors/pressure', lambda m: self.process(
-            self.sync.add_primary(stamp_ns(m), m)), SENSOR_QOS)
+            self.sync.add_primary(self.seen('pressure', m), m)), SENSOR_QOS)
         self.create_subscription(CompassHeading, prefix + 'sensors/compass', lambda m: self.process(
-            self.sync.add_secondary('compass', stamp_ns(m), m)), SENSOR_QOS)
+            self.sync.add_secondary('compass', self.seen('compass', m), m)), SENSOR_QOS)
         self.create_subscription(DvlVelocity, prefix + 'sensors/dvl', lambda m: self.process(
-            self.sync.add_secondary('dvl', stamp_ns(m), m)), SENSOR_QOS)
+            self.sync.add_secondary('dvl', self.seen('dvl', m), m)), SENSOR_QOS)
+        self.create_subscription(Inclinometer, prefix + 'sensors/inclinometer',
+                                 lambda m: self.seen('inclinometer', m), SENSOR_QOS)
+        self.create_subscription(Imu, prefix + 'sensors/gyro', lambda m: self.seen('gyro', m),
+                                 SENSOR_QOS)
+        self.create_service(Trigger, prefix + 'mission/abort', self._on_abort_request)
         self.t0_ns = None
         self.published_leg = None
+        self.abort_t = None             # mission time of the abort, s
+        self.abort_depth = None
+        self.abort_heading = 0.0
+        self.last_t_ns = None
+        self.next_check_ns = None
+        self.next_diag_ns = None
         self.get_logger().info(f"mission '{self.mission.name}' from {path}: "
                                f'{len(self.mission.legs)} legs')
+
+    # ------------------------------------------------------------- supervision
+    def seen(self, name: str, msg) -> int:
+        """Note a sensor sample; valid ones feed the supervisor. Returns its stamp (ns)."""
+        t_ns = stamp_ns(msg)
+        if _valid(name, msg):
+            self.last[name] = msg
+            self.supervisor.feed(name, t_ns * 1e-9)
+        return t_ns
+
+    def reading(self, t_ns: int) -> Reading:
+        incl, dvl, p = self.last.get('inclinometer'), self.last.get('dvl'), \
+            self.last.get('pressure')
+        return Reading(
+            depth=(p.fluid_pressure - self.p_atm) / self.rho_g if p is not None else None,
+            altitude=dvl.altitude if dvl is not None and dvl.bottom_lock else None,
+            pitch=incl.pitch if incl is not None else None,
+            roll=incl.roll if incl is not None else None,
+            mission_time=(t_ns - self.t0_ns) * 1e-9 if self.t0_ns is not None else None)
+
+    def supervise(self, t_ns: int):
+        """Check the envelope at t; abort on the first violation."""
+        if not self.supervisor_on or self.t0_ns is None \
+                or self.runner.state.state != 'running':
+            return
+        v = self.supervisor.check(t_ns * 1e-9, self.reading(t_ns))
+        if v is not None:
+            self.abort(t_ns, f'supervisor: {v.reason}')
+
+    def abort(self, t_ns: int, reason: str) -> bool:
+        if self.t0_ns is None or self.runner.state.finished:
+            return False
+        t = max((t_ns - self.t0_ns) * 1e-9, self.runner.state.mission_time)
+        before = self.runner.state
+        state = self.runner.abort(t, reason)
+        self.abort_t = t
+        self.abort_depth = self.reading(t_ns).depth
+        self.abort_heading = before.setpoints.heading
+        self.get_logger().error(f'mission aborted at {t:.2f} s in leg {before.leg_index} '
+                                f"'{before.leg_name}': {reason}; action "
+                                f'{self.abort_plan.action}')
+        self.publish_setpoints(state, t_ns)
+        self.publish_status(state, t_ns)
+        self.publish_diagnostics(t_ns)
+        return True
+
+    def _on_abort_request(self, request, response):
+        t_ns = self.last_t_ns if self.last_t_ns is not None else \
+            self.get_clock().now().nanoseconds
+        response.success = self.abort(t_ns, 'abort requested (mission/abort service)')
+        state = self.runner.state
+        response.message = (f'aborted at {state.mission_time:.2f} s' if response.success else
+                             f'not aborted: mission is {state.state}')
+        return response
+
+    def on_loop(self):
+        """Between executor turns: sensor-age checks and, once aborted, the abort
+        setpoints every check_period of node clock (the pressure-driven updates stop
+        when the pressure sensor is lost); diagnostics once a second."""
+        now = self.get_clock().now().nanoseconds
+        if now <= 0:
+            return
+        if self.next_check_ns is None or now < self.next_check_ns - 10 * self.check_period_ns:
+            self.next_check_ns = now
+        if now >= self.next_check_ns:
+            self.next_check_ns = now + self.check_period_ns
+            stale_updates = self.last_t_ns is None or now - self.last_t_ns > \
+                2 * self.check_period_ns
+            if stale_updates:
+                self.supervise(now)
+                if self.abort_t is not None:
+                    state = self.runner.state
+                    self.publish_setpoints(state, now)
+        if self.next_diag_ns is None or now >= self.next_diag_ns \
+                or now < self.next_diag_ns - 2_000_000_000:
+            self.next_diag_ns = now + 1_000_000_000
+            self.publish_diagnostics(now)
+
+    def publish_diagnostics(self, t_ns: int):
+        state = self.runner.state
+        level = (DiagnosticStatus.ERROR if state.state in ('aborted', 'failed')
+                 else DiagnosticStatus.OK)
+        ages = self.supervisor.sensor_ages(t_ns * 1e-9)
+        arr = DiagnosticArray()
+        arr.header.stamp.sec, arr.header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
+        arr.status = [DiagnosticStatus(
+            level=level, name=f'{self.get_name()}: supervisor',
+            message=f'{state.state}: {state.message}', hardware_id='utm_auv_control',
+            values=[KeyValue(key='state', value=state.state),
+                    KeyValue(key='leg', value=str(state.leg_index)),
+                    *(KeyValue(key=f'age_{n}_s', value=f'{a:.3f}') for n, a in ages.items())])]
+        self.diag_pub.publish(arr)
 
     def measurement(self, sample) -> Measurement:
         dvl, compass = sample.secondary['dvl'], sample.secondary['compass']
@@ -94,6 +235,7 @@ class MissionNode(Node):
 
     def on_sample(self, sample):
         t_ns = sample.stamp_ns
+        self.last_t_ns = t_ns if self.last_t_ns is None else max(self.last_t_ns, t_ns)
         if self.t0_ns is None:
             if t_ns < self.start_ns:
                 return
@@ -102,9 +244,13 @@ class MissionNode(Node):
                                           f'the start time {self.start_ns * 1e-9:.3f} s: '
                                           'the mission starts late')
             self.t0_ns = t_ns
+            self.supervisor.begin(t_ns * 1e-9)
             state = self.runner.start(0.0)
         else:
-            state = self.runner.update((t_ns - self.t0_ns) / 1e9, self.measurement(sample))
+            t = max((t_ns - self.t0_ns) / 1e9, self.runner.state.mission_time)
+            state = self.runner.update(t, self.measurement(sample))
+            self.supervise(t_ns)
+            state = self.runner.state
         if state.leg_index != self.published_leg:
             self.log_leg(state)
         self.publish_setpoints(state, t_ns)
@@ -114,7 +260,11 @@ class MissionNode(Node):
         """The setpoints in force at t, on every update: a controller pairs each of its
         sensor samples with the setpoint of the same stamp (see controller_node)."""
         sp = state.setpoints
-        for name, value in (('speed', sp.speed), ('heading', sp.heading), ('depth', sp.depth)):
+        speed, heading, depth = sp.speed, sp.heading, sp.depth
+        if self.abort_t is not None:
+            speed, heading, depth = self.abort_plan.setpoints(
+                (t_ns - self.t0_ns) * 1e-9, self.abort_t, self.abort_depth, self.abort_heading)
+        for name, value in (('speed', speed), ('heading', heading), ('depth', depth)):
             self.setpoint_pubs[name].publish(_ns_to_stamp(Setpoint(value=value, enabled=True),
                                                           t_ns))
 
@@ -132,6 +282,22 @@ class MissionNode(Node):
                           leg_name=state.leg_name, time_in_leg=state.time_in_leg,
                           mission_time=state.mission_time, message=state.message)
         self.status_pub.publish(_ns_to_stamp(m, t_ns))
+
+
+def _valid(name: str, msg) -> bool:
+    """A usable sample: finite values (DVL: with bottom lock)."""
+    if name == 'pressure':
+        return math.isfinite(msg.fluid_pressure) and msg.fluid_pressure >= 0.0
+    if name == 'compass':
+        return math.isfinite(msg.heading)
+    if name == 'inclinometer':
+        return math.isfinite(msg.pitch) and math.isfinite(msg.roll)
+    if name == 'gyro':
+        v = msg.angular_velocity
+        return math.isfinite(v.x) and math.isfinite(v.y) and math.isfinite(v.z)
+    if name == 'dvl':
+        return msg.bottom_lock and math.isfinite(msg.velocity.x)
+    return True
 
 
 def main(args=None):

@@ -5,25 +5,38 @@ Subscribes sensors/dvl (DvlVelocity; used only with bottom lock), setpoint/speed
 control/speed/state (ControllerState). One update per DVL sample (decimated to
 control_period), stamped with the DVL sample's stamp.
 """
+import math
 import sys
 
 from utm_auv_msgs.msg import DvlVelocity, PropellerCommand
 
-from .controller_node import ControllerNode, run_node, stamp_ns
+from .controller_node import ControllerNode, run_node
+from .parameters import RPM_TO_RAD_S, ParamSpec
 from .qos import COMMAND_QOS
 from .speed_controller import SpeedController
+
+SAFE_OUTPUT = ParamSpec('safe_output', 1000.0 * RPM_TO_RAD_S, -3000.0 * RPM_TO_RAD_S,
+                        3000.0 * RPM_TO_RAD_S, 'rad/s',
+                        'propeller command while the DVL is stale (keeps way on so the fins '
+                        'still steer; 1000 rpm); within +-max_rpm')
+SPEED_SPECS = (SAFE_OUTPUT,)
 
 
 class SpeedNode(ControllerNode):
     loop_name = 'speed'
 
     def __init__(self, **kwargs):
-        super().__init__('speed_controller', SpeedController(), **kwargs)
-        self.setup('setpoint/speed', ())
+        super().__init__('speed_controller', SpeedController(), SPEED_SPECS, **kwargs)
+        self.setup('setpoint/speed', (), 'dvl')
         self.cmd_pub = self.create_publisher(PropellerCommand, self.topic('cmd/propeller'),
                                              COMMAND_QOS)
-        self.sensor_subscription(DvlVelocity, 'sensors/dvl',
-                                 lambda m: self.process(self.sync.add_primary(stamp_ns(m), m)))
+        self.input_subscription(DvlVelocity, 'dvl', 'sensors/dvl', primary=True)
+
+    def output_limit(self):
+        return self.controller.parameters['max_rpm'] * RPM_TO_RAD_S
+
+    def input_valid(self, name, m):
+        return m.bottom_lock and math.isfinite(m.velocity.x)
 
     def compute(self, s):
         dvl = s.primary

@@ -16,6 +16,10 @@
     max_dt: 1.0                               # longest gap between input stamps still integrated; longer gaps (stale inputs) integrate nothing s [0.001, 60]
     sync_slop: 0.025                          # largest stamp difference between paired inputs (0 = exact) s [0, 1]
     lockstep: false                           # pair each sample with the setpoint of the same stamp
+    input_timeout: 1.0                        # an input with no valid sample for this long is stale: the loop flies safe_output until every input is fresh again s [0.05, 60]
+    saturation_warn_time: 5.0                 # output saturated for longer than this is a WARN diagnostic s [0.1, 3600]
+    diagnostics_period: 1.0                   # time between /diagnostics reports (node clock) s [0.05, 60]
+    safe_output: 104.71975511965977           # propeller command while the DVL is stale (keeps way on so the fins still steer; 1000 rpm); within +-max_rpm rad/s [-314.159, 314.159]
 
 /**/heading_controller:
   ros__parameters:
@@ -28,6 +32,10 @@
     max_dt: 1.0                               # longest gap between input stamps still integrated; longer gaps (stale inputs) integrate nothing s [0.001, 60]
     sync_slop: 0.025                          # largest stamp difference between paired inputs (0 = exact) s [0, 1]
     lockstep: false                           # pair each sample with the setpoint of the same stamp
+    input_timeout: 1.0                        # an input with no valid sample for this long is stale: the loop flies safe_output until every input is fresh again s [0.05, 60]
+    saturation_warn_time: 5.0                 # output saturated for longer than this is a WARN diagnostic s [0.1, 3600]
+    diagnostics_period: 1.0                   # time between /diagnostics reports (node clock) s [0.05, 60]
+    safe_output: 0.0                          # rudder command while the compass or gyro is stale (0 = neutral); within +-max_rudder rad [-1.5708, 1.5708]
 
 /**/depth_controller:
   ros__parameters:
@@ -41,6 +49,10 @@
     max_dt: 1.0                               # longest gap between input stamps still integrated; longer gaps (stale inputs) integrate nothing s [0.001, 60]
     sync_slop: 0.025                          # largest stamp difference between paired inputs (0 = exact) s [0, 1]
     lockstep: false                           # pair each sample with the setpoint of the same stamp
+    input_timeout: 1.0                        # an input with no valid sample for this long is stale: the loop flies safe_output until every input is fresh again s [0.05, 60]
+    saturation_warn_time: 5.0                 # output saturated for longer than this is a WARN diagnostic s [0.1, 3600]
+    diagnostics_period: 1.0                   # time between /diagnostics reports (node clock) s [0.05, 60]
     water_density: 1025.0                     # density of the water column above the vehicle kg/m^3 [990, 1050]
     atmospheric_pressure: 101325.0            # atmospheric pressure at the surface Pa [80000, 110000]
     gravity: 9.81                             # local gravity m/s^2 [9.7, 9.9]
+    safe_output: -0.08726646259971647         # stern plane command while pressure, inclinometer or gyro is stale: negative = nose up, so the vehicle rises (-5 deg); within +-max_stern_plane rad [-1.5708, 1.5708]

@@ -1,0 +1,692 @@
+"""Fault injection for the plant: scheduled (or injected at run time) failures of
+sensors, fins, the propeller, the ocean current and the controllers. Plain Python
+(no rclpy), deterministic: the outputs are a pure function of the faults and the
+sequence of calls.
+
+Units and conventions, everything resolved to SI:
+  time       a Fault's ``start`` and ``duration`` in s of simulated time (mission time =
+             plant time); the injector is queried with integer ns of plant time, the
+             window [start, start + duration) rounded to whole ns (start inclusive, end
+             exclusive); ``duration = math.inf`` lasts until cleared / end of run
+  angles     rad; fin angles as in the actuator commands
+  sensors    each sensor's output units (as ``sensor_errors``): compass rad in [0, 2 pi)
+             (clockwise from north, marine convention), inclinometer (pitch, roll) rad in
+             (-pi, pi], gyro (p, q, r) rad/s in FLU, pressure Pa, DVL velocity (x, y, z)
+             m/s in FLU, propeller shaft speed rad/s
+  current    as ``OceanCurrent.at``: (speed m/s >= 0, direction the water flows TOWARDS in
+             rad [0, 2 pi) clockwise from north, w_c m/s down); a current step is a NED
+             velocity (north, east, down) m/s added as a vector
+  pressure   m of sea water converted with rho g = 1025 kg/m^3 * 9.81 m/s^2 (1 m = 10055 Pa)
+
+Fault list format (a YAML list, e.g. under ``faults:`` of a scenario file; units in the
+keys, as in mission files; ``duration_s`` is optional for every kind, absent = until
+cleared / end of run):
+
+    - {kind: sensor_dropout, sensor: pressure, at_s: 60, duration_s: 5}   # value None
+    - {kind: sensor_frozen, sensor: compass, at_s: 70, duration_s: 10}    # held value
+    - {kind: sensor_bias, sensor: compass, at_s: 80, bias: {deg: 5}}      # value + bias
+        # compass {deg: x} | {rad: x}; inclinometer {deg: [pitch, roll]} | {rad: [..]};
+        # gyro {deg_s: [p, q, r]} | {rad_s: [..]}; pressure {pa: x} | {m: x} (m of sea
+        # water); dvl {m_s: [x, y, z]}; propeller {rpm: x} | {rad_s: x}
+    - {kind: fin_stuck, fin: rudder, at_s: 100, duration_s: 20, angle: {deg: 10}}
+        # angle optional (absent: stuck where it is when the fault starts)
+    - {kind: fin_slow, fin: stern_plane, at_s: 100, rate: {deg_s: 2}}    # rate limit
+    - {kind: propeller_loss, at_s: 120, fraction: 1.0}    # 1 = the shaft stops
+    - {kind: current_step, at_s: 50, velocity: {m_s: [0.3, 0.0, 0.0]}}  # NED n, e, d
+    - {kind: controller_kill, controller: depth_controller, at_s: 100, restart_after_s: 5}
+        # restart_after_s optional (absent: no restart)
+
+Limits: at most MAX_FAULTS entries; at_s in [0, 1e6]; duration_s in (0, 1e6];
+|bias| per axis: compass / inclinometer <= 180 deg, gyro <= 1000 deg/s, pressure
+<= 1e7 Pa (~994 m), DVL <= 10 m/s, propeller <= 1000 rad/s; fin_stuck |angle| <= 90 deg;
+fin_slow rate in (0, 1000] deg/s; propeller_loss fraction in (0, 1]; current_step
+|component| <= 5 m/s; restart_after_s in (0, 1e6].
+
+Unknown keys, missing keys, wrong types (a bool is not a number), NaN/Inf, values out
+of range, unknown unit keys: every problem raises FaultError, whose message names the
+source, the entry (numbered from 1, as a person counts them) and the field, e.g.
+``scenario.yaml: fault 2 (sensor_bias): bias.deg: must be <= 180 deg, got 200``.
+Only the first problem found is reported.
+
+Composition: sensor faults apply bias, then frozen, then dropout; a stuck fin wins over
+a slow fin; several propeller losses multiply (two 50 % losses leave 25 %); several
+current steps add. A biased compass or inclinometer value is wrapped back into its range.
+"""
+
+from __future__ import annotations
+
+import math
+import reprlib
+from dataclasses import dataclass
+from numbers import Integral, Real
+from typing import Any
+
+FAULT_KINDS = ('sensor_dropout', 'sensor_frozen', 'sensor_bias', 'fin_stuck', 'fin_slow',
+               'propeller_loss', 'current_step', 'controller_kill')
+SENSORS = ('compass', 'gyro', 'inclinometer', 'pressure', 'dvl', 'propeller')
+FINS = ('rudder', 'stern_plane', 'bow_planes')
+CONTROLLERS = ('speed_controller', 'heading_controller', 'depth_controller')
+CHANNELS = FINS + ('propeller',)   # actuator channels of ``FaultInjector.actuator``
+
+MAX_FAULTS = 1000               # entries in one list / faults held by one injector
+MAX_TIME_S = 1.0e6              # latest start, longest duration and restart delay
+RHO_G = 1025.0 * 9.81           # Pa per m of sea water
+MAX_FIN_ANGLE = math.pi / 2     # rad (90 deg), fin_stuck angle
+MAX_FIN_RATE = math.radians(1000.0)   # rad/s, fin_slow rate
+MAX_CURRENT_STEP = 5.0          # m/s per NED component
+_CALM = 1e-12                   # m/s: a horizontal current below this has no direction
+DEG = math.pi / 180.0
+RPM = math.tau / 60.0           # rad/s per rpm
+
+_SENSOR_AXES = {'compass': 1, 'gyro': 3, 'inclinometer': 2, 'pressure': 1, 'dvl': 3,
+                'propeller': 1}
+# Sensor -> (unit key -> (SI per unit, label)), the SI key, and the |bias| limit in SI.
+_BIAS_UNITS = {
+    'compass': ({'deg': (DEG, 'deg'), 'rad': (1.0, 'rad')}, 'rad', math.pi),
+    'inclinometer': ({'deg': (DEG, 'deg'), 'rad': (1.0, 'rad')}, 'rad', math.pi),
+    'gyro': ({'deg_s': (DEG, 'deg/s'), 'rad_s': (1.0, 'rad/s')}, 'rad_s', 1000.0 * DEG),
+    'pressure': ({'pa': (1.0, 'Pa'), 'm': (RHO_G, 'm of sea water')}, 'pa', 1.0e7),
+    'dvl': ({'m_s': (1.0, 'm/s')}, 'm_s', 10.0),
+    'propeller': ({'rpm': (RPM, 'rpm'), 'rad_s': (1.0, 'rad/s')}, 'rad_s', 1000.0),
+}
+_ANGLE_UNITS = {'deg': (DEG, 'deg'), 'rad': (1.0, 'rad')}
+_RATE_UNITS = {'deg_s': (DEG, 'deg/s'), 'rad_s': (1.0, 'rad/s')}
+_VELOCITY_UNITS = {'m_s': (1.0, 'm/s')}
+
+# Kind -> (target key in the entry or None, fixed target, required value key, optional).
+_KIND_KEYS = {
+    'sensor_dropout': ('sensor', None, (), ()),
+    'sensor_frozen': ('sensor', None, (), ()),
+    'sensor_bias': ('sensor', None, ('bias',), ()),
+    'fin_stuck': ('fin', None, (), ('angle',)),
+    'fin_slow': ('fin', None, ('rate',), ()),
+    'propeller_loss': (None, 'propeller', ('fraction',), ()),
+    'current_step': (None, 'current', ('velocity',), ()),
+    'controller_kill': ('controller', None, (), ('restart_after_s',)),
+}
+_TARGETS = {'sensor': SENSORS, 'fin': FINS, 'controller': CONTROLLERS}
+_ALL_TARGETS = tuple(dict.fromkeys(SENSORS + FINS + ('propeller', 'current') + CONTROLLERS))
+
+
+class FaultError(ValueError):
+    """A fault that cannot be injected; the message names the source, entry and field."""
+
+
+# --------------------------------------------------------------------------- data model
+
+@dataclass(frozen=True)
+class Fault:
+    """One fault, SI (see the module docstring for ``value`` per kind).
+
+    kind      one of FAULT_KINDS
+    target    sensor name, fin name, 'propeller', 'current' or controller name
+    start     s of simulated time
+    duration  s; math.inf = until cleared / end of run
+    value     sensor_bias: float (compass, pressure, propeller) or tuple (gyro 3,
+              inclinometer (pitch, roll), dvl 3) in sensor units; fin_stuck: angle rad or
+              None (stuck where it is at the start); fin_slow: rate rad/s > 0;
+              propeller_loss: fraction in (0, 1]; current_step: (north, east, down) m/s;
+              controller_kill: restart delay s or None (no restart); else None
+    """
+
+    kind: str
+    target: str
+    start: float
+    duration: float
+    value: object = None
+
+    def active(self, t: float) -> bool:
+        """True when start <= t < start + duration (t in s)."""
+        return self.start <= t < self.start + self.duration
+
+
+# --------------------------------------------------------------------------- parsing
+
+def parse_faults(entries: Any, source: str = '<faults>') -> tuple[Fault, ...]:
+    """Validate a list of fault entries (plain dicts, as parsed YAML); None = no faults."""
+    if entries is None:
+        return ()
+    if not isinstance(entries, list):
+        raise _Where(source).error('faults', f'must be a list of fault entries, '
+                                             f'got {_show(entries)}')
+    if len(entries) > MAX_FAULTS:
+        raise _Where(source).error('faults', f'at most {MAX_FAULTS} entries, '
+                                             f'got {len(entries)}')
+    return tuple(parse_fault(entry, source, index)
+                 for index, entry in enumerate(entries, start=1))
+
+
+def parse_fault(entry: Any, source: str = '<fault>', index: int = 1) -> Fault:
+    """Validate one fault entry; ``index`` (1-based) names it in error messages."""
+    where = _Where(source, _entry_label(index, entry))
+    if not isinstance(entry, dict):
+        raise where.error(None, f'must be a mapping with kind and at_s, got {_show(entry)}')
+    if 'kind' not in entry:
+        raise where.error('kind', f'missing (one of {", ".join(FAULT_KINDS)})')
+    kind = entry['kind']
+    if not isinstance(kind, str) or kind not in FAULT_KINDS:
+        raise where.error('kind', f'unknown kind {_show(kind)} '
+                                  f'(expected one of {", ".join(FAULT_KINDS)})')
+    target_key, target, required, optional = _KIND_KEYS[kind]
+    keys = ('kind',) + ((target_key,) if target_key else ()) + ('at_s',) + required
+    _check_mapping(entry, where, keys, ('duration_s',) + optional)
+
+    if target_key:
+        target = entry[target_key]
+        names = _TARGETS[target_key]
+        if not isinstance(target, str) or target not in names:
+            raise where.error(target_key, f'unknown {target_key} {_show(target)} '
+                                          f'(expected one of {", ".join(names)})')
+    start = _in_range(entry['at_s'], where, 'at_s', 's', 0.0, MAX_TIME_S)
+    duration = math.inf
+    if 'duration_s' in entry:
+        duration = _in_range(entry['duration_s'], where, 'duration_s', 's', 0.0, MAX_TIME_S,
+                             low_open=True)
+
+    value = None
+    if kind == 'sensor_bias':
+        value = _bias(entry['bias'], where, target)
+    elif kind == 'fin_stuck' and 'angle' in entry:
+        value = _scaled(entry['angle'], where, 'angle', _ANGLE_UNITS, MAX_FIN_ANGLE,
+                        symmetric=True)
+    elif kind == 'fin_slow':
+        value = _scaled(entry['rate'], where, 'rate', _RATE_UNITS, MAX_FIN_RATE,
+                        symmetric=False)
+    elif kind == 'propeller_loss':
+        value = _in_range(entry['fraction'], where, 'fraction', '', 0.0, 1.0,
+                          low_open=True)
+    elif kind == 'current_step':
+        value = _vector(entry['velocity'], where, 'velocity', _VELOCITY_UNITS, 3,
+                        MAX_CURRENT_STEP)
+    elif kind == 'controller_kill' and 'restart_after_s' in entry:
+        value = _in_range(entry['restart_after_s'], where, 'restart_after_s', 's', 0.0,
+                          MAX_TIME_S, low_open=True)
+    return Fault(kind=kind, target=target, start=start, duration=duration, value=value)
+
+
+def fault_to_dict(f: Fault) -> dict:
+    """The entry form of a (valid) fault, SI unit keys; parse_fault() of it gives ``f``."""
+    f = validate_fault(f)
+    target_key, _, _, _ = _KIND_KEYS[f.kind]
+    entry: dict = {'kind': f.kind}
+    if target_key:
+        entry[target_key] = f.target
+    entry['at_s'] = f.start
+    if f.duration != math.inf:
+        entry['duration_s'] = f.duration
+    if f.kind == 'sensor_bias':
+        si_key = _BIAS_UNITS[f.target][1]
+        entry['bias'] = {si_key: list(f.value) if isinstance(f.value, tuple) else f.value}
+    elif f.kind == 'fin_stuck' and f.value is not None:
+        entry['angle'] = {'rad': f.value}
+    elif f.kind == 'fin_slow':
+        entry['rate'] = {'rad_s': f.value}
+    elif f.kind == 'propeller_loss':
+        entry['fraction'] = f.value
+    elif f.kind == 'current_step':
+        entry['velocity'] = {'m_s': list(f.value)}
+    elif f.kind == 'controller_kill' and f.value is not None:
+        entry['restart_after_s'] = f.value
+    return entry
+
+
+def validate_fault(f: Any, source: str = '<fault>', index: int = 1) -> Fault:
+    """Check a Fault built in code (e.g. by a ROS service) as parse_fault checks an entry;
+    return it (normalised: numbers as float, vectors as tuples) or raise FaultError."""
+    kind = getattr(f, 'kind', None)
+    where = _Where(source, _entry_label(index, {'kind': kind}))
+    if not isinstance(f, Fault):
+        raise where.error(None, f'must be a Fault, got {_show(f)}')
+    if not isinstance(kind, str) or kind not in FAULT_KINDS:
+        raise where.error('kind', f'unknown kind {_show(kind)} '
+                                  f'(expected one of {", ".join(FAULT_KINDS)})')
+    target_key, fixed, _, _ = _KIND_KEYS[kind]
+    names = _TARGETS[target_key] if target_key else (fixed,)
+    if not isinstance(f.target, str) or f.target not in names:
+        raise where.error('target', f'unknown target {_show(f.target)} for {kind} '
+                                    f'(expected {" or ".join(names)})')
+    start = _in_range(f.start, where, 'start', 's', 0.0, MAX_TIME_S)
+    duration = f.duration
+    if not (isinstance(duration, Real) and not isinstance(duration, bool)
+            and duration == math.inf):
+        duration = _in_range(duration, where, 'duration', 's', 0.0, MAX_TIME_S,
+                             low_open=True)
+    value, v = None, f.value
+    if kind == 'sensor_bias':
+        units, si_key, limit = _BIAS_UNITS[f.target]
+        axes = _SENSOR_AXES[f.target]
+        if axes == 1:
+            value = _limited(v, where, 'value', units[si_key][1], limit, True)
+        else:
+            value = _tuple(v, where, 'value', units[si_key][1], axes, limit)
+    elif kind == 'fin_stuck' and v is not None:
+        value = _limited(v, where, 'value', 'rad', MAX_FIN_ANGLE, True)
+    elif kind == 'fin_slow':
+        value = _limited(v, where, 'value', 'rad/s', MAX_FIN_RATE, False)
+    elif kind == 'propeller_loss':
+        value = _in_range(v, where, 'value', '', 0.0, 1.0, low_open=True)
+    elif kind == 'current_step':
+        value = _tuple(v, where, 'value', 'm/s', 3, MAX_CURRENT_STEP)
+    elif kind == 'controller_kill' and v is not None:
+        value = _in_range(v, where, 'value', 's', 0.0, MAX_TIME_S, low_open=True)
+    elif v is not None:
+        raise where.error('value', f'must be None for {kind}, got {_show(v)}')
+    return Fault(kind=kind, target=f.target, start=start, duration=float(duration),
+                 value=value)
+
+
+def describe(fault: Fault) -> str:
+    """One human-readable line with units (deg, m, s, ...), for logs and diagnostics."""
+    f = fault
+    if f.duration == math.inf:
+        when = f'from {f.start:g} s until cleared'
+    else:
+        when = f'from {f.start:g} s for {f.duration:g} s'
+    v = f.value
+    if f.kind == 'sensor_dropout':
+        what = f'{f.target} sensor drops out (no samples)'
+    elif f.kind == 'sensor_frozen':
+        what = f'{f.target} sensor frozen at its first sample in the window'
+    elif f.kind == 'sensor_bias':
+        what = f'{f.target} sensor bias {_describe_bias(f.target, v)}'
+    elif f.kind == 'fin_stuck':
+        at = 'its angle at the start' if v is None else f'{math.degrees(v):.4g} deg'
+        what = f'{f.target} stuck at {at}'
+    elif f.kind == 'fin_slow':
+        what = f'{f.target} rate limited to {math.degrees(v):.4g} deg/s'
+    elif f.kind == 'propeller_loss':
+        what = ('propeller shaft stops' if v == 1.0 else
+                f'propeller loses {v * 100:.4g} % of its commanded shaft speed')
+    elif f.kind == 'current_step':
+        what = f'current step (N {v[0]:.4g}, E {v[1]:.4g}, D {v[2]:.4g}) m/s'
+    else:
+        restart = 'no restart' if v is None else f'restart after {v:g} s'
+        what = f'{f.target} killed ({restart})'
+        when = f'at {f.start:g} s' + ('' if f.duration == math.inf
+                                      else f', fault window {f.duration:g} s')
+    return f'{f.kind}: {what}, {when}'
+
+
+def _describe_bias(sensor: str, v) -> str:
+    if sensor in ('compass', 'inclinometer'):
+        return _fmt(v, 1.0 / DEG, 'deg')
+    if sensor == 'gyro':
+        return _fmt(v, 1.0 / DEG, 'deg/s')
+    if sensor == 'pressure':
+        return f'{v:+.4g} Pa ({v / RHO_G:+.4g} m of sea water)'
+    if sensor == 'dvl':
+        return _fmt(v, 1.0, 'm/s')
+    return f'{v:+.4g} rad/s ({v / RPM:+.4g} rpm)'
+
+
+def _fmt(v, scale: float, unit: str) -> str:
+    if isinstance(v, tuple):
+        return '(' + ', '.join(f'{x * scale:.4g}' for x in v) + f') {unit}'
+    return f'{v * scale:+.4g} {unit}'
+
+
+# --------------------------------------------------------------------------- injector
+
+class _Active:
+    """A fault held by the injector: its ns window, clear time and remembered value."""
+
+    __slots__ = ('fault', 'serial', 'start_ns', 'end_ns', 'cleared_ns', 'held', 'has_held')
+
+    def __init__(self, fault: Fault, serial: int):
+        self.fault = fault
+        self.serial = serial
+        self.start_ns = round(fault.start * 1e9)
+        self.end_ns = None if fault.duration == math.inf else \
+            self.start_ns + round(fault.duration * 1e9)
+        self.cleared_ns = None
+        self.held = None            # frozen sample value / stuck angle, once known
+        self.has_held = False
+
+    def active(self, t_ns: int) -> bool:
+        return (self.start_ns <= t_ns
+                and (self.end_ns is None or t_ns < self.end_ns)
+                and (self.cleared_ns is None or t_ns < self.cleared_ns))
+
+
+class FaultInjector:
+    """Applies active faults; time is integer ns of plant time. Pure, deterministic.
+
+    Faults are active on [start, start + duration) (ns, rounded) and, once cleared, no
+    longer from the clear time on. State (the value a frozen sensor holds, the angle a
+    fin is stuck at) is remembered per fault from the first call inside its window.
+    """
+
+    def __init__(self, faults=(), fin_time_constant: float = 0.1):
+        if (isinstance(fin_time_constant, bool) or not isinstance(fin_time_constant, Real)
+                or not math.isfinite(fin_time_constant) or fin_time_constant <= 0.0):
+            raise FaultError(f'fault injector: fin_time_constant must be a finite number '
+                             f'of seconds > 0, got {_show(fin_time_constant)}')
+        self.fin_time_constant = float(fin_time_constant)
+        self._entries: list[_Active] = []
+        self._serial = 0
+        self._now_ns = 0                # latest time queried: "now" for clear()
+        for fault in faults or ():
+            self.add(fault)
+
+    @property
+    def faults(self) -> tuple[Fault, ...]:
+        """Every fault held, in start order (also those ended or cleared)."""
+        return tuple(e.fault for e in self._entries)
+
+    def add(self, fault: Fault) -> None:
+        """Add a fault (runtime injection); validated as parse_fault validates entries."""
+        if len(self._entries) >= MAX_FAULTS:
+            raise FaultError(f'fault injector: already holds {MAX_FAULTS} faults '
+                             f'(the maximum)')
+        fault = validate_fault(fault, '<injected fault>', len(self._entries) + 1)
+        self._serial += 1
+        self._entries.append(_Active(fault, self._serial))
+        self._entries.sort(key=lambda e: (e.start_ns, e.serial))
+
+    def clear(self, kind: str | None = None, target: str | None = None,
+              t_ns: int | None = None) -> int:
+        """End the matching faults active at ``t_ns`` (default: now, the latest time the
+        injector was queried at); return how many. From then on they are not active.
+        Faults not yet started are left alone. None matches any kind / target."""
+        if kind is not None and kind not in FAULT_KINDS:
+            raise FaultError(f'clear: unknown kind {_show(kind)} '
+                             f'(expected one of {", ".join(FAULT_KINDS)})')
+        if target is not None and target not in _ALL_TARGETS:
+            raise FaultError(f'clear: unknown target {_show(target)} '
+                             f'(expected one of {", ".join(_ALL_TARGETS)})')
+        now = self._now_ns if t_ns is None else self._time(t_ns)
+        count = 0
+        for e in self._entries:
+            if ((kind is None or e.fault.kind == kind)
+                    and (target is None or e.fault.target == target) and e.active(now)):
+                e.cleared_ns = now
+                count += 1
+        return count
+
+    def active(self, t_ns: int) -> list[Fault]:
+        """The faults active at t, in start order."""
+        t_ns = self._time(t_ns)
+        return [e.fault for e in self._entries if e.active(t_ns)]
+
+    def sensor(self, name: str, t_ns: int, value):
+        """The sample value after sensor faults at t: None if dropped (sensor_dropout),
+        the value held at the first sample inside the frozen window (sensor_frozen; if
+        the first sample in the window is None, keep None), value + bias (sensor_bias;
+        tuple + tuple elementwise; a None stays None). Several faults compose: bias then
+        frozen then dropout. Biased compass / inclinometer angles are wrapped."""
+        if name not in _SENSOR_AXES:
+            raise FaultError(f'sensor: unknown sensor {_show(name)} '
+                             f'(expected one of {", ".join(SENSORS)})')
+        t_ns = self._time(t_ns)
+        entries = [e for e in self._entries if e.fault.target == name and e.active(t_ns)
+                   and e.fault.kind in ('sensor_dropout', 'sensor_frozen', 'sensor_bias')]
+        if not entries:
+            return value
+        for e in entries:
+            if e.fault.kind == 'sensor_bias' and value is not None:
+                value = _add_bias(name, value, e.fault.value)
+        frozen = None
+        for e in entries:
+            if e.fault.kind == 'sensor_frozen':
+                if not e.has_held:
+                    e.held, e.has_held = value, True
+                if frozen is None:
+                    frozen = e
+        if frozen is not None:
+            value = frozen.held
+        if any(e.fault.kind == 'sensor_dropout' for e in entries):
+            return None
+        return value
+
+    def actuator(self, channel: str, t_ns: int, commanded: float, actual: float) -> float:
+        """The effective command given to the first-order actuator model for this
+        integration step.
+
+        fin_stuck: the stuck angle (the given one, or ``actual`` at the first call inside
+        the window, remembered). fin_slow: actual + clip(commanded - actual,
+        +-rate * fin_time_constant), so that the first-order actuator's rate
+        (cmd - a) / T never exceeds ``rate`` (several: the slowest). propeller_loss
+        ('propeller' channel, rad/s): commanded * (1 - fraction) (several multiply).
+        Otherwise ``commanded`` unchanged. A stuck fin wins over a slow one.
+        """
+        if channel not in CHANNELS:
+            raise FaultError(f'actuator: unknown channel {_show(channel)} '
+                             f'(expected one of {", ".join(CHANNELS)})')
+        t_ns = self._time(t_ns)
+        entries = [e for e in self._entries if e.fault.target == channel and e.active(t_ns)]
+        if not entries:
+            return commanded
+        if channel == 'propeller':
+            for e in entries:
+                if e.fault.kind == 'propeller_loss':
+                    commanded = commanded * (1.0 - e.fault.value)
+            return commanded
+        stuck = None
+        for e in entries:
+            if e.fault.kind == 'fin_stuck':
+                if not e.has_held:
+                    e.held = e.fault.value if e.fault.value is not None else float(actual)
+                    e.has_held = True
+                if stuck is None:
+                    stuck = e.held
+        if stuck is not None:
+            return stuck
+        rates = [e.fault.value for e in entries if e.fault.kind == 'fin_slow']
+        if not rates:
+            return commanded
+        step = min(rates) * self.fin_time_constant
+        return actual + max(-step, min(step, commanded - actual))
+
+    def current(self, t_ns: int, base: tuple) -> tuple:
+        """``base`` is (speed, direction_towards_rad, w_c) as OceanCurrent.at returns;
+        the same form with the active current steps (north, east, down) added as
+        vectors: speed and direction of the horizontal sum (direction in [0, 2 pi),
+        speed >= 0; a sum below 1e-12 m/s keeps the base direction, speed 0), w_c + down.
+        Without an active step ``base`` is returned unchanged."""
+        t_ns = self._time(t_ns)
+        steps = [e.fault.value for e in self._entries
+                 if e.fault.kind == 'current_step' and e.active(t_ns)]
+        if not steps:
+            return base
+        speed, direction, w_c = base
+        north = speed * math.cos(direction) + sum(s[0] for s in steps)
+        east = speed * math.sin(direction) + sum(s[1] for s in steps)
+        down = w_c + sum(s[2] for s in steps)
+        total = math.hypot(north, east)
+        if total < _CALM:
+            return (0.0, direction, down)
+        towards = math.atan2(east, north) % math.tau
+        return (total, 0.0 if towards >= math.tau else towards, down)
+
+    def kills(self, t_ns_from: int, t_ns_to: int) -> list[Fault]:
+        """controller_kill faults whose start lies in [from, to), in start order (not
+        those cleared at or before their start)."""
+        t_from, t_to = self._time(t_ns_from), self._time(t_ns_to)
+        return [e.fault for e in self._entries
+                if e.fault.kind == 'controller_kill' and t_from <= e.start_ns < t_to
+                and (e.cleared_ns is None or e.cleared_ns > e.start_ns)]
+
+    def describe(self, fault: Fault) -> str:
+        """One human-readable line with units (deg, m, s), for logs and diagnostics."""
+        return describe(fault)
+
+    def _time(self, t_ns) -> int:
+        if type(t_ns) is not int and (not isinstance(t_ns, Integral) or isinstance(t_ns, bool)):
+            raise TypeError(f'fault injector: time must be integer nanoseconds, '
+                            f'got {t_ns!r}')
+        t_ns = int(t_ns)
+        if t_ns > self._now_ns:
+            self._now_ns = t_ns
+        return t_ns
+
+
+def _add_bias(name: str, value, bias):
+    if isinstance(bias, tuple):
+        if isinstance(value, (str, bytes)) or not hasattr(value, '__len__') \
+                or len(value) != len(bias):
+            raise FaultError(f'sensor: {name} value must be a sequence of {len(bias)} '
+                             f'numbers, got {_show(value)}')
+        out = tuple(float(x) + b for x, b in zip(value, bias))
+        if name == 'inclinometer':
+            out = tuple(_wrap_pi(x) for x in out)
+        return out
+    if isinstance(value, bool) or not isinstance(value, Real):
+        raise FaultError(f'sensor: {name} value must be a number, got {_show(value)}')
+    out = value + bias
+    return _wrap_2pi(out) if name == 'compass' else out
+
+
+def _wrap_2pi(angle: float) -> float:
+    a = math.fmod(angle, math.tau) + 0.0
+    if a < 0.0:
+        a += math.tau
+    return 0.0 if a >= math.tau else a
+
+
+def _wrap_pi(angle: float) -> float:
+    a = math.fmod(angle + math.pi, math.tau)
+    if a <= 0.0:
+        a += math.tau
+    return a - math.pi
+
+
+# --------------------------------------------------------------------------- validation
+
+class _Where:
+    """Where a value sits: the source, optionally the entry; builds FaultError messages."""
+
+    def __init__(self, source: str, entry: str | None = None):
+        self.source = str(source)
+        self.entry = entry
+
+    def error(self, field: str | None, text: str) -> FaultError:
+        parts = [self.source, self.entry, field, text]
+        return FaultError(': '.join(p for p in parts if p))
+
+
+class _ShortRepr(reprlib.Repr):
+    """Bounded repr for error messages (hostile values may be huge or deeply nested)."""
+
+    def __init__(self):
+        super().__init__()
+        self.maxlevel = 2
+        self.maxstring = self.maxother = 60
+        self.maxdict = self.maxlist = self.maxtuple = self.maxset = self.maxfrozenset = 4
+
+    def repr_int(self, x, level):
+        if x.bit_length() > 128:      # repr() of very long ints raises ValueError
+            return f'<{x.bit_length()}-bit integer>'
+        return super().repr_int(x, level)
+
+
+_show = _ShortRepr().repr
+
+
+def _entry_label(index: int, entry: Any) -> str:
+    kind = entry.get('kind') if isinstance(entry, dict) else None
+    if isinstance(kind, str) and kind in FAULT_KINDS:
+        return f'fault {index} ({kind})'
+    return f'fault {index}'
+
+
+def _check_mapping(value: dict, where: _Where, required: tuple, optional: tuple) -> None:
+    allowed = required + optional
+    for key in value:
+        if key not in allowed:
+            raise where.error(None, f'unknown key {_show(key)} '
+                                    f'(allowed: {", ".join(allowed)})')
+    for key in required:
+        if key not in value:
+            raise where.error(key, 'missing')
+
+
+def _number(value: Any, where: _Where, field: str) -> float:
+    """A finite int or float (not a bool) as float."""
+    if isinstance(value, bool) or not isinstance(value, Real):
+        raise where.error(field, f'must be a number, got {_show(value)}')
+    try:
+        number = float(value)
+    except OverflowError:
+        number = math.inf
+    if not math.isfinite(number):
+        raise where.error(field, f'must be finite, got {_show(value)}')
+    return number
+
+
+def _in_range(value: Any, where: _Where, field: str, unit: str, low: float, high: float,
+              *, low_open: bool = False) -> float:
+    number = _number(value, where, field)
+    unit = f' {unit}' if unit else ''
+    if low_open and number <= low:
+        raise where.error(field, f'must be > {low:g}{unit}, got {_show(value)}')
+    if number < low:
+        raise where.error(field, f'must be >= {low:g}{unit}, got {_show(value)}')
+    if number > high:
+        raise where.error(field, f'must be <= {high:g}{unit}, got {_show(value)}')
+    return number
+
+
+def _limited(value: Any, where: _Where, field: str, unit: str, limit: float,
+             symmetric: bool) -> float:
+    """|value| <= limit (symmetric) or 0 < value <= limit, in the given unit."""
+    if symmetric:
+        number = _number(value, where, field)
+        if abs(number) > limit:
+            raise where.error(field, f'must be within +-{limit:.6g} {unit}, '
+                                     f'got {_show(value)}')
+        return number
+    return _in_range(value, where, field, unit, 0.0, limit, low_open=True)
+
+
+def _unit_value(value: Any, where: _Where, field: str, units: dict) -> tuple[str, Any]:
+    expected = ' or '.join(units)
+    if not isinstance(value, dict):
+        raise where.error(field, f'must be a mapping with one unit key ({expected}), '
+                                 f'got {_show(value)}')
+    if len(value) != 1:
+        raise where.error(field, f'must have exactly one unit key ({expected}), '
+                                 f'got {len(value)} keys')
+    (unit, number), = value.items()
+    if not isinstance(unit, str) or unit not in units:
+        raise where.error(field, f'unknown unit {_show(unit)} (expected {expected})')
+    return unit, number
+
+
+def _scaled(value: Any, where: _Where, field: str, units: dict, limit_si: float,
+            symmetric: bool) -> float:
+    """A {unit: number} mapping as SI; the limit is checked in the unit given."""
+    unit, number = _unit_value(value, where, field, units)
+    scale, label = units[unit]
+    si = _limited(number, where, f'{field}.{unit}', label, limit_si / scale,
+                  symmetric) * scale
+    return _clamp(si, limit_si)      # 180 deg * (pi / 180) may exceed pi by an ulp
+
+
+def _clamp(x: float, limit: float) -> float:
+    return max(-limit, min(limit, x))
+
+
+def _tuple(value: Any, where: _Where, field: str, unit: str, axes: int,
+           limit: float) -> tuple:
+    if not isinstance(value, (list, tuple)) or len(value) != axes:
+        raise where.error(field, f'must be a list of {axes} numbers, got {_show(value)}')
+    return tuple(_limited(x, where, f'{field}[{i}]', unit, limit, True)
+                 for i, x in enumerate(value))
+
+
+def _vector(value: Any, where: _Where, field: str, units: dict, axes: int,
+            limit_si: float) -> tuple:
+    """A {unit: [numbers]} mapping as an SI tuple; |component| <= limit."""
+    unit, numbers = _unit_value(value, where, field, units)
+    scale, label = units[unit]
+    return tuple(_clamp(x * scale, limit_si)
+                 for x in _tuple(numbers, where, f'{field}.{unit}', label, axes,
+                                 limit_si / scale))
+
+
+def _bias(value: Any, where: _Where, sensor: str):
+    units, _, limit = _BIAS_UNITS[sensor]
+    axes = _SENSOR_AXES[sensor]
+    if axes == 1:
+        return _scaled(value, where, 'bias', units, limit, symmetric=True)
+    return _vector(value, where, 'bias', units, axes, limit)

@@ -30,7 +30,8 @@ def test_plant_publishes_every_sensor_at_its_rate_and_obeys_fin_signs(procs):
         rudder = probe.publisher(FinCommand, '/auv/cmd/rudder')
         stern = probe.publisher(FinCommand, '/auv/cmd/stern_plane')
         procs.start('plant', 'plant.py', '--ros-args', '-p', 'time_mode:=sim',
-                    '-p', 'real_time_factor:=10.0', '-p', 'duration:=60.0', '-p', 'environment_file:=ideal', '-p', 'wait_for_subscribers:=[all=1]')
+                    '-p', 'real_time_factor:=10.0', '-p', 'duration:=60.0', '-p', 'environment_file:=ideal', '-p', 'wait_for_subscribers:=[all=1]',
+                    '-p', 'command_timeout:=0.0')   # one command held for the whole run
         assert probe.spin_for(30.0, until=lambda: len(probe.received['/auv/sensors/dvl']) >= 10), \
             procs.log('plant')
         # Turn: +10 deg rudder must turn the vehicle to port; +5 deg stern plane dives.

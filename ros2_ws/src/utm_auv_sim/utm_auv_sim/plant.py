@@ -3,6 +3,17 @@ commands with validation, fixed-step integration on an integer time base.
 
 Time is counted in integration steps of ``step_ns`` nanoseconds so that stamps are
 exact integers (no float drift): t = step_index * step_ns.
+
+Command watchdog: with ``command_timeout`` set, a watched channel that has had no
+accepted command for that long (plant time) is driven to its safe value
+(``safe_commands``: fins neutral, propeller stopped by default) until a command
+arrives again. It starts with the first command of any channel, so a plant waiting for
+its controllers is not in failure.
+
+Faults (``faults.FaultInjector``): actuator faults (stuck or slow fin, propeller loss)
+act between the held command and the actuator model at every step; a current step is
+added to the ocean current; sensor faults are applied by the caller to each sample
+(``plant.faults.sensor``).
 No rclpy here.
 """
 
@@ -11,6 +22,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from .faults import FaultInjector
 from .vehicle_model import NpsAuv2Model, shaft_speed_for
 
 CHANNELS = ('rudder', 'stern_plane', 'bow_planes', 'propeller')
@@ -48,8 +60,14 @@ class InitialConditions:
                              f'{model.params.propeller_limit:.2f} rad/s, got {n!r}')
 
 
+DEFAULT_SAFE_COMMANDS = {'rudder': 0.0, 'stern_plane': 0.0, 'bow_planes': 0.0,
+                         'propeller': 0.0}
+
+
 class Plant:
-    def __init__(self, model: NpsAuv2Model, initial: InitialConditions, step_ns: int):
+    def __init__(self, model: NpsAuv2Model, initial: InitialConditions, step_ns: int,
+                 command_timeout: float = 0.0, watched=('propeller', 'rudder', 'stern_plane'),
+                 safe_commands=None, faults: FaultInjector | None = None):
         if step_ns <= 0:
             raise ValueError('step_ns must be > 0')
         initial.validate(model)
@@ -72,6 +90,26 @@ class Plant:
                         'bow_planes': p.fin_limit, 'propeller': p.propeller_limit}
         self.clipped_count = {c: 0 for c in CHANNELS}
         self.rejected_count = {c: 0 for c in CHANNELS}
+        if not (math.isfinite(command_timeout) and command_timeout >= 0.0):
+            raise ValueError(f'command_timeout must be >= 0 s (0 = off), got {command_timeout!r}')
+        unknown = set(watched) - set(CHANNELS)
+        if unknown:
+            raise ValueError(f'command watchdog: unknown channels {sorted(unknown)}')
+        self.command_timeout_ns = int(round(command_timeout * 1e9))
+        self.watched = tuple(watched)
+        self.safe_commands = dict(DEFAULT_SAFE_COMMANDS, **(safe_commands or {}))
+        for channel, value in self.safe_commands.items():
+            if channel not in self._limits:
+                raise ValueError(f'safe_commands: unknown channel {channel!r}')
+            if not (math.isfinite(value) and abs(value) <= self._limits[channel]):
+                raise ValueError(f'safe_commands: {channel} = {value!r} is outside '
+                                 f'+-{self._limits[channel]:.4g}')
+        self.command_time_ns = {c: None for c in CHANNELS}
+        self.first_command_ns = None
+        self.commands_lost = set()        # channels now driven to their safe value
+        self.commands_lost_count = {c: 0 for c in CHANNELS}
+        self.faults = faults if faults is not None else FaultInjector(
+            fin_time_constant=model.params.actuator_time_constant)
 
     @property
     def time_ns(self) -> int:
@@ -94,16 +132,53 @@ class Plant:
         if clipped:
             self.clipped_count[channel] += 1
         self.command[channel] = applied
+        self.command_time_ns[channel] = self.time_ns
+        if self.first_command_ns is None:
+            self.first_command_ns = self.time_ns
+        self.commands_lost.discard(channel)
         reason = (f'{channel} command {value:.4g} outside +-{lim:.4g}: clipped to {applied:.4g}'
                   if clipped else '')
         return CommandResult(True, clipped, applied, reason)
+
+    def check_commands(self) -> list:
+        """Command watchdog at the current time: the channels that have just lost their
+        commands (now driven to their safe values)."""
+        if not self.command_timeout_ns or self.first_command_ns is None:
+            return []
+        t = self.time_ns
+        lost = []
+        for c in self.watched:
+            last = self.command_time_ns[c]
+            age = t - (last if last is not None else self.first_command_ns)
+            if age > self.command_timeout_ns and c not in self.commands_lost:
+                self.commands_lost.add(c)
+                self.commands_lost_count[c] += 1
+                self.command[c] = self.safe_commands[c]
+                lost.append(c)
+        return lost
 
     def command_vector(self) -> tuple:
         c = self.command
         return (c['rudder'], c['stern_plane'], c['bow_planes'], c['bow_planes'], c['propeller'])
 
+    def actuator_vector(self) -> tuple:
+        """The commands the actuator models get this step: the held commands after the
+        active actuator faults."""
+        c, x, t, f = self.command, self.state, self.time_ns, self.faults
+        if not f.faults:
+            return self.command_vector()
+        rudder = f.actuator('rudder', t, c['rudder'], x[12])
+        stern = f.actuator('stern_plane', t, c['stern_plane'], x[13])
+        bow_p = f.actuator('bow_planes', t, c['bow_planes'], x[14])
+        bow_s = f.actuator('bow_planes', t, c['bow_planes'], x[15])
+        prop = f.actuator('propeller', t, c['propeller'], x[16])
+        return (rudder, stern, bow_p, bow_s, prop)
+
     def step(self):
-        self.state = self.model.rk4_step(self.state, self.command_vector(), self.dt, self.current)
+        current = self.current
+        if self.faults.faults:
+            current = self.faults.current(self.time_ns, current)
+        self.state = self.model.rk4_step(self.state, self.actuator_vector(), self.dt, current)
         self.step_index += 1
         if not all(math.isfinite(v) for v in self.state):
             raise FloatingPointError(f'model state became non-finite at t = '

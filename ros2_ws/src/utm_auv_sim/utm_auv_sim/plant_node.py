@@ -17,6 +17,14 @@ real_time_factor times faster than the wall clock (other nodes use use_sim_time)
 'lockstep' publishes /clock at every sensor instant and integrates past an instant only
 when every command due then (lockstep_commands) has arrived stamped with that instant,
 as fast as the graph computes (see lockstep.py).
+
+Safety and faults: with ``command_timeout`` > 0 a controlled channel without commands
+for that long (plant time) is driven to its ``safe_commands`` value (plant.py), reported
+as an ERROR on /diagnostics, until commands return. Faults (faults.py) come from the
+``faults`` section of ``faults_file`` (a mission file, or any YAML with that section)
+and at run time from the services ~/inject_fault (utm_auv_msgs/srv/InjectFault: one
+entry of that format; at_s omitted = now) and ~/clear_faults (std_srvs/Trigger: end
+every active fault). Each fault start and end is logged and reported on /diagnostics.
 """
 
 from __future__ import annotations
@@ -48,6 +56,7 @@ from .sensor_errors import build_error_models
 from .plant import InitialConditions, Plant
 from .qos import COMMAND_QOS, SENSOR_QOS, CLOCK_QOS
 from .vehicle_model import DEFAULT_VEHICLE_FILE, NpsAuv2Model, VehicleFileError, load_vehicle
+from .faults import FaultError, FaultInjector, describe, parse_fault, parse_faults
 
 SENSOR_NAMES = ('compass', 'gyro', 'inclinometer', 'pressure', 'dvl', 'propeller',
                 'ground_truth')
@@ -78,6 +87,11 @@ PARAMETERS = {
     'environment_file': ('', "sensor errors and ocean current YAML; '' = the package "
                              "default (config/environment.yaml), 'ideal' = config/ideal.yaml"),
     'seed': (0, 'seed of every random process (sensor errors, random current)'),
+    'command_timeout': (1.0, 'plant time, s, without commands on a controlled channel before '
+                             'its safe value is applied (0 = never)'),
+    'safe_commands': (['rudder=0.0', 'stern_plane=0.0', 'propeller=0.0'],
+                      "'channel=value' applied when commands stop (rad; propeller rad/s)"),
+    'faults_file': ('', "YAML with a 'faults' list (e.g. the mission file); '' = none"),
     'initial_speed': (1.0, 'initial surge speed, m/s (> 0)'),
     'initial_depth': (10.0, 'initial depth, m, positive down'),
     'initial_heading': (0.0, 'initial heading, rad clockwise from north'),
@@ -114,6 +128,22 @@ def load_environment(name: str) -> dict:
         raise ValueError(f'environment_file {path}: must be a mapping with the sections '
                          'sensor_errors and ocean_current only')
     return doc
+
+
+def load_faults(name: str) -> tuple:
+    """The faults section of a YAML file (e.g. a mission file); '' = none."""
+    if not name:
+        return ()
+    path = Path(name)
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except OSError as exc:
+        raise ValueError(f'faults_file {path}: cannot read ({exc.strerror})') from exc
+    except yaml.YAMLError as exc:
+        raise ValueError(f'faults_file {path}: not valid YAML ({exc})') from exc
+    if not isinstance(doc, dict):
+        raise ValueError(f"faults_file {path}: must be a mapping with a 'faults' list")
+    return parse_faults(doc.get('faults'), str(path))
 
 
 def parse_wait_for(entries) -> dict:
@@ -162,7 +192,21 @@ class PlantNode(Node):
                                     depth=float(g('initial_depth').value),
                                     heading=float(g('initial_heading').value),
                                     shaft_speed=None if n0 < 0 else n0)
-        self.plant = Plant(model, initial, step_ns)
+        timeout = float(g('command_timeout').value)
+        safe = {}
+        for entry in g('safe_commands').value:
+            channel, sep, value = str(entry).partition('=')
+            try:
+                safe[channel] = float(value)
+            except ValueError:
+                sep = ''
+            if not sep:
+                raise ValueError(f"safe_commands entry {entry!r} must be 'channel=number'")
+        faults = FaultInjector(load_faults(g('faults_file').value),
+                               fin_time_constant=params.actuator_time_constant)
+        self.plant = Plant(model, initial, step_ns, command_timeout=timeout,
+                           safe_commands=safe, faults=faults)
+        self.active_faults = []
         self.sensor_cfg = sensors.SensorConfig(
             water_density=float(g('water_density').value),
             atmospheric_pressure=float(g('atmospheric_pressure').value),
@@ -212,6 +256,10 @@ class PlantNode(Node):
                                      lambda m, c=channel: self._on_command(c, m),
                                      COMMAND_QOS)
 
+        from std_srvs.srv import Trigger
+        from utm_auv_msgs.srv import InjectFault
+        self.create_service(InjectFault, '~/inject_fault', self._on_inject_fault)
+        self.create_service(Trigger, '~/clear_faults', self._on_clear_faults)
         self.max_lag = 0.0
         self.last_warning = {}
         self.lag_warning = 0.5     # s of sim time: five control periods at 10 Hz
@@ -387,10 +435,54 @@ class PlantNode(Node):
 
     def _step_and_publish(self):
         self.plant.current = self.ocean.at(self.plant.time_ns, self.plant.state[8])
+        for channel in self.plant.check_commands():
+            text = (f'no {channel} command for {self.plant.command_timeout_ns * 1e-9:g} s: '
+                    f'{channel} set to its safe value {self.plant.safe_commands[channel]:g}')
+            self.get_logger().error(text)
+            self.diagnose(DiagnosticStatus.ERROR, 'command watchdog', text,
+                          {f'lost_{c}': n for c, n in self.plant.commands_lost_count.items()})
+        if self.plant.faults.faults:
+            self._report_faults()
         self.plant.step()
         self._publish_due()
         if not self.lockstep:    # lockstep: done once the last instant's commands are in
             self._duration_reached()
+
+    # ---------------------------------------------------------------- faults
+    def _report_faults(self):
+        active = self.plant.faults.active(self.plant.time_ns)
+        if active == self.active_faults:
+            return
+        started = [f for f in active if f not in self.active_faults]
+        ended = [f for f in self.active_faults if f not in active]
+        self.active_faults = active
+        for f, what in [(f, 'started') for f in started] + [(f, 'ended') for f in ended]:
+            text = f'fault {what} at {self.plant.time_ns * 1e-9:.2f} s: {describe(f)}'
+            self.get_logger().warning(text)
+        self.diagnose(DiagnosticStatus.WARN if active else DiagnosticStatus.OK, 'faults',
+                      '; '.join(describe(f) for f in active) or 'no fault active',
+                      {'active_faults': len(active)})
+
+    def _on_inject_fault(self, request, response):
+        try:
+            entry = yaml.safe_load(request.fault)
+            if isinstance(entry, dict) and 'at_s' not in entry:
+                entry = {**entry, 'at_s': self.plant.time_ns * 1e-9}
+            fault = parse_fault(entry, '~/inject_fault')
+            self.plant.faults.add(fault)
+        except (yaml.YAMLError, FaultError, ValueError) as exc:
+            response.success, response.message = False, ' '.join(str(exc).split())
+            self.get_logger().warning(f'inject_fault refused: {response.message}')
+            return response
+        response.success, response.message = True, describe(fault)
+        self.get_logger().info(f'fault injected: {response.message}')
+        return response
+
+    def _on_clear_faults(self, request, response):
+        n = self.plant.faults.clear(t_ns=self.plant.time_ns)
+        response.success, response.message = True, f'{n} active faults cleared'
+        self.get_logger().info(response.message)
+        return response
 
     def diagnose(self, level: bytes, what: str, message: str, values: dict):
         """Publish one diagnostic_msgs/DiagnosticStatus named 'plant: <what>'."""
@@ -414,6 +506,8 @@ class PlantNode(Node):
         if self.barrier is not None:
             text += (f'; lockstep timeouts {self.barrier.timeouts}, '
                      f'stale commands {self.barrier.stale}')
+        if any(self.plant.commands_lost_count.values()):
+            text += f'; commands lost (safe values applied) {self.plant.commands_lost_count}' 
         else:
             text += f'; largest command lag {self.max_lag:.3f} s'
         return text
@@ -451,9 +545,12 @@ class PlantNode(Node):
                 self._publish_sample(name, sample)
 
     def _publish_sample(self, name: str, sample):
-        """One sensor message from an error-model sample. A dropped sample is not
-        published, except the DVL's, which is published without bottom lock."""
+        """One sensor message from an error-model sample (after the sensor faults). A
+        dropped sample is not published, except the DVL's, which is published without
+        bottom lock."""
         v = sample.value
+        if self.plant.faults.faults:
+            v = self.plant.faults.sensor(name, sample.stamp_ns, v)
         if name == 'compass':
             if v is None:
                 return

@@ -16,6 +16,7 @@ makes the result independent of message arrival order.
 
 Watchdog (``watchdog.LoopGuard``): every input has the staleness timeout
 ``input_timeout`` (s, on the node clock: sim time with use_sim_time). When one is stale
+(or its value has not changed for ``frozen_timeout``: a frozen sensor)
 the node publishes ``safe_output`` instead of the controller's output -- on each primary
 sample and, when the primary itself is missing, once per control_period on the node
 clock, stamped with the clock -- reports it (ControllerState.active = false, an ERROR
@@ -56,12 +57,16 @@ LOCKSTEP = ParamSpec('lockstep', False, type=bool,
 INPUT_TIMEOUT = ParamSpec('input_timeout', 1.0, 0.05, 60.0, 's',
                           'an input with no valid sample for this long is stale: the loop '
                           'flies safe_output until every input is fresh again')
+FROZEN_TIMEOUT = ParamSpec('frozen_timeout', 2.0, 0.0, 60.0, 's',
+                           'an input whose value has not changed at all for this long is '
+                           'frozen, hence stale (0 = no frozen check)')
 SATURATION_WARN_TIME = ParamSpec('saturation_warn_time', 5.0, 0.1, 3600.0, 's',
                                  'output saturated for longer than this is a WARN diagnostic')
 DIAGNOSTICS_PERIOD = ParamSpec('diagnostics_period', 1.0, 0.05, 60.0, 's',
                                'time between /diagnostics reports (node clock)')
 
-COMMON_SPECS = (SYNC_SLOP, LOCKSTEP, INPUT_TIMEOUT, SATURATION_WARN_TIME, DIAGNOSTICS_PERIOD)
+COMMON_SPECS = (SYNC_SLOP, LOCKSTEP, INPUT_TIMEOUT, FROZEN_TIMEOUT, SATURATION_WARN_TIME,
+                DIAGNOSTICS_PERIOD)
 """Node parameters of every loop (each node adds its own, e.g. safe_output)."""
 
 
@@ -152,7 +157,8 @@ class ControllerNode(Node):
         limit = self.output_limit()
         self.guard = LoopGuard((primary_name, *secondary_names),
                                self.node_values['input_timeout'],
-                               self.node_values['safe_output'], limit)
+                               self.node_values['safe_output'], limit,
+                               self.node_values['frozen_timeout'])
         self.create_subscription(Setpoint, self.prefix + setpoint_topic, self._on_setpoint,
                                  SETPOINT_QOS)
         self.state_pub = self.create_publisher(
@@ -169,8 +175,9 @@ class ControllerNode(Node):
         def callback(msg):
             t_ns = stamp_ns(msg)
             now_ns = self.get_clock().now().nanoseconds
-            if self.input_valid(name, msg):
-                self.guard.feed(name, now_ns * 1e-9)
+            value = self.input_value(name, msg)
+            if value is not None:
+                self.guard.feed(name, now_ns * 1e-9, value)
             if primary:
                 self.last_primary_ns = now_ns
                 self.process(self.sync.add_primary(t_ns, msg))
@@ -178,8 +185,9 @@ class ControllerNode(Node):
                 self.process(self.sync.add_secondary(name, t_ns, msg))
         return self.sensor_subscription(msg_type, topic, callback)
 
-    def input_valid(self, name: str, msg) -> bool:
-        """True when a sample is usable feedback (finite values, DVL with bottom lock);
+    def input_value(self, name: str, msg):
+        """The feedback a sample carries (a float or tuple, compared for the frozen
+        check), or None when it is not usable (not finite, DVL without bottom lock);
         see the subclasses."""
         raise NotImplementedError
 
@@ -208,6 +216,8 @@ class ControllerNode(Node):
                 self.node_values[p.name] = p.value
                 if p.name == 'input_timeout' and hasattr(self, 'guard'):
                     self.guard.set_timeout(float(p.value))
+                elif p.name == 'frozen_timeout' and hasattr(self, 'guard'):
+                    self.guard.watchdog.frozen_timeout = float(p.value)
                 elif p.name == 'safe_output' and hasattr(self, 'guard'):
                     self.guard.safe_output = float(p.value)
                 elif p.name == 'saturation_warn_time':

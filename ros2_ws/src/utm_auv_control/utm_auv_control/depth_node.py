@@ -45,12 +45,14 @@ class DepthNode(ControllerNode):
     def output_limit(self):
         return self.controller.parameters['max_stern_plane']
 
-    def input_valid(self, name, m):
+    def input_value(self, name, m):
         if name == 'pressure':
-            return math.isfinite(m.fluid_pressure) and m.fluid_pressure >= 0.0
+            ok = math.isfinite(m.fluid_pressure) and m.fluid_pressure >= 0.0
+            return m.fluid_pressure if ok else None
         if name == 'inclinometer':
-            return math.isfinite(m.pitch)
-        return math.isfinite(m.angular_velocity.y)
+            return (m.pitch, m.roll) if math.isfinite(m.pitch) else None
+        v = m.angular_velocity
+        return (v.x, v.y, v.z) if math.isfinite(v.y) else None
 
     def depth(self, pressure_pa: float) -> float:
         v = self.node_values

@@ -36,10 +36,11 @@ class HeadingNode(ControllerNode):
     def output_limit(self):
         return self.controller.parameters['max_rudder']
 
-    def input_valid(self, name, m):
+    def input_value(self, name, m):
         if name == 'compass':
-            return math.isfinite(m.heading)
-        return math.isfinite(m.angular_velocity.z)
+            return m.heading if math.isfinite(m.heading) else None
+        v = m.angular_velocity
+        return (v.x, v.y, v.z) if math.isfinite(v.z) else None
 
     def compute(self, s):
         gyro = s.secondary['gyro']

@@ -34,7 +34,8 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from sensor_msgs.msg import FluidPressure, Imu
 from std_srvs.srv import Trigger
-from utm_auv_msgs.msg import CompassHeading, DvlVelocity, Inclinometer, MissionStatus, Setpoint
+from utm_auv_msgs.msg import (CompassHeading, DvlVelocity, Inclinometer, MissionStatus,
+                              PropellerCommand, PropellerSpeed, Setpoint)
 
 from .controller_node import run_node, stamp_ns
 from .input_sync import StampSync
@@ -61,6 +62,15 @@ PARAMETERS = {
     'max_roll': (math.radians(30.0), 'rad, abort beyond |roll|'),
     'max_mission_time': (3600.0, 's, abort when the mission runs longer'),
     'max_sensor_age': (2.0, 's, abort when a supervised sensor gave no valid sample for longer'),
+    'frozen_timeout': (2.0, 's, a supervised sensor repeating exactly the same value this long '
+                            'is frozen (0 = no check)'),
+    'min_speed': (0.3, 'm/s, abort when the DVL speed stays below this (0 = off) ...'),
+    'min_speed_time': (5.0, 's, ... for longer than this'),
+    'propeller_tolerance': (0.3, 'abort when the shaft speed differs from its command by more '
+                                 'than this fraction + 5 rad/s (0 = off) ...'),
+    'propeller_time': (3.0, 's, ... for longer than this'),
+    'supervised_sensors': (['pressure', 'compass', 'gyro', 'inclinometer', 'dvl'],
+                           'sensors whose age (max_sensor_age) is supervised'),
     'abort_action': ('surface', "'surface' (climb at abort_pitch) or 'surface_now'"),
     'abort_speed': (1.0, 'm/s, speed setpoint after an abort'),
     'abort_pitch': (math.radians(10.0), 'rad, climb pitch of the surface ramp after an abort'),
@@ -97,7 +107,10 @@ class MissionNode(Node):
         self.supervisor = Supervisor(Envelope(
             **{k: float(g(k).value) for k in ('max_depth', 'min_altitude', 'max_pitch',
                                               'max_roll', 'max_mission_time',
-                                              'max_sensor_age')}))
+                                              'max_sensor_age', 'frozen_timeout',
+                                              'min_speed', 'min_speed_time',
+                                              'propeller_tolerance', 'propeller_time')}),
+            tuple(g('supervised_sensors').value))
         self.abort_plan = AbortPlan(str(g('abort_action').value), float(g('abort_speed').value),
                                     float(g('abort_pitch').value))
         self.check_period_ns = int(float(g('check_period').value) * 1e9)
@@ -117,6 +130,11 @@ class MissionNode(Node):
                                  lambda m: self.seen('inclinometer', m), SENSOR_QOS)
         self.create_subscription(Imu, prefix + 'sensors/gyro', lambda m: self.seen('gyro', m),
                                  SENSOR_QOS)
+        self.create_subscription(PropellerSpeed, prefix + 'sensors/propeller',
+                                 lambda m: self.seen('propeller', m), SENSOR_QOS)
+        self.create_subscription(PropellerCommand, prefix + 'cmd/propeller',
+                                 self._on_propeller_command, SENSOR_QOS)
+        self.propeller_command = None
         self.create_service(Trigger, prefix + 'mission/abort', self._on_abort_request)
         self.t0_ns = None
         self.published_leg = None
@@ -133,10 +151,15 @@ class MissionNode(Node):
     def seen(self, name: str, msg) -> int:
         """Note a sensor sample; valid ones feed the supervisor. Returns its stamp (ns)."""
         t_ns = stamp_ns(msg)
-        if _valid(name, msg):
+        value = _value(name, msg)
+        if value is not None:
             self.last[name] = msg
-            self.supervisor.feed(name, t_ns * 1e-9)
+            self.supervisor.feed(name, self.get_clock().now().nanoseconds * 1e-9, value)
         return t_ns
+
+    def _on_propeller_command(self, msg):
+        if math.isfinite(msg.angular_velocity):
+            self.propeller_command = msg.angular_velocity
 
     def reading(self, t_ns: int) -> Reading:
         incl, dvl, p = self.last.get('inclinometer'), self.last.get('dvl'), \
@@ -146,14 +169,20 @@ class MissionNode(Node):
             altitude=dvl.altitude if dvl is not None and dvl.bottom_lock else None,
             pitch=incl.pitch if incl is not None else None,
             roll=incl.roll if incl is not None else None,
-            mission_time=(t_ns - self.t0_ns) * 1e-9 if self.t0_ns is not None else None)
+            mission_time=(t_ns - self.t0_ns) * 1e-9 if self.t0_ns is not None else None,
+            speed=dvl.velocity.x if dvl is not None and dvl.bottom_lock else None,
+            propeller=(self.last['propeller'].angular_velocity if 'propeller' in self.last
+                       else None),
+            propeller_command=self.propeller_command)
 
     def supervise(self, t_ns: int):
         """Check the envelope at t; abort on the first violation."""
         if not self.supervisor_on or self.t0_ns is None \
                 or self.runner.state.state != 'running':
             return
-        v = self.supervisor.check(t_ns * 1e-9, self.reading(t_ns))
+        # Sensor ages on the node clock (arrival times), the rest from the readings.
+        v = self.supervisor.check(self.get_clock().now().nanoseconds * 1e-9,
+                                  self.reading(t_ns))
         if v is not None:
             self.abort(t_ns, f'supervisor: {v.reason}')
 
@@ -244,7 +273,7 @@ class MissionNode(Node):
                                           f'the start time {self.start_ns * 1e-9:.3f} s: '
                                           'the mission starts late')
             self.t0_ns = t_ns
-            self.supervisor.begin(t_ns * 1e-9)
+            self.supervisor.begin(self.get_clock().now().nanoseconds * 1e-9)
             state = self.runner.start(0.0)
         else:
             t = max((t_ns - self.t0_ns) / 1e9, self.runner.state.mission_time)
@@ -284,20 +313,29 @@ class MissionNode(Node):
         self.status_pub.publish(_ns_to_stamp(m, t_ns))
 
 
-def _valid(name: str, msg) -> bool:
-    """A usable sample: finite values (DVL: with bottom lock)."""
+def _value(name: str, msg):
+    """The value of a usable sample (finite; DVL with bottom lock), else None."""
     if name == 'pressure':
-        return math.isfinite(msg.fluid_pressure) and msg.fluid_pressure >= 0.0
-    if name == 'compass':
-        return math.isfinite(msg.heading)
-    if name == 'inclinometer':
-        return math.isfinite(msg.pitch) and math.isfinite(msg.roll)
-    if name == 'gyro':
+        ok = math.isfinite(msg.fluid_pressure) and msg.fluid_pressure >= 0.0
+        values = (msg.fluid_pressure,)
+    elif name == 'compass':
+        values = (msg.heading,)
+        ok = math.isfinite(msg.heading)
+    elif name == 'inclinometer':
+        values = (msg.pitch, msg.roll)
+        ok = all(map(math.isfinite, values))
+    elif name == 'gyro':
         v = msg.angular_velocity
-        return math.isfinite(v.x) and math.isfinite(v.y) and math.isfinite(v.z)
-    if name == 'dvl':
-        return msg.bottom_lock and math.isfinite(msg.velocity.x)
-    return True
+        values = (v.x, v.y, v.z)
+        ok = all(map(math.isfinite, values))
+    elif name == 'propeller':
+        values = (msg.angular_velocity,)
+        ok = math.isfinite(msg.angular_velocity)
+    else:
+        v = msg.velocity
+        values = (v.x, v.y, v.z, msg.altitude)
+        ok = msg.bottom_lock and all(map(math.isfinite, values))
+    return values if ok else None
 
 
 def main(args=None):

@@ -35,8 +35,9 @@ class SpeedNode(ControllerNode):
     def output_limit(self):
         return self.controller.parameters['max_rpm'] * RPM_TO_RAD_S
 
-    def input_valid(self, name, m):
-        return m.bottom_lock and math.isfinite(m.velocity.x)
+    def input_value(self, name, m):
+        v = m.velocity
+        return (v.x, v.y, v.z) if m.bottom_lock and math.isfinite(v.x) else None
 
     def compute(self, s):
         dvl = s.primary

@@ -9,8 +9,16 @@ The envelope (SI units, marine conventions: depth positive DOWN, pitch nose-up p
   max_roll          rad   |roll| from the inclinometer <= this
   max_mission_time  s     the mission must finish within this
   max_sensor_age    s     every supervised sensor must have given a valid sample within
-                          this (DVL: a sample with bottom lock, only while the altitude
-                          is within the DVL's range is expected -- see ``dvl_required``)
+                          this (DVL: with bottom lock -- leave 'dvl' out of the supervised
+                          sensors where the sea floor is out of the DVL's range); a sensor
+                          whose value has not changed for ``frozen_timeout`` is frozen and
+                          its age counts from its last change
+  min_speed         m/s   DVL speed over ground must not stay below this for longer than
+                          ``min_speed_time`` s, 0 = off
+  propeller_tolerance     the measured shaft speed must follow the command within
+                          ``propeller_tolerance`` * |command| + 5 rad/s; a larger
+                          difference for longer than ``propeller_time`` s is a lost
+                          propeller (0 = off)
 
 ``Supervisor.check(t, reading)`` returns the first violation (a ``Violation`` with a
 reason naming the limit and the value) or None. Checks take the readings the mission
@@ -34,6 +42,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
+from .watchdog import InputWatchdog
+
 SUPERVISED_SENSORS = ('pressure', 'compass', 'gyro', 'inclinometer', 'dvl')
 ABORT_ACTIONS = ('surface', 'surface_now')
 
@@ -46,14 +56,21 @@ class Envelope:
     max_roll: float = math.radians(30.0)
     max_mission_time: float = 3600.0
     max_sensor_age: float = 2.0
+    frozen_timeout: float = 2.0
+    min_speed: float = 0.3
+    min_speed_time: float = 5.0
+    propeller_tolerance: float = 0.3
+    propeller_time: float = 3.0
 
     def __post_init__(self):
         for f in fields(self):
             value = getattr(self, f.name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) \
-                    or not math.isfinite(value) or value <= 0.0:
-                raise ValueError(f'envelope {f.name} must be a finite number > 0, '
-                                 f'got {value!r}')
+                    or not math.isfinite(value) or value < 0.0 \
+                    or (value == 0.0 and f.name not in ('frozen_timeout', 'min_speed',
+                                                           'propeller_tolerance')):
+                raise ValueError(f'envelope {f.name} must be a finite number > 0 '
+                                 f'(frozen_timeout, min_speed, propeller_tolerance: >= 0, 0 = off), got {value!r}')
         if self.max_pitch > math.pi / 2 or self.max_roll > math.pi:
             raise ValueError('envelope max_pitch must be <= pi/2 rad and max_roll <= pi rad')
 
@@ -67,6 +84,9 @@ class Reading:
     pitch: float | None = None
     roll: float | None = None
     mission_time: float | None = None
+    speed: float | None = None          # DVL surge speed over ground, with bottom lock
+    propeller: float | None = None      # measured shaft speed, rad/s
+    propeller_command: float | None = None   # commanded shaft speed, rad/s
 
 
 @dataclass(frozen=True)
@@ -80,27 +100,35 @@ class Supervisor:
     """Envelope checks; feed valid sensor samples, call ``check`` at every update."""
 
     def __init__(self, envelope: Envelope = Envelope(), sensors=SUPERVISED_SENSORS):
+        unknown = set(sensors) - set(SUPERVISED_SENSORS)
+        if unknown:
+            raise ValueError(f'supervised sensors: unknown {sorted(unknown)} (known: '
+                             f'{", ".join(SUPERVISED_SENSORS)})')
         self.envelope = envelope
         self.sensors = tuple(sensors)
-        self.last_valid = {name: None for name in self.sensors}
-        self.start = None
+        self.watchdog = InputWatchdog({n: envelope.max_sensor_age for n in self.sensors},
+                                      envelope.frozen_timeout)
+        self.slow_since = None
+        self.mismatch_since = None
 
-    def feed(self, sensor: str, t: float) -> None:
-        if sensor in self.last_valid and math.isfinite(t):
-            last = self.last_valid[sensor]
-            if last is None or t > last:
-                self.last_valid[sensor] = t
+    @property
+    def last_valid(self) -> dict:
+        return self.watchdog.last
+
+    def feed(self, sensor: str, t: float, value=None) -> None:
+        """A valid sample of ``sensor`` (value: for the frozen check) arrived at t."""
+        if sensor in self.watchdog.last:
+            self.watchdog.feed(sensor, t, value)
 
     def begin(self, t: float) -> None:
         """Start supervising at t (the mission start): a sensor never heard from is as
         old as the time since then."""
-        self.start = t
+        self.watchdog.start = t
 
     def sensor_ages(self, t: float) -> dict:
-        """s since each sensor's last valid sample (or since ``begin``; 0 before it)."""
-        start = t if self.start is None else self.start
-        return {n: t - (last if last is not None else start)
-                for n, last in self.last_valid.items()}
+        """s since each sensor's last valid sample or last change of a frozen value
+        (since ``begin`` for one never heard from; 0 before it)."""
+        return self.watchdog.ages(t)
 
     def check(self, t: float, reading: Reading) -> Violation | None:
         e = self.envelope
@@ -124,10 +152,36 @@ class Supervisor:
                                                      f'max_mission_time {e.max_mission_time:g} s')
         for name, age in self.sensor_ages(t).items():
             if age > e.max_sensor_age:
-                never = self.last_valid[name] is None
+                if self.watchdog.frozen(name, t):
+                    what = f'{name} frozen (the same value) '
+                else:
+                    never = self.last_valid[name] is None
+                    what = f'no valid {name} sample ' + ('since the start, ' if never else '')
                 return Violation('max_sensor_age', age, (
-                    f'no valid {name} sample ' + ('since the start, ' if never else '')
-                    + f'for {age:.2f} s (max_sensor_age {e.max_sensor_age:g} s)'))
+                    what + f'for {age:.2f} s (max_sensor_age {e.max_sensor_age:g} s)'))
+        u = reading.speed
+        if e.min_speed > 0.0 and _known(u):
+            if u >= e.min_speed:
+                self.slow_since = None
+            else:
+                if self.slow_since is None:
+                    self.slow_since = t
+                if t - self.slow_since > e.min_speed_time:
+                    return Violation('min_speed', u, (
+                        f'speed {u:.2f} m/s below min_speed {e.min_speed:g} m/s for '
+                        f'{t - self.slow_since:.1f} s'))
+        n, n_cmd = reading.propeller, reading.propeller_command
+        if e.propeller_tolerance > 0.0 and _known(n) and _known(n_cmd):
+            if abs(n - n_cmd) <= e.propeller_tolerance * abs(n_cmd) + 5.0:
+                self.mismatch_since = None
+            else:
+                if self.mismatch_since is None:
+                    self.mismatch_since = t
+                if t - self.mismatch_since > e.propeller_time:
+                    rpm = 60.0 / (2.0 * math.pi)
+                    return Violation('propeller_tolerance', n, (
+                        f'propeller at {n * rpm:.0f} rpm, commanded {n_cmd * rpm:.0f} rpm, '
+                        f'for {t - self.mismatch_since:.1f} s (propeller lost)'))
         return None
 
 

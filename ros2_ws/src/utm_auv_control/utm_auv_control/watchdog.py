@@ -7,7 +7,9 @@ modes, wall time in real time): ``feed`` gets the time a valid sample *arrived*,
 stamp cannot keep a loop alive. The age of an input is ``t - arrival of its last valid
 sample``; the watchdog starts with the first valid sample of any input (a loop that
 has never heard from the vehicle is waiting, not failed), and an input never received
-counts from then.
+counts from then. A frozen sensor still sends samples: an input whose value has not
+changed at all for ``frozen_timeout`` s is stale too (real sensors have noise; 0 = no
+frozen check). Its age is then the time since the value last changed.
 
 ``LoopGuard`` is what a controller node (and the offline graph, ``offline_graph.py``)
 uses: inputs are fed as valid samples arrive; ``evaluate(t)`` says whether the loop
@@ -38,18 +40,26 @@ class GuardDecision:
 class InputWatchdog:
     """Last valid sample time of each input, and which are older than their timeout."""
 
-    def __init__(self, timeouts: Mapping[str, float]):
+    def __init__(self, timeouts: Mapping[str, float], frozen_timeout: float = 0.0):
         for name, timeout in timeouts.items():
             if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) \
                     or not math.isfinite(timeout) or timeout <= 0.0:
                 raise ValueError(f'watchdog timeout of {name!r} must be a finite number '
                                  f'> 0 s, got {timeout!r}')
+        if isinstance(frozen_timeout, bool) or not isinstance(frozen_timeout, (int, float)) \
+                or not math.isfinite(frozen_timeout) or frozen_timeout < 0.0:
+            raise ValueError(f'frozen_timeout must be a finite number >= 0 s, '
+                             f'got {frozen_timeout!r}')
         self.timeouts = dict(timeouts)
+        self.frozen_timeout = float(frozen_timeout)
         self.last = {name: None for name in self.timeouts}
+        self.value = {name: None for name in self.timeouts}
+        self.changed = {name: None for name in self.timeouts}
         self.start = None
 
-    def feed(self, name: str, t: float) -> None:
-        """A valid sample of ``name`` arrived at t (s)."""
+    def feed(self, name: str, t: float, value=None) -> None:
+        """A valid sample of ``name`` with ``value`` (any comparable; None = not
+        checked for freezing) arrived at t (s)."""
         if name not in self.last:
             raise KeyError(f'unknown watchdog input {name!r}')
         if not math.isfinite(t):
@@ -58,23 +68,39 @@ class InputWatchdog:
             self.start = t
         if self.last[name] is None or t > self.last[name]:
             self.last[name] = t
+        if value is None or value != self.value[name] or self.changed[name] is None:
+            self.value[name] = value
+            self.changed[name] = t
+
+    def frozen(self, name: str, t: float) -> bool:
+        """True when samples kept arriving with exactly the same value for longer than
+        frozen_timeout (a sensor that stopped sending is stale, not frozen)."""
+        c, last = self.changed[name], self.last[name]
+        return (self.frozen_timeout > 0.0 and c is not None and self.value[name] is not None
+                and last - c > self.frozen_timeout)
 
     def ages(self, t: float) -> dict:
-        """s since each input's last valid sample (since the start if none; 0 before)."""
+        """s since each input's last valid sample (since the start if none; 0 before);
+        for a frozen input, since its value last changed."""
         start = t if self.start is None else self.start
-        return {name: (t - last if last is not None else t - start)
-                for name, last in self.last.items()}
+        out = {}
+        for name, last in self.last.items():
+            if self.frozen(name, t):
+                last = self.changed[name]
+            out[name] = t - last if last is not None else t - start
+        return out
 
     def stale(self, t: float) -> tuple:
         ages = self.ages(t)
-        return tuple(n for n in self.timeouts if ages[n] > self.timeouts[n])
+        return tuple(n for n in self.timeouts
+                     if ages[n] > self.timeouts[n] or self.frozen(n, t))
 
 
 class LoopGuard:
     """Watchdog plus safe-output state machine of one control loop."""
 
     def __init__(self, inputs: Iterable[str], timeout: float, safe_output: float,
-                 output_limit: float = math.inf):
+                 output_limit: float = math.inf, frozen_timeout: float = 0.0):
         inputs = tuple(inputs)
         if not inputs:
             raise ValueError('a loop guard needs at least one input')
@@ -82,7 +108,7 @@ class LoopGuard:
                 or not math.isfinite(safe_output) or abs(safe_output) > output_limit:
             raise ValueError(f'safe output must be a finite number within +-{output_limit:g}, '
                              f'got {safe_output!r}')
-        self.watchdog = InputWatchdog({name: timeout for name in inputs})
+        self.watchdog = InputWatchdog({name: timeout for name in inputs}, frozen_timeout)
         self.safe_output = float(safe_output)
         self.safe = False
         self.trips = 0
@@ -92,8 +118,8 @@ class LoopGuard:
     def set_timeout(self, timeout: float) -> None:
         self.watchdog = _retimed(self.watchdog, timeout)
 
-    def feed(self, name: str, t: float) -> None:
-        self.watchdog.feed(name, t)
+    def feed(self, name: str, t: float, value=None) -> None:
+        self.watchdog.feed(name, t, value)
 
     def evaluate(self, t: float) -> GuardDecision:
         """The decision at t; t never goes back (an older t is taken as the latest), so
@@ -110,15 +136,24 @@ class LoopGuard:
             self.safe, transition = False, 'recovered'
         reason = ''
         if stale:
-            last = self.watchdog.last
-            reason = 'stale input: ' + ', '.join(
-                f'{n} ({"last valid sample " if last[n] is not None else "none received in "}'
-                f'{ages[n]:.2f} s{" ago" if last[n] is not None else ""}, timeout '
-                f'{self.watchdog.timeouts[n]:g} s)' for n in stale)
+            wd = self.watchdog
+            parts = []
+            for n in stale:
+                if wd.frozen(n, t):
+                    parts.append(f'{n} (frozen: same value for {ages[n]:.2f} s, frozen_timeout '
+                                 f'{wd.frozen_timeout:g} s)')
+                elif wd.last[n] is None:
+                    parts.append(f'{n} (none received in {ages[n]:.2f} s, timeout '
+                                 f'{wd.timeouts[n]:g} s)')
+                else:
+                    parts.append(f'{n} (last valid sample {ages[n]:.2f} s ago, timeout '
+                                 f'{wd.timeouts[n]:g} s)')
+            reason = 'stale input: ' + ', '.join(parts)
         return GuardDecision(self.safe, stale, ages, transition, reason)
 
 
 def _retimed(old: InputWatchdog, timeout: float) -> InputWatchdog:
-    new = InputWatchdog({name: timeout for name in old.timeouts})
+    new = InputWatchdog({name: timeout for name in old.timeouts}, old.frozen_timeout)
     new.last, new.start = dict(old.last), old.start
+    new.value, new.changed = dict(old.value), dict(old.changed)
     return new

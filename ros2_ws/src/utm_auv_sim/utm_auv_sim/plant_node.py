@@ -87,7 +87,7 @@ PARAMETERS = {
     'environment_file': ('', "sensor errors and ocean current YAML; '' = the package "
                              "default (config/environment.yaml), 'ideal' = config/ideal.yaml"),
     'seed': (0, 'seed of every random process (sensor errors, random current)'),
-    'command_timeout': (1.0, 'plant time, s, without commands on a controlled channel before '
+    'command_timeout': (2.0, 'plant time, s, without commands on a controlled channel before '
                              'its safe value is applied (0 = never)'),
     'safe_commands': (['rudder=0.0', 'stern_plane=0.0', 'propeller=0.0'],
                       "'channel=value' applied when commands stop (rad; propeller rad/s)"),

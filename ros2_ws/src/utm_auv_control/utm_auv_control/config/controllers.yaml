@@ -17,6 +17,7 @@
     sync_slop: 0.025                          # largest stamp difference between paired inputs (0 = exact) s [0, 1]
     lockstep: false                           # pair each sample with the setpoint of the same stamp
     input_timeout: 1.0                        # an input with no valid sample for this long is stale: the loop flies safe_output until every input is fresh again s [0.05, 60]
+    frozen_timeout: 2.0                       # an input whose value has not changed at all for this long is frozen, hence stale (0 = no frozen check) s [0, 60]
     saturation_warn_time: 5.0                 # output saturated for longer than this is a WARN diagnostic s [0.1, 3600]
     diagnostics_period: 1.0                   # time between /diagnostics reports (node clock) s [0.05, 60]
     safe_output: 104.71975511965977           # propeller command while the DVL is stale (keeps way on so the fins still steer; 1000 rpm); within +-max_rpm rad/s [-314.159, 314.159]
@@ -33,6 +34,7 @@
     sync_slop: 0.025                          # largest stamp difference between paired inputs (0 = exact) s [0, 1]
     lockstep: false                           # pair each sample with the setpoint of the same stamp
     input_timeout: 1.0                        # an input with no valid sample for this long is stale: the loop flies safe_output until every input is fresh again s [0.05, 60]
+    frozen_timeout: 2.0                       # an input whose value has not changed at all for this long is frozen, hence stale (0 = no frozen check) s [0, 60]
     saturation_warn_time: 5.0                 # output saturated for longer than this is a WARN diagnostic s [0.1, 3600]
     diagnostics_period: 1.0                   # time between /diagnostics reports (node clock) s [0.05, 60]
     safe_output: 0.0                          # rudder command while the compass or gyro is stale (0 = neutral); within +-max_rudder rad [-1.5708, 1.5708]
@@ -50,6 +52,7 @@
     sync_slop: 0.025                          # largest stamp difference between paired inputs (0 = exact) s [0, 1]
     lockstep: false                           # pair each sample with the setpoint of the same stamp
     input_timeout: 1.0                        # an input with no valid sample for this long is stale: the loop flies safe_output until every input is fresh again s [0.05, 60]
+    frozen_timeout: 2.0                       # an input whose value has not changed at all for this long is frozen, hence stale (0 = no frozen check) s [0, 60]
     saturation_warn_time: 5.0                 # output saturated for longer than this is a WARN diagnostic s [0.1, 3600]
     diagnostics_period: 1.0                   # time between /diagnostics reports (node clock) s [0.05, 60]
     water_density: 1025.0                     # density of the water column above the vehicle kg/m^3 [990, 1050]

@@ -62,10 +62,24 @@ class Graph:
         self.procs: dict[str, subprocess.Popen] = {}
 
     def start(self, name: str, script: str, *args: str):
-        log = open(self.log_dir / f'{name}.log', 'wb')
+        self.commands = getattr(self, 'commands', {})
+        first = name not in self.commands
+        self.commands[name] = (script, args)
+        log = open(self.log_dir / f'{name}.log', 'wb' if first else 'ab')
         self.procs[name] = subprocess.Popen(
             [sys.executable, str(SCRIPTS / script), *args], env=self.env, stdout=log,
             stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True)
+
+    def kill(self, name: str):
+        """SIGKILL a child (a fault: the process dies without cleaning up)."""
+        p = self.procs.get(name)
+        if p is not None and p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait()
+
+    def restart(self, name: str):
+        script, args = self.commands[name]
+        self.start(name, script, *args)
 
     def exited(self):
         """Names and codes of children that have ended."""
@@ -177,8 +191,15 @@ def main(argv=None) -> int:
         return 2
     max_duration = sum(leg.end.timeout if isinstance(leg.end, ReachedEnd) else leg.end.duration
                        for leg in mission.legs)
+    kills = sorted((f for f in mission.faults if getattr(f, 'kind', '') == 'controller_kill'),
+                   key=lambda f: f.start)
     sim = not args.real_time
     lockstep = sim and not args.free_run
+    if kills and lockstep:
+        print('run_mission: the mission kills a controller (controller_kill fault): running in '
+              f'free-running sim time x{args.factor:g} instead of lockstep, which would wait '
+              'for the dead controller at every instant', flush=True)
+        lockstep = False
     factor = args.factor if sim else 1.0
     if not (math.isfinite(factor) and 0 < factor <= 1000):
         print('run_mission: --factor must be in (0, 1000]', file=sys.stderr)
@@ -247,14 +268,37 @@ def main(argv=None) -> int:
                         '-p', f'real_time_factor:={factor}',
                         '-p', f'duration:={max_duration if lockstep else max_duration + 5.0}',
                         '-p', f"wait_for_subscribers:=[{','.join(wait_for)}]"]
+        if mission.faults:
+            plant_params += ['-p', f'faults_file:={args.mission.resolve()}']
         for p in args.plant_arg:
             plant_params += ['-p', p]
         graph.start('plant', 'plant.py', *ros, *plant_params)
         next_progress = 0.0
         t_plant_start = time.monotonic()
+        restarts = []                    # (mission time, loop name)
+        killed = set()
         while not interrupted:
-            monitor.spin(0.2)
-            dead = {n: c for n, c in graph.exited().items() if n != 'plant' or c != 0}
+            monitor.spin(0.05 if kills or restarts else 0.2)
+            s = monitor.status
+            mt = s.mission_time if s is not None else -1.0
+            while kills and mt >= kills[0].start:
+                f = kills.pop(0)
+                loop = f.target.replace('_controller', '')
+                graph.kill(loop)
+                killed.add(loop)
+                print(f'run_mission: fault at t = {mt:.1f} s: {loop} controller killed'
+                      + (f', restart after {f.value:g} s' if f.value else ''), flush=True)
+                if f.value:
+                    restarts.append((f.start + f.value, loop))
+            for when, loop in sorted(restarts):
+                if mt >= when:
+                    restarts.remove((when, loop))
+                    graph.restart(loop)
+                    killed.discard(loop)
+                    print(f'run_mission: t = {mt:.1f} s: {loop} controller restarted',
+                          flush=True)
+            dead = {n: c for n, c in graph.exited().items()
+                    if (n != 'plant' or c != 0) and n not in killed}
             if dead:
                 for n, c in dead.items():
                     print(f'run_mission: {n} exited with code {c}:\n{graph.tail(n)}',

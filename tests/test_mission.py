@@ -227,13 +227,13 @@ BAD_FILES = {
     'description not text': (f'name: x\ndescription: 3\nlegs:\n{GOOD_FIRST}',
                              'description: must be a string, got 3'),
     'unknown top-level key': (f'name: x\nleggs: 3\nlegs:\n{GOOD_FIRST}',
-                              "unknown key 'leggs' (allowed: name, legs, description)"),
+                              "unknown key 'leggs' (allowed: name, legs, description, faults)"),
     'non-string key': (f'name: x\n1: 3\nlegs:\n{GOOD_FIRST}',
-                       'unknown key 1 (allowed: name, legs, description)'),
+                       'unknown key 1 (allowed: name, legs, description, faults)'),
     'document is a list': ('- 1\n- 2\n', 'must be a mapping with keys name, legs, '
-                                         'description, got [1, 2]'),
+                                         'description, faults, got [1, 2]'),
     'document is text': ('just words\n', "must be a mapping with keys name, legs, "
-                                         "description, got 'just words'"),
+                                         "description, faults, got 'just words'"),
     'empty file': ('', 'file is empty (expected a mapping with name and legs)'),
     'comments only': ('# nothing\n', 'file is empty'),
     'syntax error': ('name: x\nlegs: [\n  {name: a\n', 'not valid YAML: '),

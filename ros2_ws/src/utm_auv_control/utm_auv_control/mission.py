@@ -31,6 +31,12 @@ Mission file format (YAML, at most MAX_FILE_BYTES, parsed with yaml.safe_load ru
             dwell_s: 10                # continuously within tolerance this long (>= 0)
             timeout_s: 120             # else the mission fails (dwell_s < t <= 1e6)
 
+    faults:                            # optional: faults to simulate, see utm_auv_sim/faults.py
+      - {kind: sensor_dropout, sensor: pressure, at_s: 60, duration_s: 5}
+
+Faults are validated with utm_auv_sim.faults when that package is installed (the plant
+and scripts/run_mission.py use them; the mission node ignores them).
+
 Unknown keys, missing keys, wrong types (a bool is not a number), NaN/Inf, values out of
 range, unknown unit keys, an empty or hostile file: every problem raises MissionError,
 whose message names the file, the leg and the field, e.g.
@@ -127,6 +133,7 @@ class Mission:
     description: str
     legs: tuple[Leg, ...]
     source: str
+    faults: tuple = ()      # utm_auv_sim.faults.Fault (raw entries without that package)
 
 
 # --------------------------------------------------------------------------- loading
@@ -209,7 +216,7 @@ def parse_mission(doc: Any, source: str = '<document>') -> Mission:
     if doc is None:
         raise top.error(None, 'file is empty (expected a mapping with name and legs)')
     _check_mapping(doc, top, None, required=('name', 'legs'),
-                   optional=('description',))
+                   optional=('description', 'faults'))
     name = _name(doc['name'], top, 'name')
     description = doc.get('description', '')
     if not isinstance(description, str):
@@ -224,7 +231,22 @@ def parse_mission(doc: Any, source: str = '<document>') -> Mission:
         where = _Where(source, _leg_label(index, raw))
         legs.append(_leg(raw, where, legs[-1].setpoints if legs else None, index_of))
         index_of[legs[-1].name] = index
-    return Mission(name=name, description=description, legs=tuple(legs), source=source)
+    return Mission(name=name, description=description, legs=tuple(legs), source=source,
+                   faults=_faults(doc.get('faults'), top, source))
+
+
+def _faults(raw: Any, where: _Where, source: str) -> tuple:
+    try:
+        from utm_auv_sim.faults import FaultError, parse_faults
+    except ImportError:
+        if raw is not None and not (isinstance(raw, list) and
+                                    all(isinstance(e, dict) for e in raw)):
+            raise where.error('faults', f'must be a list of fault entries, got {_show(raw)}')
+        return tuple(raw or ())
+    try:
+        return parse_faults(raw, source)
+    except FaultError as exc:
+        raise MissionError(str(exc)) from exc
 
 
 # --------------------------------------------------------------------------- validation

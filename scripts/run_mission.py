@@ -130,6 +130,10 @@ class Monitor:
     def _on_status(self, msg):
         self.status = msg
 
+    def now(self) -> float:
+        """s on the monitor's clock (sim time with --free-run / lockstep)."""
+        return self.node.get_clock().now().nanoseconds * 1e-9
+
     def subscribers(self, topic: str) -> int:
         return self.node.count_subscribers(f'{NAMESPACE}/{topic}')
 
@@ -175,6 +179,10 @@ def parse_args(argv):
     ap.add_argument('--start-timeout', type=float, default=60.0,
                     help='give up when the mission has not started this many wall seconds '
                          'after the plant was started')
+    ap.add_argument('--after-abort', type=float, default=60.0, metavar='S',
+                    help='after an abort keep the graph flying the abort action until the '
+                         'vehicle is within 0.5 m of the surface or S s of sim time have '
+                         'passed (not in lockstep, where the plant runs to the mission end)')
     ap.add_argument('--plant-arg', action='append', default=[], metavar='NAME:=VALUE',
                     help='extra plant parameter (repeatable)')
     ap.add_argument('--controller-arg', action='append', default=[], metavar='NODE:NAME:=VALUE',
@@ -266,7 +274,8 @@ def main(argv=None) -> int:
         time_mode = 'lockstep' if lockstep else 'sim' if sim else 'realtime'
         plant_params = ['-p', f'time_mode:={time_mode}',
                         '-p', f'real_time_factor:={factor}',
-                        '-p', f'duration:={max_duration if lockstep else max_duration + 5.0}',
+                        '-p', 'duration:=' + str(max_duration if lockstep else
+                                                 max_duration + args.after_abort + 5.0),
                         '-p', f"wait_for_subscribers:=[{','.join(wait_for)}]"]
         if mission.faults:
             plant_params += ['-p', f'faults_file:={args.mission.resolve()}']
@@ -276,6 +285,7 @@ def main(argv=None) -> int:
         next_progress = 0.0
         t_plant_start = time.monotonic()
         restarts = []                    # (mission time, loop name)
+        abort_clock = None
         killed = set()
         while not interrupted:
             monitor.spin(0.05 if kills or restarts else 0.2)
@@ -316,6 +326,16 @@ def main(argv=None) -> int:
                 print(monitor.progress_line(), flush=True)
                 next_progress = s.mission_time + args.progress_every
             final = s is not None and s.state_name in ('completed', 'failed', 'aborted')
+            if final and s.state_name == 'aborted' and not lockstep:
+                if abort_clock is None:
+                    abort_clock = monitor.now()
+                    print(f'run_mission: aborted ({s.message}); flying the abort action until '
+                          f'surfaced or {args.after_abort:g} s', flush=True)
+                depth = monitor.states.get('depth')
+                surfaced = (depth is not None and depth.active
+                            and depth.measurement < 0.5)
+                if not surfaced and monitor.now() - abort_clock < args.after_abort:
+                    final = False
             # Lockstep: the plant stops by itself at the mission's end (a deterministic
             # instant), after the commands of that instant; free-running: stop now.
             if final and (not lockstep or 'plant' in graph.exited()):
@@ -329,6 +349,9 @@ def main(argv=None) -> int:
                 monitor.spin(1.0)
                 if monitor.status is None or monitor.status.state_name == 'running':
                     finished = 'plant stopped'
+                    break
+                if monitor.status.state_name == 'aborted':
+                    finished = 'aborted'
                     break
     finally:
         wall = time.monotonic() - t_wall0

@@ -1,0 +1,947 @@
+"""Bad input everywhere (issue 6, item 5): NaN/Inf and out-of-range values in every
+message, stale and backwards stamps, parameter sets of the wrong type or range, a
+missing or unreadable vehicle file. Each gets a clear error or a logged rejection and
+no node crashes.
+
+The message handlers are driven in-process: the nodes are built in this process (own
+rclpy context and DDS domain, localhost discovery), their publishers' ``publish`` is
+replaced by a recorder and the subscription callbacks are called directly with
+hypothesis-generated messages. Only the vehicle-file check at the end starts a process.
+"""
+from __future__ import annotations
+
+import math
+import os
+import time
+
+import pytest
+import yaml
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+DEG = math.pi / 180
+RPM_TO_RAD_S = 2 * math.pi / 60
+NAN, INF = math.nan, math.inf
+
+FUZZ = settings(max_examples=200, deadline=None, database=None,
+                suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+
+
+# ---------------------------------------------------------------- rclpy set-up
+@pytest.fixture(scope='module')
+def ros_context():
+    """One rclpy context for the module, on a domain of its own, localhost only."""
+    import rclpy
+    from ros_helpers import fresh_domain_id
+    keys = ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')
+    saved = {k: os.environ.get(k) for k in keys}
+    domain = fresh_domain_id()
+    os.environ['ROS_DOMAIN_ID'] = str(domain)
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain)
+    yield context
+    rclpy.try_shutdown(context=context)
+    for k, v in saved.items():
+        if v is None:
+            os.environ.pop(k, None)
+        else:
+            os.environ[k] = v
+
+
+@pytest.fixture
+def make_node(ros_context):
+    """make_node(NodeClass, quiet=True, **parameters): a node in this process, destroyed
+    at the end of the test. quiet: only FATAL log lines (the fuzz tests log thousands of
+    rejections)."""
+    from rclpy.logging import LoggingSeverity
+    from rclpy.parameter import Parameter
+    nodes = []
+
+    def make(cls, quiet=True, **params):
+        overrides = [Parameter(k, value=v) for k, v in params.items()]
+        node = cls(context=ros_context, parameter_overrides=overrides)
+        if quiet:
+            node.get_logger().set_level(LoggingSeverity.FATAL)
+        nodes.append(node)
+        return node
+
+    yield make
+    for node in nodes:
+        node.destroy_node()
+
+
+def callbacks(node) -> dict:
+    """Subscription callbacks by topic name relative to the node's prefix
+    ('/sensors/compass' -> 'sensors/compass')."""
+    return {sub.topic_name.lstrip('/'): sub.callback for sub in node.subscriptions}
+
+
+def recorder(log: list, kind: str):
+    return lambda msg: log.append((kind, msg))
+
+
+# ------------------------------------------------------------------ strategies
+# An example is a list of events. An 'instant' event advances the test clock by 0.1 s
+# and delivers one message of every input topic of the node (the setpoint too), all
+# stamped with the new clock time, in a random order: the normal traffic, so the loops
+# really update. Single messages of any input topic come in between, stamped from a
+# spec made concrete when the example runs:
+#   ('grid', k)      the clock time + (k - 2) * 0.1 s, k in 0..4 (repeated, a little
+#                    backwards or ahead)
+#   ('back', d, ns)  d s before the clock (stale; down to the int32 minimum)
+#   ('abs', s, ns)   any stamp the message allows: sec int32, nanosec < 1e9 (so also
+#                    0, negative and far in the future)
+# The clock keeps running from example to example (one node lives through all of them).
+GRID = st.tuples(st.just('grid'), st.integers(0, 4))
+STALE = st.one_of(
+    st.tuples(st.just('back'), st.integers(1, 2**32), st.integers(0, 999_999_999)),
+    st.just(('abs', 0, 0)),
+    st.tuples(st.just('abs'), st.integers(-2**31, -1), st.integers(0, 999_999_999)))
+ANY_STAMP = st.one_of(
+    st.tuples(st.just('abs'), st.integers(-2**31, 2**31 - 1), st.integers(0, 999_999_999)),
+    st.tuples(st.just('abs'), st.sampled_from([-2**31, -1, 0, 2**31 - 1]),
+              st.sampled_from([0, 999_999_999])))
+STAMP_REGIMES = {
+    'past_stamps': st.one_of(GRID, GRID, STALE),
+    'any_stamps': st.one_of(GRID, STALE, ANY_STAMP),
+}
+
+
+# Wild values: NaN, +-Inf, and any finite float up to +-1e300 (huge, yet not so large
+# that a gain of up to 1e4 times a sum of two of them overflows to Inf). Larger finite
+# values do overflow the loops' arithmetic: see the xfail tests below.
+HUGE = 1e300
+WILD = st.one_of(
+    st.floats(-HUGE, HUGE),
+    st.floats(allow_nan=True, allow_infinity=True, width=16),
+    st.sampled_from([NAN, INF, -INF, HUGE, -HUGE, 5e-324, -0.0]),
+)
+
+
+def value(low, high):
+    """Mostly plausible values (so the loops really update), often wild ones."""
+    return st.one_of(st.floats(low, high), st.floats(low, high), WILD)
+
+
+def _stamped(msg, stamp):
+    msg.header.stamp.sec, msg.header.stamp.nanosec = stamp
+    return msg
+
+
+def compass_msg(stamp, heading):
+    from utm_auv_msgs.msg import CompassHeading
+    return _stamped(CompassHeading(heading=heading), stamp)
+
+
+def gyro_msg(stamp, x, y, z):
+    from sensor_msgs.msg import Imu
+    m = Imu()
+    m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z = x, y, z
+    return _stamped(m, stamp)
+
+
+def pressure_msg(stamp, p):
+    from sensor_msgs.msg import FluidPressure
+    return _stamped(FluidPressure(fluid_pressure=p), stamp)
+
+
+def inclinometer_msg(stamp, pitch, roll):
+    from utm_auv_msgs.msg import Inclinometer
+    return _stamped(Inclinometer(pitch=pitch, roll=roll), stamp)
+
+
+def dvl_msg(stamp, lock, vx, vy, vz, altitude):
+    from utm_auv_msgs.msg import DvlVelocity
+    m = DvlVelocity(bottom_lock=lock, altitude=altitude)
+    m.velocity.x, m.velocity.y, m.velocity.z = vx, vy, vz
+    return _stamped(m, stamp)
+
+
+def setpoint_msg(stamp, v, enabled):
+    from utm_auv_msgs.msg import Setpoint
+    return _stamped(Setpoint(value=v, enabled=enabled), stamp)
+
+
+def propeller_speed_msg(stamp, n):
+    from utm_auv_msgs.msg import PropellerSpeed
+    return _stamped(PropellerSpeed(angular_velocity=n), stamp)
+
+
+def propeller_cmd_msg(stamp, n):
+    from utm_auv_msgs.msg import PropellerCommand
+    return _stamped(PropellerCommand(angular_velocity=n), stamp)
+
+
+def fin_cmd_msg(stamp, angle):
+    from utm_auv_msgs.msg import FinCommand
+    return _stamped(FinCommand(angle=angle), stamp)
+
+
+ANGLE = value(-4.0, 4.0)
+RATE = value(-1.0, 1.0)
+ENABLED = st.sampled_from([True, True, True, False])
+# topic: (message builder, strategy of its fields after the stamp)
+TOPICS = {
+    'sensors/compass': (compass_msg, st.tuples(value(0.0, 2 * math.pi))),
+    'sensors/gyro': (gyro_msg, st.tuples(RATE, RATE, RATE)),
+    'sensors/pressure': (pressure_msg, st.tuples(value(101325.0, 101325.0 + 1.0e6))),
+    'sensors/inclinometer': (inclinometer_msg, st.tuples(ANGLE, ANGLE)),
+    'sensors/dvl': (dvl_msg, st.tuples(st.booleans(), value(-0.5, 3.0), RATE, RATE,
+                                       value(0.0, 100.0))),
+    'sensors/propeller': (propeller_speed_msg, st.tuples(value(-200.0, 200.0))),
+    'cmd/propeller': (propeller_cmd_msg, st.tuples(value(-200.0, 200.0))),
+    'setpoint/speed': (setpoint_msg, st.tuples(value(0.0, 3.0), ENABLED)),
+    'setpoint/heading': (setpoint_msg, st.tuples(value(-7.0, 7.0), ENABLED)),
+    'setpoint/depth': (setpoint_msg, st.tuples(value(0.0, 100.0), ENABLED)),
+}
+
+
+def event_lists(topics, stamps, extra=()):
+    """Lists of events: ('instant', None, ((topic, fields), ...)), single messages
+    (topic, stamp spec, fields), and pseudo-events ``extra`` ('tick': the node's
+    on_loop) as (name, None, None)."""
+    instant = st.tuples(*[st.tuples(st.just(t), TOPICS[t][1]) for t in topics]).map(
+        lambda items: tuple(items)).flatmap(lambda items: st.permutations(items))
+    choices = [st.tuples(st.just('instant'), st.none(), instant)] * 2
+    choices += [st.tuples(st.just(t), stamps, TOPICS[t][1]) for t in topics]
+    choices += [st.just((name, None, None)) for name in extra]
+    return st.lists(st.one_of(*choices), min_size=1, max_size=40)
+
+
+class Feeder:
+    """Turns event lists into (topic, message) on the running test clock."""
+
+    def __init__(self, callbacks: dict, start_s: int = 10):
+        self.callbacks = callbacks
+        self.clock_ns = start_s * 1_000_000_000
+
+    def stamp(self, spec):
+        """(sec, nanosec) of a stamp spec."""
+        if spec[0] == 'grid':
+            return divmod(self.clock_ns + (spec[1] - 2) * 100_000_000, 1_000_000_000)
+        if spec[0] == 'back':
+            sec, ns = divmod(self.clock_ns, 1_000_000_000)
+            return max(-2**31, sec - spec[1]), spec[2]
+        return spec[1], spec[2]
+
+    def messages(self, events):
+        for kind, spec, fields in events:
+            if kind == 'instant':
+                self.clock_ns += 100_000_000
+                stamp = divmod(self.clock_ns, 1_000_000_000)
+                for topic, values in fields:
+                    yield topic, TOPICS[topic][0](stamp, *values)
+            elif spec is None:
+                yield kind, None
+            else:
+                yield kind, TOPICS[kind][0](self.stamp(spec), *fields)
+
+    def feed(self, events, node=None):
+        """Deliver the events to the node's callbacks ('tick': node.on_loop())."""
+        for topic, msg in self.messages(events):
+            if topic == 'tick':
+                node.on_loop()
+            else:
+                self.callbacks[topic](msg)
+
+
+# ------------------------------------------------------- controller node fuzz
+def _command_value(msg):
+    return msg.angular_velocity if hasattr(msg, 'angular_velocity') else msg.angle
+
+
+LOOPS = {
+    # loop: (module, class, limit from parameters, inputs and setpoint topic)
+    'speed': ('speed_node', 'SpeedNode',
+              lambda p: p['max_rpm'] * RPM_TO_RAD_S,
+              ('sensors/dvl', 'setpoint/speed')),
+    'heading': ('heading_node', 'HeadingNode', lambda p: p['max_rudder'],
+                ('sensors/compass', 'sensors/gyro', 'setpoint/heading')),
+    'depth': ('depth_node', 'DepthNode', lambda p: p['max_stern_plane'],
+              ('sensors/pressure', 'sensors/inclinometer', 'sensors/gyro',
+               'setpoint/depth')),
+}
+
+
+def _controller_fuzz(make_node, loop, regime, lockstep, max_examples=150):
+    import importlib
+    module, cls_name, limit_of, topics = LOOPS[loop]
+    cls = getattr(importlib.import_module(f'utm_auv_control.{module}'), cls_name)
+    node = make_node(cls, lockstep=lockstep)
+    log = []
+    node.cmd_pub.publish = recorder(log, 'cmd')
+    node.state_pub.publish = recorder(log, 'state')
+    node.diag_pub.publish = recorder(log, 'diag')
+    feeder = Feeder(callbacks(node))
+    limit = limit_of(node.controller.parameters)
+    assert limit == pytest.approx(node.output_limit())
+    seen = {'last_active': None, 'cmds': 0, 'active_states': 0}
+
+    @settings(FUZZ, max_examples=max_examples)
+    @given(event_lists(topics, STAMP_REGIMES[regime], extra=('tick',)))
+    def run(events):
+        start = len(log)
+        feeder.feed(events, node)
+        for kind, m in log[start:]:
+            if kind == 'cmd':
+                v = _command_value(m)
+                assert math.isfinite(v) and abs(v) <= limit, (loop, v, limit)
+                # Every command is the safe output or the output of the last update
+                # (a value computed from finite inputs), never anything else.
+                assert v == node.guard.safe_output or v == seen['last_active'], \
+                    (loop, v, seen['last_active'])
+                seen['cmds'] += 1
+            elif kind == 'state':
+                assert math.isfinite(m.output) and abs(m.output) <= limit, (loop, m)
+                if m.active:
+                    assert math.isfinite(m.setpoint) and math.isfinite(m.measurement), m
+                    seen['last_active'] = m.output
+                    seen['active_states'] += 1
+
+    run()
+    assert node.updates == seen['active_states']
+    # The fuzz really reached the controller, not only its rejections. (With stamps far
+    # in the future allowed, the loop stops updating after the first one: see
+    # test_a_far_future_stamp_does_not_stop_the_loop_for_good.)
+    assert seen['cmds'] > 50, seen
+    assert seen['active_states'] > (20 if regime == 'past_stamps' else 0), seen
+
+
+CASES = [('past_stamps', False), ('past_stamps', True), ('any_stamps', False)]
+CASE_IDS = ['past_stamps-newest_setpoint', 'past_stamps-lockstep', 'any_stamps']
+
+
+@pytest.mark.parametrize('regime, lockstep', CASES, ids=CASE_IDS)
+def test_speed_node_commands_stay_finite_and_within_max_rpm(make_node, regime, lockstep):
+    _controller_fuzz(make_node, 'speed', regime, lockstep)
+
+
+@pytest.mark.parametrize('regime, lockstep', CASES, ids=CASE_IDS)
+def test_heading_node_rudder_stays_finite_and_within_max_rudder(make_node, regime,
+                                                                 lockstep):
+    _controller_fuzz(make_node, 'heading', regime, lockstep)
+
+
+@pytest.mark.parametrize('regime, lockstep', CASES, ids=CASE_IDS)
+def test_depth_node_stern_plane_stays_finite_and_within_max_stern_plane(make_node, regime,
+                                                                        lockstep):
+    _controller_fuzz(make_node, 'depth', regime, lockstep)
+
+
+# ------------------------------------------- controller bugs found by the fuzz
+def _loop_node(make_node, loop, **params):
+    import importlib
+    module, cls_name, _, _ = LOOPS[loop]
+    node = make_node(getattr(importlib.import_module(f'utm_auv_control.{module}'), cls_name),
+                     **params)
+    log = []
+    node.cmd_pub.publish = recorder(log, 'cmd')
+    node.state_pub.publish = recorder(log, 'state')
+    node.diag_pub.publish = recorder(log, 'diag')
+    return node, log, callbacks(node)
+
+
+def _commands(log):
+    return [_command_value(m) for kind, m in log if kind == 'cmd']
+
+
+def test_a_stale_stamp_does_not_change_the_loop_and_it_goes_on(make_node):
+    """Samples stamped long before the last update are paired and computed but do not
+    block later updates (the integration step of a backwards stamp is 0)."""
+    node, log, cb = _loop_node(make_node, 'heading')
+    cb['setpoint/heading'](setpoint_msg((0, 0), 0.1, True))
+    for sec, ns in ((1, 0), (1, 100_000_000), (-2**31, 0), (0, 0), (1, 200_000_000)):
+        cb['sensors/gyro'](gyro_msg((sec, ns), 0.0, 0.0, 0.0))
+        cb['sensors/compass'](compass_msg((sec, ns), 0.0))
+    assert node.updates == 3       # 1.0, 1.1 and 1.2 s; the two old ones are not due
+    assert _commands(log) == pytest.approx([-0.15] * 5)
+
+
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
+    'ControllerNode.run_update/due (controller_node.py): a sample stamped far in the '
+    'future (sec = 2**31 - 1) sets last_update_ns; every later sample with a normal stamp '
+    'is then "not due" (t - last_update_ns < control_period), so the loop never updates '
+    'again and republishes its last output forever; the input watchdog does not notice '
+    '(valid samples keep arriving)'))
+def test_a_far_future_stamp_does_not_stop_the_loop_for_good(make_node):
+    node, log, cb = _loop_node(make_node, 'heading')
+    cb['setpoint/heading'](setpoint_msg((0, 0), 0.1, True))
+    stamps = [(1, 0), (2**31 - 1, 0)] + [(1, k * 100_000_000) for k in range(1, 10)]
+    for stamp in stamps:
+        cb['sensors/gyro'](gyro_msg(stamp, 0.0, 0.0, 0.0))
+        cb['sensors/compass'](compass_msg(stamp, 0.0))
+    assert node.updates == 2 + 9, node.updates
+
+
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
+    'SpeedController.update (speed_controller.py), via SpeedNode: a finite but huge '
+    'speed setpoint (1e307 m/s, accepted by ControllerNode._on_setpoint, which only checks '
+    'isfinite) with a DVL speed of 1e308 m/s: the feed-forward 1e307/0.012 overflows to '
+    '+inf, kp*error to -inf, their sum is NaN and clamp() lets NaN through: '
+    'PropellerCommand angular_velocity = nan is published'))
+def test_speed_node_huge_setpoint_gives_a_finite_propeller_command(make_node):
+    node, log, cb = _loop_node(make_node, 'speed')
+    cb['setpoint/speed'](setpoint_msg((0, 0), 1e307, True))
+    cb['sensors/dvl'](dvl_msg((1, 0), True, 1e308, 0.0, 0.0, 20.0))
+    cmds = _commands(log)
+    assert len(cmds) == 1
+    assert math.isfinite(cmds[0]) and abs(cmds[0]) <= 1500 * RPM_TO_RAD_S, cmds
+
+
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
+    'integrate_with_clamping (parameters.py), via SpeedNode: a DVL speed of -1e308 then '
+    '+1e308 m/s (bottom lock): kp*error overflows to +-inf, the anti-windup test '
+    'abs(out_candidate) <= abs(out_now) is inf <= inf, so the integral takes the step and '
+    'becomes inf, the next sample makes the output inf - inf = NaN: ControllerState.integral '
+    '= inf and a NaN propeller command are published'))
+def test_speed_node_huge_dvl_speeds_keep_integral_and_command_finite(make_node):
+    node, log, cb = _loop_node(make_node, 'speed')
+    cb['setpoint/speed'](setpoint_msg((0, 0), 1.0, True))
+    for t_s, vx in ((1, 1.0), (2, -1e308), (3, 1e308), (4, 1.0)):
+        cb['sensors/dvl'](dvl_msg((t_s, 0), True, vx, 0.0, 0.0, 20.0))
+    states = [m for kind, m in log if kind == 'state']
+    assert len(states) == 4
+    assert all(math.isfinite(m.integral) for m in states), [m.integral for m in states]
+    assert all(math.isfinite(v) and abs(v) <= 1500 * RPM_TO_RAD_S for v in _commands(log))
+
+
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
+    'DepthController.update (depth_controller.py), via DepthNode: an inclinometer pitch of '
+    '1e308 rad with a gyro pitch rate of -1e308 rad/s (angular_velocity.y = 1e308): '
+    'k_theta*(pitch - pitch_command) = +inf, k_q*q = -inf, the sum is NaN and clamp() '
+    'lets NaN through: FinCommand angle = nan is published on cmd/stern_plane'))
+def test_depth_node_huge_pitch_and_rate_give_a_finite_stern_plane_command(make_node):
+    node, log, cb = _loop_node(make_node, 'depth')
+    cb['setpoint/depth'](setpoint_msg((0, 0), 10.0, True))
+    p10 = 101325.0 + 10.0 * 1025.0 * 9.81
+    cb['sensors/inclinometer'](inclinometer_msg((1, 0), 1e308, 0.0))
+    cb['sensors/gyro'](gyro_msg((1, 0), 0.0, 1e308, 0.0))
+    cb['sensors/pressure'](pressure_msg((1, 0), p10))
+    cmds = _commands(log)
+    assert len(cmds) == 1
+    assert math.isfinite(cmds[0]) and abs(cmds[0]) <= 20 * DEG, cmds
+
+
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
+    'DepthNode.compute (depth_node.py): a FluidPressure below 0 Pa (physically '
+    'impossible; DepthNode.input_value already treats it as unusable for the watchdog) is '
+    'still converted to a depth (-1e5 Pa -> -20.0 m) and flown on: the controller '
+    'updates with measurement -20 m instead of rejecting the sample'))
+def test_depth_node_rejects_a_negative_absolute_pressure(make_node):
+    node, log, cb = _loop_node(make_node, 'depth')
+    cb['setpoint/depth'](setpoint_msg((0, 0), 10.0, True))
+    for stamp, p in (((1, 0), 101325.0 + 10.0 * 1025.0 * 9.81), ((2, 0), -1.0e5)):
+        cb['sensors/inclinometer'](inclinometer_msg(stamp, 0.0, 0.0))
+        cb['sensors/gyro'](gyro_msg(stamp, 0.0, 0.0, 0.0))
+        cb['sensors/pressure'](pressure_msg(stamp, p))
+    measured = [m.measurement for kind, m in log if kind == 'state' and m.active]
+    assert measured == pytest.approx([10.0]), measured
+
+
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
+    'ControllerNode._on_set_parameters (controller_node.py): lowering the output limit '
+    '(max_stern_plane / max_rpm) below |safe_output| is accepted (only a new safe_output is '
+    'checked against the limit), and the watchdog then publishes the unclipped safe '
+    'output beyond the new limit: stern plane -0.0873 rad with max_stern_plane 0.05, '
+    'propeller 104.7 rad/s with max_rpm 500 (52.4 rad/s)'))
+@pytest.mark.parametrize('loop, name, value', [('depth', 'max_stern_plane', 0.05),
+                                               ('speed', 'max_rpm', 500.0)])
+def test_lowering_the_output_limit_below_the_safe_output_is_refused_or_clips_it(
+        make_node, loop, name, value):
+    from rclpy.parameter import Parameter
+    node, log, cb = _loop_node(make_node, loop, input_timeout=0.05)
+    result = node._on_set_parameters([Parameter(name, value=value)])
+    limit = node.output_limit()
+    if loop == 'depth':
+        cb['sensors/inclinometer'](inclinometer_msg((1, 0), 0.0, 0.0))
+        cb['sensors/gyro'](gyro_msg((1, 0), 0.0, 0.0, 0.0))
+        cb['sensors/pressure'](pressure_msg((1, 0), 101325.0))
+    else:
+        cb['sensors/dvl'](dvl_msg((1, 0), True, 1.0, 0.0, 0.0, 20.0))
+    time.sleep(0.3)                 # every input stale: the watchdog trips
+    node.on_loop()
+    cmds = _commands(log)
+    assert cmds, log
+    assert node.guard.trips == 1
+    assert not result.successful or all(abs(v) <= limit for v in cmds), (result, cmds, limit)
+
+
+def test_non_finite_setpoint_is_rejected_with_a_log_line(make_node, capfd):
+    node, log, cb = _loop_node(make_node, 'heading')
+    from rclpy.logging import LoggingSeverity
+    node.get_logger().set_level(LoggingSeverity.INFO)
+    cb['setpoint/heading'](setpoint_msg((0, 0), NAN, True))
+    cb['setpoint/heading'](setpoint_msg((0, 0), -INF, True))
+    for stamp in ((1, 0), (1, 100_000_000)):
+        cb['sensors/gyro'](gyro_msg(stamp, 0.0, 0.0, 0.0))
+        cb['sensors/compass'](compass_msg(stamp, 0.0))
+    assert node.updates == 0 and _commands(log) == []   # no setpoint in force
+    err = capfd.readouterr().err
+    assert 'heading setpoint nan is not finite: rejected' in err, err
+    assert 'heading setpoint -inf is not finite: rejected' in err, err
+
+
+# --------------------------------------------------------------- mission node
+MISSION_TOPICS = ('sensors/pressure', 'sensors/compass', 'sensors/dvl',
+                  'sensors/inclinometer', 'sensors/gyro', 'sensors/propeller',
+                  'cmd/propeller')
+
+
+def _mission_node(make_node, **params):
+    from utm_auv_control.mission_node import MissionNode
+    node = make_node(MissionNode, **params)
+    log = []
+    for name, pub in node.setpoint_pubs.items():
+        pub.publish = recorder(log, name)
+    node.status_pub.publish = recorder(log, 'status')
+    node.diag_pub.publish = recorder(log, 'diag')
+    return node, log
+
+
+NORMAL_MISSION_TRAFFIC = [('instant', None, (
+    ('sensors/dvl', (True, 1.5, 0.0, 0.0, 40.0)), ('sensors/compass', (0.0,)),
+    ('sensors/inclinometer', (0.0, 0.0)), ('sensors/gyro', (0.0, 0.0, 0.0)),
+    ('sensors/propeller', (120.0,)), ('cmd/propeller', (120.0,)),
+    ('sensors/pressure', (101325.0 + 10 * 1025.0 * 9.81,))))] * 3
+
+
+def test_mission_setpoints_stay_finite_and_in_range(ros_context):
+    """A fresh mission node per example (the mission starts, runs, often aborts)."""
+    from rclpy.logging import LoggingSeverity
+    from std_srvs.srv import Trigger
+    from utm_auv_control.mission import STATE_NAMES
+    from utm_auv_control.mission_node import MissionNode
+    seen = {'setpoints': 0, 'running': 0, 'known_bug': 0}
+    states = set()
+
+    @settings(FUZZ, max_examples=80)
+    @given(event_lists(MISSION_TOPICS, STAMP_REGIMES['any_stamps'], extra=('tick',)),
+           st.booleans())
+    def run(events, abort):
+        node = MissionNode(context=ros_context)
+        try:
+            node.get_logger().set_level(LoggingSeverity.FATAL)
+            log = []
+            for name, pub in node.setpoint_pubs.items():
+                pub.publish = recorder(log, name)
+            node.status_pub.publish = recorder(log, 'status')
+            node.diag_pub.publish = recorder(log, 'diag')
+            feeder = Feeder(callbacks(node))
+            on_pressure = feeder.callbacks['sensors/pressure']
+
+            def pressure(msg):
+                # Known bug (test_stale_pressure_sample_after_the_mission_ended_is_harmless)
+                # tolerated only exactly as described there; remove with its fix.
+                try:
+                    on_pressure(msg)
+                except ValueError as exc:
+                    if 'time went backwards' not in str(exc) or not node.runner.state.finished:
+                        raise
+                    seen['known_bug'] += 1
+            feeder.callbacks['sensors/pressure'] = pressure
+            feeder.feed(NORMAL_MISSION_TRAFFIC, node)     # the mission is running ...
+            feeder.feed(events, node)                     # ... when the fuzz starts
+            if abort:
+                node._on_abort_request(Trigger.Request(), Trigger.Response())
+                feeder.feed(events, node)
+        finally:
+            node.destroy_node()
+        for kind, m in log:
+            if kind in ('speed', 'heading', 'depth'):
+                assert math.isfinite(m.value) and m.enabled, (kind, m)
+                if kind == 'depth':
+                    assert m.value >= 0.0, m
+                if kind == 'speed':
+                    assert 0.0 <= m.value <= 3.0, m
+                seen['setpoints'] += 1
+            elif kind == 'status':
+                assert math.isfinite(m.mission_time) and math.isfinite(m.time_in_leg), m
+                assert m.state_name == STATE_NAMES[m.state]
+                states.add(m.state_name)
+                seen['running'] += m.state_name == 'running'
+
+    run()
+    assert seen['setpoints'] > 700 and seen['running'] > 70, seen
+    assert 'aborted' in states, states
+
+
+@pytest.mark.xfail(strict=True, raises=ValueError, reason=(
+    'MissionNode.on_sample (mission_node.py) / MissionRunner._advance_clock (mission.py): '
+    'once the mission has ended (aborted, completed or failed) runner.update() still '
+    'advances its clock but state.mission_time stays at the end time; on_sample passes '
+    't = max(stamp - t0, state.mission_time), so a pressure sample stamped before the '
+    'latest one (0.25 s after 0.3 s) gives a time below the runner clock and '
+    'ValueError("time went backwards: 0.25 s after 0.3 s") escapes the pressure callback: '
+    'run_node ends the mission node (exit 2) and the abort setpoints stop'))
+def test_stale_pressure_sample_after_the_mission_ended_is_harmless(make_node):
+    from std_srvs.srv import Trigger
+    node, log = _mission_node(make_node)
+    cb = callbacks(node)
+
+    def sample(ns):
+        cb['sensors/dvl'](dvl_msg((0, ns), True, 1.5, 0.0, 0.0, 40.0))
+        cb['sensors/compass'](compass_msg((0, ns), 0.0))
+        cb['sensors/pressure'](pressure_msg((0, ns), 101325.0 + 10 * 1025.0 * 9.81))
+
+    for k in (0, 1, 2):
+        sample(k * 100_000_000)
+    assert node.runner.state.state == 'running'
+    assert node._on_abort_request(Trigger.Request(), Trigger.Response()).success
+    sample(300_000_000)
+    n = len(log)
+    sample(250_000_000)
+    assert [kind for kind, m in log[n:]] == ['speed', 'heading', 'depth', 'status']
+
+
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
+    "MissionNode.abort / AbortPlan.setpoints (mission_node.py, supervisor.py): the "
+    "'surface' ramp starts at the depth measured at the abort; when the abort is the "
+    'supervisor reacting to a bogus depth (one pressure sample reading 500 m, max_depth '
+    '100 m) the depth setpoint jumps from 10 m to 500 m and ramps up from there at '
+    '0.17 m/s: the abort commands a dive to beyond max_depth instead of a climb'))
+def test_abort_after_a_bogus_deep_pressure_sample_never_commands_a_dive(make_node):
+    node, log = _mission_node(make_node)
+    cb = callbacks(node)
+    g = 1025.0 * 9.81
+    for k in range(5):
+        stamp = divmod(k * 100_000_000, 1_000_000_000)
+        depth = 500.0 if k == 3 else 10.0
+        cb['sensors/dvl'](dvl_msg(stamp, True, 1.5, 0.0, 0.0, 40.0))
+        cb['sensors/compass'](compass_msg(stamp, 0.0))
+        cb['sensors/inclinometer'](inclinometer_msg(stamp, 0.0, 0.0))
+        cb['sensors/gyro'](gyro_msg(stamp, 0.0, 0.0, 0.0))
+        cb['sensors/pressure'](pressure_msg(stamp, 101325.0 + depth * g))
+    assert node.runner.state.state == 'aborted'
+    assert 'max_depth' in node.runner.state.message
+    depths = [m.value for kind, m in log if kind == 'depth']
+    assert max(depths) <= 100.0, depths
+
+
+# --------------------------------------------------------------- plant node
+PLANT_CHANNELS = ('rudder', 'stern_plane', 'bow_planes', 'propeller')
+COMMAND_VALUE = st.one_of(st.floats(-0.5, 0.5), st.floats(-250.0, 250.0),
+                          st.floats(allow_nan=True, allow_infinity=True),
+                          st.sampled_from([NAN, INF, -INF, 1.7976931348623157e308, -1e308]))
+
+
+def _plant_node(make_node, **params):
+    from utm_auv_sim.plant_node import PlantNode
+    node = make_node(PlantNode, environment_file='ideal', **params)
+    log = []
+    for name, pub in node.pubs.items():
+        pub.publish = recorder(log, name)
+    if node.clock_pub is not None:
+        node.clock_pub.publish = recorder(log, 'clock')
+    node.diag_pub.publish = recorder(log, 'diag')
+    return node, log
+
+
+def test_plant_rejects_non_finite_and_clips_huge_commands(make_node):
+    node, log = _plant_node(make_node, time_mode='sim', real_time_factor=10.0)
+    node._on_tick()                       # no subscribers needed: the clock starts
+    assert node.wall_start is not None
+    cbs = callbacks(node)
+    plant = node.plant
+    expected = {'rejected': dict.fromkeys(PLANT_CHANNELS, 0),
+                'clipped': dict.fromkeys(PLANT_CHANNELS, 0)}
+    command = st.tuples(st.sampled_from(PLANT_CHANNELS), STAMP_REGIMES['any_stamps'],
+                        COMMAND_VALUE)
+    events = st.lists(st.one_of(command, command, command, st.just(('tick', None, None))),
+                      min_size=1, max_size=30)
+    from utm_auv_msgs.msg import FinCommand, PropellerCommand
+
+    @settings(FUZZ, max_examples=200)
+    @given(events)
+    def run(evs):
+        for channel, spec, v in evs:
+            if channel == 'tick':
+                node._on_tick()           # integrates with the held commands
+                assert all(math.isfinite(x) for x in plant.state)
+                continue
+            msg = PropellerCommand(angular_velocity=v) if channel == 'propeller' \
+                else FinCommand(angle=v)
+            msg.header.stamp.sec, msg.header.stamp.nanosec = Feeder({}).stamp(spec)
+            before = plant.command[channel]
+            cbs[f'cmd/{channel}'](msg)
+            lim = plant.limit(channel)
+            after = plant.command[channel]
+            assert math.isfinite(after) and abs(after) <= lim
+            if not math.isfinite(v):
+                expected['rejected'][channel] += 1
+                assert after == before          # the last valid command is kept
+            elif abs(v) > lim:
+                expected['clipped'][channel] += 1
+                assert after == math.copysign(lim, v)
+            else:
+                assert after == v
+            assert plant.rejected_count == expected['rejected']
+            assert plant.clipped_count == expected['clipped']
+
+    run()
+    assert all(n > 0 for n in expected['rejected'].values()), expected
+    assert all(n > 0 for n in expected['clipped'].values()), expected
+    # Each rejection/clipping is reported (at most once a second per channel).
+    warned = {m.status[0].message.split()[0] for kind, m in log
+              if kind == 'diag' and m.status[0].name == 'plant: commands'}
+    assert warned == set(PLANT_CHANNELS), warned
+    assert node.max_lag > 1e9              # commands stamped decades ago were seen
+
+
+def test_plant_nan_command_is_rejected_and_huge_one_clipped_with_exact_counts(make_node):
+    node, log = _plant_node(make_node)
+    cb = callbacks(node)
+    lim = node.plant.limit('rudder')
+    cb['cmd/rudder'](fin_cmd_msg((0, 0), 0.1))
+    cb['cmd/rudder'](fin_cmd_msg((0, 0), NAN))
+    cb['cmd/rudder'](fin_cmd_msg((0, 0), -INF))
+    assert node.plant.command['rudder'] == 0.1
+    cb['cmd/rudder'](fin_cmd_msg((0, 0), 1e308))
+    assert node.plant.command['rudder'] == lim == pytest.approx(20 * DEG)
+    cb['cmd/propeller'](propeller_cmd_msg((0, 0), -1e308))
+    assert node.plant.command['propeller'] == -node.plant.limit('propeller')
+    assert node.plant.rejected_count == {'rudder': 2, 'stern_plane': 0, 'bow_planes': 0,
+                                         'propeller': 0}
+    assert node.plant.clipped_count == {'rudder': 1, 'stern_plane': 0, 'bow_planes': 0,
+                                        'propeller': 1}
+    reasons = [m.status[0].message for kind, m in log if kind == 'diag']
+    assert reasons[0].startswith('rudder command nan is not finite: rejected'), reasons
+    assert reasons[-1].startswith('propeller command -1e+308 outside'), reasons
+
+
+def _lockstep_plant(make_node):
+    node, log = _plant_node(make_node, time_mode='lockstep', lockstep_timeout=0.1)
+    deadline = time.monotonic() + 5.0
+    while node.wall_start is None and time.monotonic() < deadline:
+        node._on_tick()      # no command publishers: starts after lockstep_timeout
+        time.sleep(0.02)
+    assert node.wall_start is not None
+    b = node.barrier
+    assert b.waiting_for_ns == 0 and node.plant.time_ns == 0
+    return node, callbacks(node)
+
+
+def _send_instant(cb, t_ns, rudder=0.0):
+    stamp = divmod(t_ns, 1_000_000_000)
+    cb['cmd/propeller'](propeller_cmd_msg(stamp, 100.0))
+    cb['cmd/stern_plane'](fin_cmd_msg(stamp, 0.0))
+    cb['cmd/rudder'](fin_cmd_msg(stamp, rudder))
+
+
+def test_lockstep_command_stamped_before_the_awaited_instant_is_stale_and_not_applied(
+        make_node):
+    node, cb = _lockstep_plant(make_node)
+    b, plant = node.barrier, node.plant
+    _send_instant(cb, 0, rudder=0.1)            # the commands of t = 0: integrate to 0.1 s
+    assert plant.time_ns == 100_000_000 and b.waiting_for_ns == 100_000_000
+    assert plant.command['rudder'] == 0.1
+    for stamp in ((0, 0), (0, 99_999_999), (-2**31, 0), (0, 50_000_000)):
+        cb['cmd/rudder'](fin_cmd_msg(stamp, 0.3))
+    assert b.stale == {'propeller': 0, 'rudder': 4, 'stern_plane': 0}
+    assert plant.command['rudder'] == 0.1 and plant.time_ns == 100_000_000
+    # A NaN stamped with the awaited instant is taken and rejected by the plant; a
+    # command for a later instant waits for it.
+    cb['cmd/rudder'](fin_cmd_msg((0, 200_000_000), 0.2))
+    _send_instant(cb, 100_000_000, rudder=NAN)
+    assert plant.time_ns == 200_000_000
+    assert plant.command['rudder'] == 0.1 and plant.rejected_count['rudder'] == 1
+    cb['cmd/propeller'](propeller_cmd_msg((0, 200_000_000), 100.0))
+    cb['cmd/stern_plane'](fin_cmd_msg((0, 200_000_000), 0.0))
+    assert plant.time_ns == 300_000_000 and plant.command['rudder'] == 0.2
+    # The rudder command of 0.2 s arriving again now is stale: the plant is past it.
+    cb['cmd/rudder'](fin_cmd_msg((0, 200_000_000), -0.2))
+    assert b.stale == {'propeller': 0, 'rudder': 5, 'stern_plane': 0}
+    assert plant.command['rudder'] == 0.2 and plant.time_ns == 300_000_000
+
+
+# ------------------------------------------------------------- parameter sets
+def _param(name, value, kind=None):
+    from rclpy.parameter import Parameter
+    return Parameter(name, kind, value) if kind is not None else Parameter(name, value=value)
+
+
+REFUSED = [
+    # (loop, name, value, what the reason says)
+    ('heading', 'kp', 'fast', 'must be a number'),            # string for a float
+    ('heading', 'kd', True, 'must be a number'),              # bool for a number
+    ('heading', 'lockstep', 1, 'must be a bool'),             # int for a bool
+    ('speed', 'max_rpm', [1.0, 2.0], 'must be a number'),     # array for a float
+    ('speed', 'ki', NAN, 'must be finite'),
+    ('depth', 'kp', INF, 'must be finite'),
+    ('depth', 'input_timeout', -INF, 'must be finite'),
+    ('heading', 'kp', -1.0, 'out of range'),
+    ('heading', 'max_rudder', 2.0, 'out of range'),
+    ('speed', 'max_rpm', 3001, 'out of range'),
+    ('depth', 'water_density', 500.0, 'out of range'),
+    ('depth', 'sync_slop', 5.0, 'out of range'),
+    ('heading', 'safe_output', 0.5, 'beyond the output limit'),   # max_rudder 0.349
+    ('speed', 'safe_output', 200.0, 'beyond the output limit'),   # max_rpm 157.1 rad/s
+    ('depth', 'safe_output', -0.4, 'beyond the output limit'),    # max_stern_plane 0.349
+]
+
+
+@pytest.mark.parametrize('loop, name, value, why', REFUSED,
+                         ids=[f'{r[0]}-{r[1]}-{r[2]!r}' for r in REFUSED])
+def test_bad_parameter_set_is_refused_with_a_reason_and_changes_nothing(
+        make_node, loop, name, value, why):
+    node, log, cb = _loop_node(make_node, loop)
+    before = dict(node.controller.parameters), dict(node.node_values)
+    result = node._on_set_parameters([_param(name, value)])
+    assert result.successful is False
+    assert name in result.reason and why in result.reason, result.reason
+    assert (node.controller.parameters, node.node_values) == before
+
+
+def test_one_bad_parameter_refuses_the_whole_set(make_node):
+    node, log, cb = _loop_node(make_node, 'heading')
+    result = node._on_set_parameters([_param('kp', 1.0), _param('ki', NAN)])
+    assert not result.successful and 'ki' in result.reason
+    assert node.controller.parameters['kp'] == 1.5
+
+
+def test_unknown_parameter_is_refused_naming_it(make_node):
+    from rclpy.exceptions import ParameterNotDeclaredException
+    node, log, cb = _loop_node(make_node, 'heading')
+    # rclpy refuses undeclared names before the node's callback sees them (the
+    # parameter service turns this exception into successful=False with its text) ...
+    # (The exception text of this rclpy lists no names: "undeclared parameter(s): []".)
+    with pytest.raises(ParameterNotDeclaredException):
+        node.set_parameters([_param('kpp', 1.0)])
+    assert not node.has_parameter('kpp')
+    # ... so the callback lets names it does not own pass (rclpy's own use_sim_time).
+    assert node._on_set_parameters([_param('use_sim_time', False)]).successful
+
+
+@pytest.mark.parametrize('loop, name, value, check', [
+    ('heading', 'kp', 1.0, lambda n: n.controller.parameters['kp'] == 1.0),
+    ('speed', 'max_rpm', 1000.0, lambda n: n.output_limit() == pytest.approx(
+        1000 * RPM_TO_RAD_S)),
+    ('depth', 'safe_output', -0.1, lambda n: n.guard.safe_output == -0.1),
+    ('heading', 'input_timeout', 0.5, lambda n: n.guard.watchdog.timeouts == {
+        'compass': 0.5, 'gyro': 0.5}),
+])
+def test_valid_parameter_set_is_accepted_and_takes_effect(make_node, loop, name, value,
+                                                          check):
+    node, log, cb = _loop_node(make_node, loop)
+    assert not check(node)
+    result = node.set_parameters([_param(name, value)])[0]   # through rclpy's checks too
+    assert result.successful, result.reason
+    assert check(node)
+    assert node.get_parameter(name).value == value
+
+
+def test_heading_gain_set_changes_the_next_command(make_node):
+    node, log, cb = _loop_node(make_node, 'heading')
+    cb['setpoint/heading'](setpoint_msg((0, 0), 10 * DEG, True))
+    for stamp, kp in (((1, 0), None), ((1, 100_000_000), 1.0)):
+        if kp is not None:
+            assert node._on_set_parameters([_param('kp', kp)]).successful
+        cb['sensors/gyro'](gyro_msg(stamp, 0.0, 0.0, 0.0))
+        cb['sensors/compass'](compass_msg(stamp, 0.0))
+    assert _commands(log) == pytest.approx([-15 * DEG, -10 * DEG], abs=1e-3 * DEG)
+
+
+# --------------------------------------------------------------- vehicle file
+def _vehicle_doc():
+    from utm_auv_sim.vehicle_model import DEFAULT_VEHICLE_FILE
+    return yaml.safe_load(DEFAULT_VEHICLE_FILE.read_text())
+
+
+def _write(tmp_path, name, text):
+    path = tmp_path / name
+    if isinstance(text, bytes):
+        path.write_bytes(text)
+    else:
+        path.write_text(text if isinstance(text, str) else yaml.safe_dump(text))
+    return path
+
+
+def _mutated(change):
+    doc = _vehicle_doc()
+    change(doc)
+    return doc
+
+
+BAD_VEHICLES = [
+    # (case, file content, what the message says)
+    ('not_yaml', 'constants: [1, 2\nhydrodynamics: {', 'not valid YAML'),
+    ('a_list', '- 1\n- 2\n', 'top level must be a mapping'),
+    ('empty', '', 'top level must be a mapping'),
+    ('missing_section', _mutated(lambda d: d.pop('propulsion')), "section 'propulsion'"),
+    ('nan_coefficient', _mutated(lambda d: d['hydrodynamics'].update(Xpp=NAN)),
+     'hydrodynamics.Xpp must be finite'),
+    ('inf_coefficient', _mutated(lambda d: d['cross_flow_drag'].update(Cdy=-INF)),
+     'cross_flow_drag.Cdy must be finite'),
+    ('negative_mass', _mutated(lambda d: d['constants'].update(mass=-5443.0)),
+     'constants.mass must be > 0'),
+    ('string_coefficient', _mutated(lambda d: d['hydrodynamics'].update(Yv='big')),
+     'hydrodynamics.Yv must be a number'),
+    ('missing_coefficient', _mutated(lambda d: d['constants'].pop('Iy')),
+     'constants.Iy is missing'),
+    ('unknown_coefficient', _mutated(lambda d: d['hydrodynamics'].update(Xfoo=1.0)),
+     'unknown coefficients'),
+    ('bad_vector', _mutated(lambda d: d['constants'].update(r_g=[0.0, NAN])),
+     'constants.r_g must be a list of 3 finite numbers'),
+]
+
+
+@pytest.mark.parametrize('case, content, why', BAD_VEHICLES, ids=[c[0] for c in BAD_VEHICLES])
+def test_bad_vehicle_file_raises_vehicle_file_error_naming_file_and_problem(
+        tmp_path, case, content, why):
+    from utm_auv_sim.vehicle_model import VehicleFileError, load_vehicle
+    path = _write(tmp_path, f'{case}.yaml', content)
+    with pytest.raises(VehicleFileError) as exc:
+        load_vehicle(path)
+    assert str(path) in str(exc.value) and why in str(exc.value), str(exc.value)
+    assert isinstance(exc.value, ValueError)
+
+
+def test_missing_vehicle_file_or_a_directory_raises_vehicle_file_error(tmp_path):
+    from utm_auv_sim.vehicle_model import VehicleFileError, load_vehicle
+    for path, why in ((tmp_path / 'nope.yaml', 'No such file'),
+                      (tmp_path, 'Is a directory')):
+        with pytest.raises(VehicleFileError) as exc:
+            load_vehicle(path)
+        assert str(path) in str(exc.value) and 'cannot read' in str(exc.value)
+        assert why in str(exc.value), str(exc.value)
+
+
+def test_the_unmodified_vehicle_document_loads(tmp_path):
+    """The mutations above start from a valid document (so each case fails for its own
+    reason)."""
+    from utm_auv_sim.vehicle_model import load_vehicle
+    params = load_vehicle(_write(tmp_path, 'ok.yaml', _vehicle_doc()))
+    assert params.mass == pytest.approx(53400.0 / 9.81)
+
+
+@pytest.mark.xfail(strict=True, raises=UnicodeDecodeError, reason=(
+    'load_vehicle (vehicle_model.py): a vehicle file that is not UTF-8 text (here the '
+    'bytes ff fe 00 ...) raises UnicodeDecodeError from path.read_text(), which is not '
+    'caught: the message ("\'utf-8\' codec can\'t decode byte 0xff ...") does not name '
+    'the file and it is not a VehicleFileError'))
+def test_binary_vehicle_file_raises_vehicle_file_error_naming_the_file(tmp_path):
+    from utm_auv_sim.vehicle_model import VehicleFileError, load_vehicle
+    path = _write(tmp_path, 'binary.yaml', b'\xff\xfe\x00\x01\x80garbage')
+    with pytest.raises(VehicleFileError, match='binary.yaml'):
+        load_vehicle(path)
+
+
+@pytest.mark.xfail(strict=True, raises=TypeError, reason=(
+    "load_vehicle (vehicle_model.py): a 'variant' section that is not a mapping (a list, "
+    "[1, 2]) goes to dict(doc.get('variant')), which raises TypeError ('cannot convert "
+    "dictionary update sequence element #0 to a sequence'): not a VehicleFileError/"
+    'ValueError, so plant_node.main does not catch it and the plant dies with a traceback '
+    'instead of exit code 2; the message does not name the file'))
+def test_vehicle_variant_that_is_not_a_mapping_raises_vehicle_file_error(tmp_path):
+    from utm_auv_sim.vehicle_model import VehicleFileError, load_vehicle
+    path = _write(tmp_path, 'variant.yaml', _mutated(lambda d: d.update(variant=[1, 2])))
+    with pytest.raises(VehicleFileError, match='variant'):
+        load_vehicle(path)
+
+
+def test_plant_with_a_missing_vehicle_file_exits_2_naming_it(procs):
+    procs.start('plant', 'plant.py', '--ros-args', '-p', 'vehicle_file:=/nonexistent.yaml')
+    assert procs.wait('plant', 30) == 2
+    log = procs.log('plant')
+    assert 'plant: error: /nonexistent.yaml: cannot read vehicle file' in log, log
+    assert 'Traceback' not in log, log

@@ -110,7 +110,7 @@ STAMP_REGIMES = {
 
 # Wild values: NaN, +-Inf, and any finite float up to +-1e300 (huge, yet not so large
 # that a gain of up to 1e4 times a sum of two of them overflows to Inf). Larger finite
-# values do overflow the loops' arithmetic: see the xfail tests below.
+# values do overflow the loops' arithmetic: see the fixed-input tests below.
 HUGE = 1e300
 WILD = st.one_of(
     st.floats(-HUGE, HUGE),
@@ -305,7 +305,8 @@ def _controller_fuzz(make_node, loop, regime, lockstep, max_examples=150):
     # in the future allowed, the loop stops updating after the first one: see
     # test_a_far_future_stamp_does_not_stop_the_loop_for_good.)
     assert seen['cmds'] > 50, seen
-    assert seen['active_states'] > (20 if regime == 'past_stamps' else 0), seen
+    # (Setpoints outside the loop's range are rejected, so fewer updates than samples.)
+    assert seen['active_states'] > (10 if regime == 'past_stamps' else 0), seen
 
 
 CASES = [('past_stamps', False), ('past_stamps', True), ('any_stamps', False)]
@@ -358,43 +359,33 @@ def test_a_stale_stamp_does_not_change_the_loop_and_it_goes_on(make_node):
     assert _commands(log) == pytest.approx([-0.15] * 5)
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    'ControllerNode.run_update/due (controller_node.py): a sample stamped far in the '
-    'future (sec = 2**31 - 1) sets last_update_ns; every later sample with a normal stamp '
-    'is then "not due" (t - last_update_ns < control_period), so the loop never updates '
-    'again and republishes its last output forever; the input watchdog does not notice '
-    '(valid samples keep arriving)'))
 def test_a_far_future_stamp_does_not_stop_the_loop_for_good(make_node):
+    # A sample stamped more than MAX_FUTURE_S ahead of the node clock is rejected (it
+    # would otherwise hold the decimation until 2038); the loop goes on.
     node, log, cb = _loop_node(make_node, 'heading')
     cb['setpoint/heading'](setpoint_msg((0, 0), 0.1, True))
     stamps = [(1, 0), (2**31 - 1, 0)] + [(1, k * 100_000_000) for k in range(1, 10)]
     for stamp in stamps:
         cb['sensors/gyro'](gyro_msg(stamp, 0.0, 0.0, 0.0))
         cb['sensors/compass'](compass_msg(stamp, 0.0))
-    assert node.updates == 2 + 9, node.updates
+    assert node.updates == 1 + 9, node.updates
+    assert node.skipped == 1 and 'ahead of the clock' in node.health.last_rejection
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    'SpeedController.update (speed_controller.py), via SpeedNode: a finite but huge '
-    'speed setpoint (1e307 m/s, accepted by ControllerNode._on_setpoint, which only checks '
-    'isfinite) with a DVL speed of 1e308 m/s: the feed-forward 1e307/0.012 overflows to '
-    '+inf, kp*error to -inf, their sum is NaN and clamp() lets NaN through: '
-    'PropellerCommand angular_velocity = nan is published'))
-def test_speed_node_huge_setpoint_gives_a_finite_propeller_command(make_node):
+def test_speed_node_huge_setpoint_is_rejected_and_huge_speed_gives_a_finite_command(
+        make_node):
     node, log, cb = _loop_node(make_node, 'speed')
-    cb['setpoint/speed'](setpoint_msg((0, 0), 1e307, True))
+    cb['setpoint/speed'](setpoint_msg((0, 0), 1e307, True))     # outside [-3, 3] m/s
+    assert 'setpoint 1e+307 is not finite or outside [-3, 3]' in node.health.last_rejection
     cb['sensors/dvl'](dvl_msg((1, 0), True, 1e308, 0.0, 0.0, 20.0))
+    assert _commands(log) == []                                  # no setpoint in force
+    cb['setpoint/speed'](setpoint_msg((0, 0), 3.0, True))
+    cb['sensors/dvl'](dvl_msg((2, 0), True, 1e308, 0.0, 0.0, 20.0))
     cmds = _commands(log)
     assert len(cmds) == 1
     assert math.isfinite(cmds[0]) and abs(cmds[0]) <= 1500 * RPM_TO_RAD_S, cmds
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    'integrate_with_clamping (parameters.py), via SpeedNode: a DVL speed of -1e308 then '
-    '+1e308 m/s (bottom lock): kp*error overflows to +-inf, the anti-windup test '
-    'abs(out_candidate) <= abs(out_now) is inf <= inf, so the integral takes the step and '
-    'becomes inf, the next sample makes the output inf - inf = NaN: ControllerState.integral '
-    '= inf and a NaN propeller command are published'))
 def test_speed_node_huge_dvl_speeds_keep_integral_and_command_finite(make_node):
     node, log, cb = _loop_node(make_node, 'speed')
     cb['setpoint/speed'](setpoint_msg((0, 0), 1.0, True))
@@ -406,28 +397,23 @@ def test_speed_node_huge_dvl_speeds_keep_integral_and_command_finite(make_node):
     assert all(math.isfinite(v) and abs(v) <= 1500 * RPM_TO_RAD_S for v in _commands(log))
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    'DepthController.update (depth_controller.py), via DepthNode: an inclinometer pitch of '
-    '1e308 rad with a gyro pitch rate of -1e308 rad/s (angular_velocity.y = 1e308): '
-    'k_theta*(pitch - pitch_command) = +inf, k_q*q = -inf, the sum is NaN and clamp() '
-    'lets NaN through: FinCommand angle = nan is published on cmd/stern_plane'))
 def test_depth_node_huge_pitch_and_rate_give_a_finite_stern_plane_command(make_node):
     node, log, cb = _loop_node(make_node, 'depth')
     cb['setpoint/depth'](setpoint_msg((0, 0), 10.0, True))
     p10 = 101325.0 + 10.0 * 1025.0 * 9.81
-    cb['sensors/inclinometer'](inclinometer_msg((1, 0), 1e308, 0.0))
-    cb['sensors/gyro'](gyro_msg((1, 0), 0.0, 1e308, 0.0))
+    cb['sensors/inclinometer'](inclinometer_msg((1, 0), 0.01, 0.0))
+    cb['sensors/gyro'](gyro_msg((1, 0), 0.0, 0.0, 0.0))
     cb['sensors/pressure'](pressure_msg((1, 0), p10))
+    # Overflowing inputs (inf - inf in the inner loop): rejected, the last command kept.
+    cb['sensors/inclinometer'](inclinometer_msg((1, 100_000_000), 1e308, 0.0))
+    cb['sensors/gyro'](gyro_msg((1, 100_000_000), 0.0, 1e308, 0.0))
+    cb['sensors/pressure'](pressure_msg((1, 100_000_000), p10))
     cmds = _commands(log)
-    assert len(cmds) == 1
+    assert len(cmds) == 2 and cmds[1] == cmds[0]
     assert math.isfinite(cmds[0]) and abs(cmds[0]) <= 20 * DEG, cmds
+    assert 'not a number' in node.health.last_rejection
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    'DepthNode.compute (depth_node.py): a FluidPressure below 0 Pa (physically '
-    'impossible; DepthNode.input_value already treats it as unusable for the watchdog) is '
-    'still converted to a depth (-1e5 Pa -> -20.0 m) and flown on: the controller '
-    'updates with measurement -20 m instead of rejecting the sample'))
 def test_depth_node_rejects_a_negative_absolute_pressure(make_node):
     node, log, cb = _loop_node(make_node, 'depth')
     cb['setpoint/depth'](setpoint_msg((0, 0), 10.0, True))
@@ -439,12 +425,6 @@ def test_depth_node_rejects_a_negative_absolute_pressure(make_node):
     assert measured == pytest.approx([10.0]), measured
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    'ControllerNode._on_set_parameters (controller_node.py): lowering the output limit '
-    '(max_stern_plane / max_rpm) below |safe_output| is accepted (only a new safe_output is '
-    'checked against the limit), and the watchdog then publishes the unclipped safe '
-    'output beyond the new limit: stern plane -0.0873 rad with max_stern_plane 0.05, '
-    'propeller 104.7 rad/s with max_rpm 500 (52.4 rad/s)'))
 @pytest.mark.parametrize('loop, name, value', [('depth', 'max_stern_plane', 0.05),
                                                ('speed', 'max_rpm', 500.0)])
 def test_lowering_the_output_limit_below_the_safe_output_is_refused_or_clips_it(
@@ -478,8 +458,9 @@ def test_non_finite_setpoint_is_rejected_with_a_log_line(make_node, capfd):
         cb['sensors/compass'](compass_msg(stamp, 0.0))
     assert node.updates == 0 and _commands(log) == []   # no setpoint in force
     err = capfd.readouterr().err
-    assert 'heading setpoint nan is not finite: rejected' in err, err
-    assert 'heading setpoint -inf is not finite: rejected' in err, err
+    assert 'heading setpoint nan is not finite or outside [-12.5664, 12.5664]: rejected' \
+        in err, err
+    assert 'heading setpoint -inf is not finite or outside' in err, err
 
 
 # --------------------------------------------------------------- mission node
@@ -512,7 +493,7 @@ def test_mission_setpoints_stay_finite_and_in_range(ros_context):
     from std_srvs.srv import Trigger
     from utm_auv_control.mission import STATE_NAMES
     from utm_auv_control.mission_node import MissionNode
-    seen = {'setpoints': 0, 'running': 0, 'known_bug': 0}
+    seen = {'setpoints': 0, 'running': 0}
     states = set()
 
     @settings(FUZZ, max_examples=80)
@@ -528,18 +509,7 @@ def test_mission_setpoints_stay_finite_and_in_range(ros_context):
             node.status_pub.publish = recorder(log, 'status')
             node.diag_pub.publish = recorder(log, 'diag')
             feeder = Feeder(callbacks(node))
-            on_pressure = feeder.callbacks['sensors/pressure']
 
-            def pressure(msg):
-                # Known bug (test_stale_pressure_sample_after_the_mission_ended_is_harmless)
-                # tolerated only exactly as described there; remove with its fix.
-                try:
-                    on_pressure(msg)
-                except ValueError as exc:
-                    if 'time went backwards' not in str(exc) or not node.runner.state.finished:
-                        raise
-                    seen['known_bug'] += 1
-            feeder.callbacks['sensors/pressure'] = pressure
             feeder.feed(NORMAL_MISSION_TRAFFIC, node)     # the mission is running ...
             feeder.feed(events, node)                     # ... when the fuzz starts
             if abort:
@@ -566,14 +536,6 @@ def test_mission_setpoints_stay_finite_and_in_range(ros_context):
     assert 'aborted' in states, states
 
 
-@pytest.mark.xfail(strict=True, raises=ValueError, reason=(
-    'MissionNode.on_sample (mission_node.py) / MissionRunner._advance_clock (mission.py): '
-    'once the mission has ended (aborted, completed or failed) runner.update() still '
-    'advances its clock but state.mission_time stays at the end time; on_sample passes '
-    't = max(stamp - t0, state.mission_time), so a pressure sample stamped before the '
-    'latest one (0.25 s after 0.3 s) gives a time below the runner clock and '
-    'ValueError("time went backwards: 0.25 s after 0.3 s") escapes the pressure callback: '
-    'run_node ends the mission node (exit 2) and the abort setpoints stop'))
 def test_stale_pressure_sample_after_the_mission_ended_is_harmless(make_node):
     from std_srvs.srv import Trigger
     node, log = _mission_node(make_node)
@@ -594,12 +556,6 @@ def test_stale_pressure_sample_after_the_mission_ended_is_harmless(make_node):
     assert [kind for kind, m in log[n:]] == ['speed', 'heading', 'depth', 'status']
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "MissionNode.abort / AbortPlan.setpoints (mission_node.py, supervisor.py): the "
-    "'surface' ramp starts at the depth measured at the abort; when the abort is the "
-    'supervisor reacting to a bogus depth (one pressure sample reading 500 m, max_depth '
-    '100 m) the depth setpoint jumps from 10 m to 500 m and ramps up from there at '
-    '0.17 m/s: the abort commands a dive to beyond max_depth instead of a climb'))
 def test_abort_after_a_bogus_deep_pressure_sample_never_commands_a_dive(make_node):
     node, log = _mission_node(make_node)
     cb = callbacks(node)
@@ -914,11 +870,6 @@ def test_the_unmodified_vehicle_document_loads(tmp_path):
     assert params.mass == pytest.approx(53400.0 / 9.81)
 
 
-@pytest.mark.xfail(strict=True, raises=UnicodeDecodeError, reason=(
-    'load_vehicle (vehicle_model.py): a vehicle file that is not UTF-8 text (here the '
-    'bytes ff fe 00 ...) raises UnicodeDecodeError from path.read_text(), which is not '
-    'caught: the message ("\'utf-8\' codec can\'t decode byte 0xff ...") does not name '
-    'the file and it is not a VehicleFileError'))
 def test_binary_vehicle_file_raises_vehicle_file_error_naming_the_file(tmp_path):
     from utm_auv_sim.vehicle_model import VehicleFileError, load_vehicle
     path = _write(tmp_path, 'binary.yaml', b'\xff\xfe\x00\x01\x80garbage')
@@ -926,12 +877,6 @@ def test_binary_vehicle_file_raises_vehicle_file_error_naming_the_file(tmp_path)
         load_vehicle(path)
 
 
-@pytest.mark.xfail(strict=True, raises=TypeError, reason=(
-    "load_vehicle (vehicle_model.py): a 'variant' section that is not a mapping (a list, "
-    "[1, 2]) goes to dict(doc.get('variant')), which raises TypeError ('cannot convert "
-    "dictionary update sequence element #0 to a sequence'): not a VehicleFileError/"
-    'ValueError, so plant_node.main does not catch it and the plant dies with a traceback '
-    'instead of exit code 2; the message does not name the file'))
 def test_vehicle_variant_that_is_not_a_mapping_raises_vehicle_file_error(tmp_path):
     from utm_auv_sim.vehicle_model import VehicleFileError, load_vehicle
     path = _write(tmp_path, 'variant.yaml', _mutated(lambda d: d.update(variant=[1, 2])))

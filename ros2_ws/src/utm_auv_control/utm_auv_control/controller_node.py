@@ -165,9 +165,15 @@ class ControllerNode(Node):
             ControllerState, self.prefix + f'control/{self.loop_name}/state', STATE_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', DIAGNOSTICS_QOS)
 
-    def output_limit(self) -> float:
-        """The largest |command| the loop sends (its saturation), in the output unit."""
+    def output_limit(self, params=None) -> float:
+        """The largest |command| the loop sends (its saturation), in the output unit, for
+        the controller parameters ``params`` (default: those in force)."""
         raise NotImplementedError
+
+    SETPOINT_RANGE = (-math.inf, math.inf)
+    """Setpoints outside this range (the loop's unit) are rejected; see the subclasses."""
+    MAX_FUTURE_S = 1.0
+    """A sample stamped more than this ahead of the node clock is rejected."""
 
     def input_subscription(self, msg_type, name: str, topic: str, primary: bool = False):
         """Subscribe one input: valid samples feed the watchdog, every sample goes to the
@@ -205,10 +211,16 @@ class ControllerNode(Node):
                 reason = validate(specs, p.name, p.value)
                 if reason:
                     return SetParametersResult(successful=False, reason=reason)
-                if p.name == 'safe_output' and abs(p.value) > self.output_limit():
-                    return SetParametersResult(successful=False, reason=(
-                        f'safe_output {p.value!r} is beyond the output limit '
-                        f'+-{self.output_limit():g}'))
+        # The safe output must stay within the output limit, whichever of them changes.
+        prospective = dict(self.controller.parameters)
+        prospective.update({p.name: p.value for p in params if p.name in self.specs})
+        safe = next((p.value for p in params if p.name == 'safe_output'),
+                    self.node_values['safe_output'])
+        limit = self.output_limit(prospective)
+        if abs(safe) > limit:
+            return SetParametersResult(successful=False, reason=(
+                f'{", ".join(p.name for p in params)}: safe_output {safe!r} would be '
+                f'beyond the output limit +-{limit:g} (lower safe_output first)'))
         for p in params:
             if p.name in self.specs:
                 self.controller.set_parameter(p.name, p.value)
@@ -229,9 +241,12 @@ class ControllerNode(Node):
 
     # -------------------------------------------------------------- inputs
     def _on_setpoint(self, msg: Setpoint):
-        if not math.isfinite(msg.value):
-            self.get_logger().warning(f'{self.loop_name} setpoint {msg.value!r} is not '
-                                      'finite: rejected')
+        low, high = self.SETPOINT_RANGE
+        if not math.isfinite(msg.value) or not low <= msg.value <= high:
+            reason = (f'{self.loop_name} setpoint {msg.value!r} is not finite or outside '
+                      f'[{low:g}, {high:g}]: rejected')
+            self.health.reject(reason)
+            self.get_logger().warning(reason)
             return
         self.setpoints.add(stamp_ns(msg), msg.value, msg.enabled)
         if self.lockstep:
@@ -243,7 +258,16 @@ class ControllerNode(Node):
         stale input the command is the safe output."""
         for sample in samples:
             started = time.perf_counter()
-            if self.guarded(self.get_clock().now().nanoseconds):
+            now = self.get_clock().now().nanoseconds
+            if now > 0 and sample.stamp_ns > now + int(self.MAX_FUTURE_S * 1e9):
+                reason = (f'sample stamped {sample.stamp_ns * 1e-9:.3f} s, more than '
+                          f'{self.MAX_FUTURE_S:g} s ahead of the clock ({now * 1e-9:.3f} s)')
+                self.skipped += 1
+                self.health.reject(reason)
+                self.get_logger().warning(f'{self.loop_name}: input rejected: {reason}',
+                                          throttle_duration_sec=1.0)
+                continue
+            if self.guarded(now):
                 value = self.guard.safe_output
             else:
                 value = self.compute(sample)

@@ -42,8 +42,10 @@ class DepthNode(ControllerNode):
         self.input_subscription(Inclinometer, 'inclinometer', 'sensors/inclinometer')
         self.input_subscription(Imu, 'gyro', 'sensors/gyro')
 
-    def output_limit(self):
-        return self.controller.parameters['max_stern_plane']
+    SETPOINT_RANGE = (0.0, 1000.0)     # m, positive down
+
+    def output_limit(self, params=None):
+        return (params or self.controller.parameters)['max_stern_plane']
 
     def input_value(self, name, m):
         if name == 'pressure':
@@ -63,6 +65,11 @@ class DepthNode(ControllerNode):
         if incl is None or gyro is None:
             return self.skip(s, 'no inclinometer/gyro sample within sync_slop of the '
                                 'pressure sample')
+        if self.input_value('pressure', s.primary) is None:
+            self.health.reject(f'pressure {s.primary.fluid_pressure!r} Pa is not a valid '
+                               'absolute pressure')
+            return self.skip(s, f'pressure {s.primary.fluid_pressure!r} Pa rejected (not a '
+                                'valid absolute pressure)')
         z = self.depth(s.primary.fluid_pressure)
         q = -gyro.angular_velocity.y
         return self.run_update(s, lambda sp: self.controller.update(

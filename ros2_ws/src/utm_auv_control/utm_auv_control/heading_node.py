@@ -33,8 +33,10 @@ class HeadingNode(ControllerNode):
         self.input_subscription(CompassHeading, 'compass', 'sensors/compass', primary=True)
         self.input_subscription(Imu, 'gyro', 'sensors/gyro')
 
-    def output_limit(self):
-        return self.controller.parameters['max_rudder']
+    SETPOINT_RANGE = (-4 * math.pi, 4 * math.pi)    # rad
+
+    def output_limit(self, params=None):
+        return (params or self.controller.parameters)['max_rudder']
 
     def input_value(self, name, m):
         if name == 'compass':

@@ -49,6 +49,8 @@ PARAMETERS = {
     'mission_file': ('', 'mission YAML; empty = the design study mission (missions/paper.yaml)'),
     'start_time': (0.0, 'mission start, s on the node clock (sim time from 0 in sim mode); '
                         'the mission starts at the first pressure sample at or after it'),
+    'autostart': (True, 'start at start_time; false: wait for the mission/start service '
+                        '(std_srvs/Trigger), e.g. from the station'),
     'water_density': (1025.0, 'kg/m^3, for depth from pressure'),
     'atmospheric_pressure': (101325.0, 'Pa, for depth from pressure'),
     'gravity': (9.81, 'm/s^2, for depth from pressure'),
@@ -136,6 +138,8 @@ class MissionNode(Node):
                                  self._on_propeller_command, SENSOR_QOS)
         self.propeller_command = None
         self.create_service(Trigger, prefix + 'mission/abort', self._on_abort_request)
+        self.create_service(Trigger, prefix + 'mission/start', self._on_start_request)
+        self.start_requested = bool(g('autostart').value)
         self.t0_ns = None
         self.published_leg = None
         self.abort_t = None             # mission time of the abort, s
@@ -189,11 +193,16 @@ class MissionNode(Node):
     def abort(self, t_ns: int, reason: str) -> bool:
         if self.t0_ns is None or self.runner.state.finished:
             return False
-        t = max((t_ns - self.t0_ns) * 1e-9, self.runner.state.mission_time)
+        t = self.mission_clock = max((t_ns - self.t0_ns) * 1e-9, self.mission_clock)
         before = self.runner.state
         state = self.runner.abort(t, reason)
         self.abort_t = t
-        self.abort_depth = self.reading(t_ns).depth
+        # The ramp starts at the measured depth, but never deeper than the plan (a
+        # bogus deep reading that caused the abort must not command a dive).
+        measured = self.reading(t_ns).depth
+        planned = before.setpoints.depth
+        self.abort_depth = planned if measured is None or not math.isfinite(measured) \
+            else max(0.0, min(measured, planned))
         self.abort_heading = before.setpoints.heading
         self.get_logger().error(f'mission aborted at {t:.2f} s in leg {before.leg_index} '
                                 f"'{before.leg_name}': {reason}; action "
@@ -210,6 +219,19 @@ class MissionNode(Node):
         state = self.runner.state
         response.message = (f'aborted at {state.mission_time:.2f} s' if response.success else
                              f'not aborted: mission is {state.state}')
+        return response
+
+    def _on_start_request(self, request, response):
+        if self.t0_ns is not None or self.start_requested:
+            response.success = False
+            response.message = f'not started: mission is {self.runner.state.state}' + (
+                ' (starts at start_time)' if self.t0_ns is None else '')
+            return response
+        self.start_requested = True
+        self.start_ns = 0
+        self.get_logger().info('mission start requested (mission/start service)')
+        response.success = True
+        response.message = 'starting at the next pressure sample'
         return response
 
     def on_loop(self):
@@ -266,17 +288,19 @@ class MissionNode(Node):
         t_ns = sample.stamp_ns
         self.last_t_ns = t_ns if self.last_t_ns is None else max(self.last_t_ns, t_ns)
         if self.t0_ns is None:
-            if t_ns < self.start_ns:
+            if t_ns < self.start_ns or not self.start_requested:
                 return
             if t_ns > self.start_ns + 1_000_000:
                 self.get_logger().warning(f'first pressure sample at {t_ns * 1e-9:.3f} s, after '
                                           f'the start time {self.start_ns * 1e-9:.3f} s: '
                                           'the mission starts late')
             self.t0_ns = t_ns
+            self.mission_clock = 0.0
             self.supervisor.begin(self.get_clock().now().nanoseconds * 1e-9)
             state = self.runner.start(0.0)
         else:
-            t = max((t_ns - self.t0_ns) / 1e9, self.runner.state.mission_time)
+            # Mission time never goes back (a late or stale sample counts as now).
+            t = self.mission_clock = max((t_ns - self.t0_ns) / 1e9, self.mission_clock)
             state = self.runner.update(t, self.measurement(sample))
             self.supervise(t_ns)
             state = self.runner.state

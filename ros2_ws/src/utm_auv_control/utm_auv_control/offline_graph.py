@@ -302,7 +302,9 @@ class OfflineGraph:
             before = self.runner.state
             self.runner.abort(max(t_ns * 1e-9, before.mission_time), f'supervisor: {v.reason}')
             self.abort_t = t_ns * 1e-9
-            self.abort_depth = self._reading(t_ns).depth
+            measured = self._reading(t_ns).depth
+            self.abort_depth = before.setpoints.depth if measured is None else \
+                max(0.0, min(measured, before.setpoints.depth))
             self.abort_heading = before.setpoints.heading
             self.events.append((t_ns * 1e-9, 'supervisor', f'abort: {v.reason}'))
         self._publish_setpoints(t_ns)

@@ -102,7 +102,11 @@ class ControlOutput:
 
 
 def clamp(value: float, limit: float) -> float:
-    """``value`` clipped to [-limit, limit]."""
+    """``value`` clipped to [-limit, limit]. A NaN (e.g. inf - inf from inputs so huge
+    that the arithmetic overflows) raises ValueError: the caller keeps its last output."""
+    if value != value:
+        raise ValueError('the output is not a number (the inputs overflow the loop '
+                         'arithmetic)')
     return min(max(value, -limit), limit)
 
 
@@ -121,6 +125,8 @@ def integrate_with_clamping(integral: float, error: float, dt: float, ki: float,
     if ki == 0.0:
         return integral
     candidate = integral + error * dt
+    if not (math.isfinite(candidate) and math.isfinite(unintegrated)):
+        return integral         # overflowing inputs: never wind the integrator to inf
     out_now = unintegrated + ki * integral
     out_candidate = unintegrated + ki * candidate
     if abs(out_candidate) <= limit or abs(out_candidate) <= abs(out_now):

@@ -32,8 +32,10 @@ class SpeedNode(ControllerNode):
                                              COMMAND_QOS)
         self.input_subscription(DvlVelocity, 'dvl', 'sensors/dvl', primary=True)
 
-    def output_limit(self):
-        return self.controller.parameters['max_rpm'] * RPM_TO_RAD_S
+    SETPOINT_RANGE = (-3.0, 3.0)       # m/s: the vehicle's speed range
+
+    def output_limit(self, params=None):
+        return (params or self.controller.parameters)['max_rpm'] * RPM_TO_RAD_S
 
     def input_value(self, name, m):
         v = m.velocity

@@ -140,9 +140,12 @@ def load_vehicle(path: str | Path = DEFAULT_VEHICLE_FILE, **variant_overrides) -
     ``actuator_time_constant``."""
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding='utf-8')
     except OSError as exc:
         raise VehicleFileError(f'{path}: cannot read vehicle file ({exc.strerror})') from exc
+    except UnicodeDecodeError as exc:
+        raise VehicleFileError(f'{path}: not UTF-8 text ({exc.reason} at byte '
+                               f'{exc.start})') from exc
     try:
         doc = yaml.safe_load(text)
     except yaml.YAMLError as exc:
@@ -154,7 +157,11 @@ def load_vehicle(path: str | Path = DEFAULT_VEHICLE_FILE, **variant_overrides) -
     cf = _section(doc, 'cross_flow_drag', path)
     pr = _section(doc, 'propulsion', path)
     ac = _section(doc, 'actuators', path)
-    var = dict(doc.get('variant') or {})
+    var = doc.get('variant') or {}
+    if not isinstance(var, dict):
+        raise VehicleFileError(f'{path}: variant must be a mapping (mss_head_signs, '
+                               f'crossflow_heave_sign), got {type(var).__name__}')
+    var = dict(var)
 
     unknown = sorted(set(h) - set(_HYDRO_NAMES))
     if unknown:
@@ -176,8 +183,8 @@ def load_vehicle(path: str | Path = DEFAULT_VEHICLE_FILE, **variant_overrides) -
         if key not in ('mss_head_signs', 'crossflow_heave_sign'):
             raise TypeError(f'unknown model variant option {key!r}')
         var[key] = value
-    heave_sign = float(var.get('crossflow_heave_sign', -1.0))
-    if heave_sign not in (-1.0, 1.0):
+    heave_sign = var.get('crossflow_heave_sign', -1.0)
+    if isinstance(heave_sign, bool) or heave_sign not in (-1, 1, -1.0, 1.0):
         raise VehicleFileError(f'{path}: variant.crossflow_heave_sign must be -1 or +1')
 
     return VehicleParams(
@@ -212,7 +219,7 @@ def load_vehicle(path: str | Path = DEFAULT_VEHICLE_FILE, **variant_overrides) -
         propeller_limit=_number(ac, 'propeller_limit_rpm', 'actuators', path,
                                 positive=True) * RPM_TO_RAD_S,
         mss_head_signs=bool(var.get('mss_head_signs', False)),
-        crossflow_heave_sign=heave_sign,
+        crossflow_heave_sign=float(heave_sign),
     )
 
 

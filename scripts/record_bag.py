@@ -182,8 +182,12 @@ def main(argv=None):
                 break
         # Stopped: take what has already arrived before closing (a recorder that fell
         # behind a fast lockstep run still has messages queued).
+        # At most 3 s: publishers that are still running (e.g. on another host) never
+        # let it go idle.
         idle_since, seen = time.monotonic(), node.count
-        while rclpy.ok() and time.monotonic() - idle_since < 0.5:
+        drain_end = idle_since + 3.0
+        while rclpy.ok() and time.monotonic() - idle_since < 0.5 \
+                and time.monotonic() < drain_end:
             executor.spin_once(timeout_sec=0.05)
             if node.count != seen:
                 idle_since, seen = time.monotonic(), node.count

@@ -183,6 +183,9 @@ def parse_args(argv):
                     help='after an abort keep the graph flying the abort action until the '
                          'vehicle is within 0.5 m of the surface or S s of sim time have '
                          'passed (not in lockstep, where the plant runs to the mission end)')
+    ap.add_argument('--external', default='', metavar='LOOPS',
+                    help="controllers started elsewhere (e.g. on another host), not by this "
+                         "script: comma-separated from speed,heading,depth")
     ap.add_argument('--plant-arg', action='append', default=[], metavar='NAME:=VALUE',
                     help='extra plant parameter (repeatable)')
     ap.add_argument('--controller-arg', action='append', default=[], metavar='NODE:NAME:=VALUE',
@@ -199,6 +202,10 @@ def main(argv=None) -> int:
         return 2
     max_duration = sum(leg.end.timeout if isinstance(leg.end, ReachedEnd) else leg.end.duration
                        for leg in mission.legs)
+    unknown = {e for e in args.external.split(',') if e} - {'speed', 'heading', 'depth'}
+    if unknown:
+        print(f'run_mission: --external: unknown loops {sorted(unknown)}', file=sys.stderr)
+        return 2
     kills = sorted((f for f in mission.faults if getattr(f, 'kind', '') == 'controller_kill'),
                    key=lambda f: f.start)
     sim = not args.real_time
@@ -249,8 +256,11 @@ def main(argv=None) -> int:
         for item in args.controller_arg:
             node, _, param = item.partition(':')
             extra.setdefault(node, []).extend(['-p', param])
+        external = {e for e in args.external.split(',') if e}
         for loop in ('speed', 'heading', 'depth'):
-            graph.start(loop, f'{loop}_controller.py', *ros, *ctl_arg, *extra.get(loop, []))
+            if loop not in external:
+                graph.start(loop, f'{loop}_controller.py', *ros, *ctl_arg,
+                            *extra.get(loop, []))
         graph.start('mission', 'mission.py', *ros, *sim_arg,
                     '-p', f'mission_file:={args.mission.resolve()}')
         if not args.no_bag:
@@ -273,6 +283,7 @@ def main(argv=None) -> int:
                     for topic, users in CONSUMERS.items()]
         time_mode = 'lockstep' if lockstep else 'sim' if sim else 'realtime'
         plant_params = ['-p', f'time_mode:={time_mode}',
+                        '-p', f'wait_for_commands:={args.start_timeout}',
                         '-p', f'real_time_factor:={factor}',
                         '-p', 'duration:=' + str(max_duration if lockstep else
                                                  max_duration + args.after_abort + 5.0),

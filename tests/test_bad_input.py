@@ -23,7 +23,7 @@ DEG = math.pi / 180
 RPM_TO_RAD_S = 2 * math.pi / 60
 NAN, INF = math.nan, math.inf
 
-FUZZ = settings(max_examples=200, deadline=None, database=None,
+FUZZ = settings(max_examples=200, deadline=None, database=None, derandomize=True,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 
 

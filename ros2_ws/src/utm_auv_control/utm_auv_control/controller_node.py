@@ -44,7 +44,7 @@ from utm_auv_msgs.msg import ControllerState, Setpoint
 from .health import Health
 from .input_sync import StampSync
 from .parameters import ControlOutput, ParamSpec, validate
-from .qos import DIAGNOSTICS_QOS, SENSOR_QOS, SETPOINT_QOS, STATE_QOS
+from .qos import DIAGNOSTICS_QOS, INPUT_QOS_BEST_EFFORT, SENSOR_QOS, SETPOINT_QOS, STATE_QOS
 from .watchdog import LoopGuard
 
 NODE_PARAMETERS = {
@@ -62,11 +62,14 @@ FROZEN_TIMEOUT = ParamSpec('frozen_timeout', 2.0, 0.0, 60.0, 's',
                            'frozen, hence stale (0 = no frozen check)')
 SATURATION_WARN_TIME = ParamSpec('saturation_warn_time', 5.0, 0.1, 3600.0, 's',
                                  'output saturated for longer than this is a WARN diagnostic')
+BEST_EFFORT_INPUTS = ParamSpec('best_effort_inputs', False, type=bool,
+                               description='subscribe the sensors BEST_EFFORT (across a '
+                               'lossy link: no waiting for repairs; read at start)')
 DIAGNOSTICS_PERIOD = ParamSpec('diagnostics_period', 1.0, 0.05, 60.0, 's',
                                'time between /diagnostics reports (node clock)')
 
 COMMON_SPECS = (SYNC_SLOP, LOCKSTEP, INPUT_TIMEOUT, FROZEN_TIMEOUT, SATURATION_WARN_TIME,
-                DIAGNOSTICS_PERIOD)
+                DIAGNOSTICS_PERIOD, BEST_EFFORT_INPUTS)
 """Node parameters of every loop (each node adds its own, e.g. safe_output)."""
 
 
@@ -201,7 +204,8 @@ class ControllerNode(Node):
         return self.prefix + name
 
     def sensor_subscription(self, msg_type, name: str, callback):
-        return self.create_subscription(msg_type, self.prefix + name, callback, SENSOR_QOS)
+        qos = INPUT_QOS_BEST_EFFORT if self.node_values['best_effort_inputs'] else SENSOR_QOS
+        return self.create_subscription(msg_type, self.prefix + name, callback, qos)
 
     # ------------------------------------------------------------ parameters
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:

@@ -54,7 +54,7 @@ from .lockstep import CommandBarrier, parse_channels
 from .ocean_current import OceanCurrent
 from .sensor_errors import build_error_models
 from .plant import InitialConditions, Plant
-from .qos import COMMAND_QOS, SENSOR_QOS, CLOCK_QOS
+from .qos import COMMAND_QOS, COMMAND_QOS_BEST_EFFORT, SENSOR_QOS, CLOCK_QOS
 from .vehicle_model import DEFAULT_VEHICLE_FILE, NpsAuv2Model, VehicleFileError, load_vehicle
 from .faults import FaultError, FaultInjector, describe, parse_fault, parse_faults
 
@@ -92,6 +92,11 @@ PARAMETERS = {
     'safe_commands': (['rudder=0.0', 'stern_plane=0.0', 'propeller=0.0'],
                       "'channel=value' applied when commands stop (rad; propeller rad/s)"),
     'faults_file': ('', "YAML with a 'faults' list (e.g. the mission file); '' = none"),
+    'wait_for_commands': (0.0, 'realtime/sim: before the clock starts, wait up to this many '
+                               'wall seconds until every controlled channel has a matched '
+                               'command publisher (lockstep always waits, lockstep_timeout)'),
+    'best_effort_commands': (False, 'subscribe the commands BEST_EFFORT (controllers across '
+                                    'a lossy link; not with lockstep)'),
     'initial_speed': (1.0, 'initial surge speed, m/s (> 0)'),
     'initial_depth': (10.0, 'initial depth, m, positive down'),
     'initial_heading': (0.0, 'initial heading, rad clockwise from north'),
@@ -248,19 +253,27 @@ class PlantNode(Node):
         self.clock_pub = pub(Clock, '/clock', CLOCK_QOS) if self.sim_mode else None
         self.diag_pub = pub(DiagnosticArray, '/diagnostics', SENSOR_QOS)
         self.cmd_subs = {}
+        best_effort = bool(g('best_effort_commands').value)
+        if best_effort and self.lockstep:
+            raise ValueError('best_effort_commands cannot be used with time_mode lockstep '
+                             '(the lockstep barrier needs every command)')
+        cmd_qos = COMMAND_QOS_BEST_EFFORT if best_effort else COMMAND_QOS
         self.cmd_subs['propeller'] = self.create_subscription(PropellerCommand, prefix + 'cmd/propeller',
                                  lambda m: self._on_command('propeller', m),
-                                 COMMAND_QOS)
+                                 cmd_qos)
         for channel in ('rudder', 'stern_plane', 'bow_planes'):
             self.cmd_subs[channel] = self.create_subscription(FinCommand, prefix + 'cmd/' + channel,
                                      lambda m, c=channel: self._on_command(c, m),
-                                     COMMAND_QOS)
+                                     cmd_qos)
 
         from std_srvs.srv import Trigger
         from utm_auv_msgs.srv import InjectFault
         self.create_service(InjectFault, '~/inject_fault', self._on_inject_fault)
         self.create_service(Trigger, '~/clear_faults', self._on_clear_faults)
         self.max_lag = 0.0
+        self.overruns = 0
+        self.status_counts = {}
+        self.status_every = int(round(1.0 / self.plant.dt))   # a status each 1 s of plant time
         self.last_warning = {}
         self.lag_warning = 0.5     # s of sim time: five control periods at 10 Hz
         self.barrier = None
@@ -271,8 +284,14 @@ class PlantNode(Node):
                 raise ValueError(f'lockstep_commands names unknown channels {sorted(unknown)}')
             self.lockstep_timeout = float(g('lockstep_timeout').value)
             self.wait_started = None
-            self.publishers_seen = None
-            self.publishers_wait_start = None
+        self.publishers_seen = None
+        self.publishers_wait_start = None
+        if self.lockstep:
+            self.command_wait = tuple(self.barrier.divisors)
+            self.command_wait_timeout = self.lockstep_timeout
+        else:
+            self.command_wait_timeout = float(g('wait_for_commands').value)
+            self.command_wait = self.plant.watched if self.command_wait_timeout > 0 else ()
         self.wall_start = None
         self.stamp_base_ns = 0
         # The main loop calls _on_tick at next_tick_time() (wall clock); not a ROS timer,
@@ -290,28 +309,29 @@ class PlantNode(Node):
             need = self.wait_for.get(self.topic_names[topic], self.wait_for.get('all', 0))
             if pub.get_subscription_count() < need:
                 return False
-        if self.lockstep and not self._command_publishers_ready():
+        if self.command_wait and not self._command_publishers_ready():
             return False
         return True
 
     def _command_publishers_ready(self) -> bool:
-        """Lockstep: a command published before the plant's subscription is matched
-        would be lost, so wait until every lockstep channel has a publisher (then 0.5 s
-        more for the match to complete both ways), or lockstep_timeout has passed
-        (missing ones are then reported as lockstep timeouts)."""
+        """A command published before the plant's subscription is matched would be lost
+        (lockstep) or the vehicle would run without control (the other modes), so wait
+        until every channel in ``command_wait`` has a publisher (then 0.5 s more for the
+        match to complete both ways), or ``command_wait_timeout`` has passed (missing
+        ones are then reported: lockstep timeouts, or the command watchdog)."""
         now = time.monotonic()
+        channels, timeout = self.command_wait, self.command_wait_timeout
         if self.publishers_seen is None:
-            if all(self.cmd_subs[c].get_publisher_count() > 0 for c in self.barrier.divisors):
+            if all(self.cmd_subs[c].get_publisher_count() > 0 for c in channels):
                 self.publishers_seen = now
             else:
                 if self.publishers_wait_start is None:
                     self.publishers_wait_start = now
-                if now - self.publishers_wait_start < self.lockstep_timeout:
+                if now - self.publishers_wait_start < timeout:
                     return False
-                missing = [c for c in self.barrier.divisors
-                           if self.cmd_subs[c].get_publisher_count() == 0]
-                self.get_logger().error(f'lockstep: no publisher of {missing} commands after '
-                                        f'{self.lockstep_timeout:g} s: starting without')
+                missing = [c for c in channels if self.cmd_subs[c].get_publisher_count() == 0]
+                self.get_logger().error(f'no publisher of {missing} commands after '
+                                        f'{timeout:g} s: starting without')
                 self.publishers_seen = now - 0.5
         return now - self.publishers_seen >= 0.5
 
@@ -430,6 +450,8 @@ class PlantNode(Node):
         target = int((now - self.wall_start) * self.factor / self.plant.dt + 1e-6)
         # Catch up after a stall, but never more than 1 s of simulated time per tick.
         target = min(target, self.plant.step_index + int(1.0 / self.plant.dt))
+        if target - self.plant.step_index > 2:
+            self.overruns += 1          # the plant fell behind its clock by > 2 steps
         while self.plant.step_index < target and not self.done:
             self._step_and_publish()
 
@@ -443,10 +465,38 @@ class PlantNode(Node):
                           {f'lost_{c}': n for c, n in self.plant.commands_lost_count.items()})
         if self.plant.faults.faults:
             self._report_faults()
+        if self.plant.step_index % self.status_every == 0 and self.plant.step_index:
+            self._publish_status()
         self.plant.step()
         self._publish_due()
         if not self.lockstep:    # lockstep: done once the last instant's commands are in
             self._duration_reached()
+
+    def _publish_status(self):
+        """The periodic 'plant: status' diagnostic (each 1 s of plant time): ERROR while a
+        channel runs on its safe value for lack of commands, WARN when commands were
+        clipped or rejected, lockstep timed out or the plant overran since the last
+        status, else OK."""
+        p = self.plant
+        parts, level = [], DiagnosticStatus.OK
+        if p.commands_lost:
+            level = DiagnosticStatus.ERROR
+            parts.append(f'no commands, safe values on {sorted(p.commands_lost)}')
+        counts = {'clipped': sum(p.clipped_count.values()),
+                  'rejected': sum(p.rejected_count.values()),
+                  'overruns': self.overruns}
+        if self.barrier is not None:
+            counts['lockstep_timeouts'] = sum(self.barrier.timeouts.values())
+        # WARN for what happened since the last status (totals are in the values).
+        new = {k: v - self.status_counts.get(k, 0) for k, v in counts.items()}
+        self.status_counts = counts
+        if any(new.values()):
+            level = max(level, DiagnosticStatus.WARN)
+            parts.append(', '.join(f'{k} {v}' for k, v in new.items() if v)
+                         + ' in the last second')
+        self.diagnose(level, 'status', '; '.join(parts) or 'OK',
+                      {**counts, 'sim_time_s': round(p.time_ns * 1e-9, 3),
+                       'largest_command_lag_s': round(self.max_lag, 3)})
 
     # ---------------------------------------------------------------- faults
     def _report_faults(self):

@@ -25,6 +25,8 @@
     command_timeout: 2.0                        # plant time, s, without commands on a controlled channel before its safe value is applied (0 = never)
     safe_commands: ["rudder=0.0", "stern_plane=0.0", "propeller=0.0"]  # 'channel=value' applied when commands stop (rad; propeller rad/s)
     faults_file: ""                             # YAML with a 'faults' list (e.g. the mission file); '' = none
+    wait_for_commands: 0.0                      # realtime/sim: before the clock starts, wait up to this many wall seconds until every controlled channel has a matched command publisher (lockstep always waits, lockstep_timeout)
+    best_effort_commands: false                 # subscribe the commands BEST_EFFORT (controllers across a lossy link; not with lockstep)
     initial_speed: 1.0                          # initial surge speed, m/s (> 0)
     initial_depth: 10.0                         # initial depth, m, positive down
     initial_heading: 0.0                        # initial heading, rad clockwise from north

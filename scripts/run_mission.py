@@ -183,6 +183,9 @@ def parse_args(argv):
                     help='after an abort keep the graph flying the abort action until the '
                          'vehicle is within 0.5 m of the surface or S s of sim time have '
                          'passed (not in lockstep, where the plant runs to the mission end)')
+    ap.add_argument('--wait-for-start', action='store_true',
+                    help='the mission waits for the mission/start service (e.g. '
+                         '`station.py start` on the station host); not with lockstep')
     ap.add_argument('--external', default='', metavar='LOOPS',
                     help="controllers started elsewhere (e.g. on another host), not by this "
                          "script: comma-separated from speed,heading,depth")
@@ -210,6 +213,10 @@ def main(argv=None) -> int:
                    key=lambda f: f.start)
     sim = not args.real_time
     lockstep = sim and not args.free_run
+    if args.wait_for_start and lockstep:
+        print('run_mission: --wait-for-start needs --real-time or --free-run (lockstep time '
+              'does not run while the mission waits)', file=sys.stderr)
+        return 2
     if kills and lockstep:
         print('run_mission: the mission kills a controller (controller_kill fault): running in '
               f'free-running sim time x{args.factor:g} instead of lockstep, which would wait '
@@ -262,7 +269,8 @@ def main(argv=None) -> int:
                 graph.start(loop, f'{loop}_controller.py', *ros, *ctl_arg,
                             *extra.get(loop, []))
         graph.start('mission', 'mission.py', *ros, *sim_arg,
-                    '-p', f'mission_file:={args.mission.resolve()}')
+                    '-p', f'mission_file:={args.mission.resolve()}',
+                    *(['-p', 'autostart:=false'] if args.wait_for_start else []))
         if not args.no_bag:
             # The recorder subscribes to each topic once its publisher exists: wait for it
             # on everything the controllers and the mission publish before the clock starts.
@@ -285,8 +293,9 @@ def main(argv=None) -> int:
         plant_params = ['-p', f'time_mode:={time_mode}',
                         '-p', f'wait_for_commands:={args.start_timeout}',
                         '-p', f'real_time_factor:={factor}',
-                        '-p', 'duration:=' + str(max_duration if lockstep else
-                                                 max_duration + args.after_abort + 5.0),
+                        '-p', 'duration:=' + str(
+                            max_duration if lockstep else 0.0 if args.wait_for_start
+                            else max_duration + args.after_abort + 5.0),
                         '-p', f"wait_for_subscribers:=[{','.join(wait_for)}]"]
         if mission.faults:
             plant_params += ['-p', f'faults_file:={args.mission.resolve()}']

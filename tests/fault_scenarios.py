@@ -214,7 +214,7 @@ def table_rows() -> list:
             detect = f"supervisor at t = {_f(m['abort_t'])}"
             react = f"{abort}{rise}; deepest {m['max_depth_m']:.2f} m"
         outcome = (f"{m['final_state']}; depth <= {m['max_depth_m']:.2f} m, "
-                   f"|pitch| <= {m['max_abs_pitch_deg']:.1f} deg")
+                   f"pitch within ±{m['max_abs_pitch_deg']:.1f} deg")
         rows.append((s.title, f'`{s.entry}`' if s.entry else 'mission to 30 m, max_depth 25 m',
                      detect, react, outcome))
     return rows

@@ -28,3 +28,18 @@ def test_batch_benchmark_prints_and_writes_its_fields(tmp_path):
                           '--scaling-repeats', '1'], tmp_path / 'batch.json')
     assert 'veh-steps/s' in stdout and 'cost ratio' in stdout
     assert result['benchmark'] and result['throughput'] and result['scaling']
+
+
+def test_link_benchmark_prints_and_writes_its_fields(tmp_path):
+    import netns
+    import pytest
+    why = netns.unavailable() or netns.ensure_nftables()
+    if why:
+        pytest.skip(why)
+    stdout, result = run(['benchmarks/bench_link.py', '--seconds', '2', '--losses', '0,20'],
+                         tmp_path / 'link.json')
+    assert 'longest gap' in stdout and 'best_effort' in stdout
+    rows = result['results']
+    assert [(r['loss_pct'], r['qos']) for r in rows] == [
+        (0, 'reliable'), (0, 'best_effort'), (20, 'reliable'), (20, 'best_effort')]
+    assert all(r['published'] >= 15 and 'latency_ms_p99' in r for r in rows)

@@ -34,7 +34,7 @@ MISSION = """\
 name: two_hosts
 legs:
   - {name: cruise, speed: {m_s: 1.5}, heading: {deg: 0}, depth: {m: 10}, end: {duration_s: 20}}
-  - {name: turn, speed: hold, heading: {deg: 15}, depth: {m: 12}, end: {duration_s: 40}}
+  - {name: turn, speed: hold, heading: {deg: 15}, depth: {m: 12}, end: {duration_s: 60}}
 """
 SHORT = """\
 name: split
@@ -111,8 +111,13 @@ def station_run(tmp_path_factory, tag):
         time.sleep(2.0)
         run = hosts.popen('vehicle', py('run_mission.py', '--mission', str(mission),
                                         '--output', str(tmp / 'vehicle'), '--free-run',
-                                        '--factor', FACTOR, '--no-figures'),
+                                        '--factor', FACTOR, '--no-figures',
+                                        '--wait-for-start', '--after-abort', '3'),
                           veh, tmp / 'vehicle.log')
+        assert wait_for(tmp / 'vehicle.log', 'waiting', 120), (tmp / 'vehicle.log').read_text()
+        time.sleep(2.0)                           # the vehicle waits for the station
+        r['start'] = hosts.run('station', py('station.py', 'start'), sta)
+        r['start_again'] = hosts.run('station', py('station.py', 'start'), sta)
         assert wait_for(tmp / 'vehicle.log', 't =   10', 120), (tmp / 'vehicle.log').read_text()
         r['view'] = hosts.run('station', py('station.py', '--timeout', '8', 'watch', '--once'),
                               sta, timeout=60)
@@ -122,6 +127,8 @@ def station_run(tmp_path_factory, tag):
         hosts.link('station', up=False)           # the station disappears for 5 s
         time.sleep(5.0)
         hosts.link('station', up=True)
+        assert wait_for(tmp / 'vehicle.log', 't =   30', 120), (tmp / 'vehicle.log').read_text()
+        r['abort'] = hosts.run('station', py('station.py', 'abort'), sta)
         r['vehicle_code'] = wait_exit(run, 150)
         time.sleep(3.0)
         for p in (rec, spy):
@@ -140,11 +147,22 @@ def station_run(tmp_path_factory, tag):
 
 def test_vehicle_flies_its_mission_whatever_the_station_does(station_run):
     r = station_run
-    assert r['vehicle_code'] == 0, r['vehicle_log'][-3000:]
-    assert 'mission completed' in r['vehicle_log']
     bag = r['vehicle_bag']
+    # Started and aborted from the station; in between the station's cable was pulled.
+    states = [m.state_name for m in bag['/auv/mission/status']]
+    first_running = states.index('running')
+    assert first_running >= 10 and set(states[:first_running]) == {'waiting'}
+    assert r['start'].returncode == 0 and 'start: ok' in r['start'].stdout, r['start']
+    assert r['start_again'].returncode == 1 and 'not started' in r['start_again'].stdout
+    assert r['abort'].returncode == 0 and 'abort: ok: aborted at' in r['abort'].stdout
+    t_abort = float(r['abort'].stdout.split('aborted at')[1].split()[0])
+    assert 30.0 <= t_abort < 80.0
+    aborted = [m for m in bag['/auv/mission/status'] if m.state_name == 'aborted']
+    assert aborted and aborted[0].message == 'abort requested (mission/abort service)'
+    assert r['vehicle_code'] == 1, r['vehicle_log'][-3000:]     # 1: not 'completed'
     # No loop or plant trouble on the vehicle while the station came and went.
-    errors = [(t, s.name, s.message) for t, s in diagnostics(bag, '', 2)]
+    errors = [(t, s.name, s.message) for t, s in diagnostics(bag, '', 2)
+              if 'supervisor' not in s.name]                     # the abort is an ERROR
     assert errors == []
     for topic in ('/auv/cmd/rudder', '/auv/cmd/stern_plane', '/auv/sensors/pressure'):
         stamps = sorted(stamp(m) for m in bag[topic])

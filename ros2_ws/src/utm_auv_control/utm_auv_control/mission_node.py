@@ -289,6 +289,8 @@ class MissionNode(Node):
         self.last_t_ns = t_ns if self.last_t_ns is None else max(self.last_t_ns, t_ns)
         if self.t0_ns is None:
             if t_ns < self.start_ns or not self.start_requested:
+                # Waiting (for start_time or the mission/start service): say so.
+                self.publish_status(self.runner.state, t_ns)
                 return
             if t_ns > self.start_ns + 1_000_000:
                 self.get_logger().warning(f'first pressure sample at {t_ns * 1e-9:.3f} s, after '

@@ -118,6 +118,10 @@ class Monitor:
         self.executor.add_node(self.node)
         self.status = None
         self.states = {}
+        self.kill_requests = []          # controller_kill faults asked for by service
+        from utm_auv_msgs.srv import InjectFault
+        self.node.create_service(InjectFault, f'{NAMESPACE}/run_mission/inject_fault',
+                                 self._on_inject_fault)
         latched = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.node.create_subscription(MissionStatus, f'{NAMESPACE}/mission/status',
@@ -129,6 +133,26 @@ class Monitor:
 
     def _on_status(self, msg):
         self.status = msg
+
+    def _on_inject_fault(self, request, response):
+        """A controller_kill fault at run time (the plant simulates the other kinds)."""
+        import yaml
+        from utm_auv_sim.faults import FaultError, describe, parse_fault
+        try:
+            entry = yaml.safe_load(request.fault)
+            if isinstance(entry, dict) and 'at_s' not in entry:
+                now = self.status.mission_time if self.status is not None else 0.0
+                entry = {**entry, 'at_s': now}
+            fault = parse_fault(entry, '/auv/run_mission/inject_fault')
+            if fault.kind != 'controller_kill':
+                raise FaultError(f'{fault.kind}: the plant simulates it: call '
+                                 f'{NAMESPACE}/plant/inject_fault')
+        except (yaml.YAMLError, ValueError) as exc:
+            response.success, response.message = False, ' '.join(str(exc).split())
+            return response
+        self.kill_requests.append(fault)
+        response.success, response.message = True, describe(fault)
+        return response
 
     def now(self) -> float:
         """s on the monitor's clock (sim time with --free-run / lockstep)."""
@@ -306,11 +330,20 @@ def main(argv=None) -> int:
         t_plant_start = time.monotonic()
         restarts = []                    # (mission time, loop name)
         abort_clock = None
+        clock_offset = None
         killed = set()
         while not interrupted:
-            monitor.spin(0.05 if kills or restarts else 0.2)
+            monitor.spin(0.05)
             s = monitor.status
-            mt = s.mission_time if s is not None else -1.0
+            # Mission time, going on after the mission's end (its status time stops there)
+            # on the monitor's clock, for the faults scheduled on it.
+            if s is not None and s.state_name == 'running':
+                clock_offset = monitor.now() - s.mission_time
+            mt = (monitor.now() - clock_offset if clock_offset is not None
+                  else s.mission_time if s is not None else -1.0)
+            if monitor.kill_requests:
+                kills = sorted(kills + monitor.kill_requests, key=lambda f: f.start)
+                monitor.kill_requests.clear()
             while kills and mt >= kills[0].start:
                 f = kills.pop(0)
                 loop = f.target.replace('_controller', '')

@@ -103,11 +103,18 @@ def pressure_loss(tmp_path_factory):
             st = probe.received['/auv/mission/status']
             assert probe.spin_for(60, until=lambda: st[-1].state_name == 'aborted')
             again = call(probe, Trigger, '/auv/mission/abort', Trigger.Request())
+            # A controller killed (and restarted 2 s later) at run time, by service.
+            kill = call(probe, InjectFault, '/auv/run_mission/inject_fault',
+                        InjectFault.Request(fault='{kind: controller_kill, controller: '
+                                                  'heading_controller, restart_after_s: 2}'))
+            wrong = call(probe, InjectFault, '/auv/plant/inject_fault', InjectFault.Request(
+                fault='{kind: controller_kill, controller: heading_controller}'))
         out = finish(proc, 120)
     finally:
         if proc.poll() is None:
             finish(proc, 1)
-    return {'fault': fault, 'refused': refused, 'again': again, 'out': out,
+    return {'fault': fault, 'refused': refused, 'again': again, 'kill': kill, 'wrong': wrong,
+            'out': out,
             'bag': read_bag(tmp / 'out' / 'bag')}
 
 
@@ -155,6 +162,13 @@ def test_pressure_loss_safe_output_abort_and_rise_in_the_node_graph(pressure_los
     # The loop recovered when the pressure came back (5 s dropout).
     oks = [t for t, s in diagnostics(bag, 'depth loop', 0) if t > errs[0]]
     assert oks and oks[0] - t_fault <= 6.5
+
+
+def test_controller_killed_by_service_at_run_time(pressure_loss):
+    r = pressure_loss
+    assert r['kill'].success, r['kill'].message
+    assert 'heading controller killed' in r['out'] and 'heading controller restarted' in r['out']
+    assert not r['wrong'].success and 'run_mission/inject_fault' in r['wrong'].message
 
 
 def test_second_abort_is_refused_with_the_state(pressure_loss):

@@ -134,6 +134,8 @@ def station_run(tmp_path_factory, tag):
         for p in (rec, spy):
             os.killpg(p.pid, 2)
             wait_exit(p, 20)
+        r['routes'] = {h: hosts.run(h, ['ip', 'route', 'show', 'table', 'all'], veh).stdout
+                       for h in hosts.names}
         r['vehicle_log'] = (tmp / 'vehicle.log').read_text(errors='replace')
         r['heading_log'] = (tmp / 'vehicle' / 'logs' / 'heading.log').read_text(
             errors='replace')
@@ -212,6 +214,15 @@ def test_a_third_host_on_the_subnet_sees_nothing(station_run):
     assert not [t for t in bag if t.startswith('/auv') or t == '/clock'], sorted(bag)
 
 
+def test_the_hosts_have_no_route_out_of_the_test_subnet(station_run):
+    for host, routes in station_run['routes'].items():
+        assert 'default' not in routes, (host, routes)
+        nets = [li.split()[0] for li in routes.splitlines()
+                if li and not li.startswith(('local ', 'broadcast ', 'multicast ', 'fe80',
+                                             'ff00', 'anycast'))]
+        assert nets and all(n.startswith('198.18.0.') for n in nets), (host, routes)
+
+
 # ------------------------------------------------ controllers on the other host
 def split_run(tmp, tag, loss=0, cut=None, best_effort=False):
     """Plant, mission and recorder on the vehicle host; the three controllers on the
@@ -226,6 +237,9 @@ def split_run(tmp, tag, loss=0, cut=None, best_effort=False):
     r = {}
     try:
         if loss:
+            why = netns.ensure_nftables()      # Debian's nftables, installed when missing
+            if why:
+                pytest.skip(why)
             hosts.loss('shore', loss)
         qos = ['-p', 'best_effort_inputs:=true'] if best_effort else []
         ctl = [hosts.popen('shore', py(f'{loop}_controller.py', '--ros-args', '-r',

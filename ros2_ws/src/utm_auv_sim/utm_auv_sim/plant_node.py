@@ -519,6 +519,10 @@ class PlantNode(Node):
             if isinstance(entry, dict) and 'at_s' not in entry:
                 entry = {**entry, 'at_s': self.plant.time_ns * 1e-9}
             fault = parse_fault(entry, '~/inject_fault')
+            if fault.kind == 'controller_kill':
+                raise FaultError('controller_kill is carried out by the owner of the '
+                                 'processes: call /auv/run_mission/inject_fault (run_mission.py)'
+                                 ' or stop the process yourself')
             self.plant.faults.add(fault)
         except (yaml.YAMLError, FaultError, ValueError) as exc:
             response.success, response.message = False, ' '.join(str(exc).split())

@@ -107,8 +107,15 @@ def main(argv=None) -> int:
     ap.add_argument('--json', type=Path, default=ROOT / 'benchmarks/results/link.json')
     ap.add_argument('--write-readme', action='store_true',
                     help="replace the README's link table with these results")
+    ap.add_argument('--readme-from-json', action='store_true',
+                    help="only write the README's link table from --json (no measuring)")
     args = ap.parse_args(argv)
     warmup = 4.0
+    if args.readme_from_json:
+        saved = json.loads(args.json.read_text())
+        args.rate, args.seconds = saved['rate_hz'], saved['seconds']
+        write_readme(saved['results'], args)
+        return 0
     if args.role == 'pub':
         role_pub(args.seconds, args.rate, warmup)
         return 0

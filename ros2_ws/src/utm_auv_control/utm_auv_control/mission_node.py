@@ -163,7 +163,17 @@ class MissionNode(Node):
 
     def _on_propeller_command(self, msg):
         if math.isfinite(msg.angular_velocity):
-            self.propeller_command = msg.angular_velocity
+            self.propeller_command = (msg.angular_velocity,
+                                      self.get_clock().now().nanoseconds)
+
+    def fresh_propeller_command(self):
+        """The latest propeller command if it arrived within 1 s (node clock), else None:
+        with the speed controller gone the plant's command watchdog acts, and a stale
+        command must not read as a lost propeller."""
+        if self.propeller_command is None:
+            return None
+        value, t_ns = self.propeller_command
+        return value if self.get_clock().now().nanoseconds - t_ns <= 1_000_000_000 else None
 
     def reading(self, t_ns: int) -> Reading:
         incl, dvl, p = self.last.get('inclinometer'), self.last.get('dvl'), \
@@ -177,7 +187,7 @@ class MissionNode(Node):
             speed=dvl.velocity.x if dvl is not None and dvl.bottom_lock else None,
             propeller=(self.last['propeller'].angular_velocity if 'propeller' in self.last
                        else None),
-            propeller_command=self.propeller_command)
+            propeller_command=self.fresh_propeller_command())
 
     def supervise(self, t_ns: int):
         """Check the envelope at t; abort on the first violation."""

@@ -290,7 +290,8 @@ class OfflineGraph:
                        roll=incl[1] if incl else None, mission_time=t_ns * 1e-9,
                        speed=lv['dvl'][0] if lv.get('dvl') is not None else None,
                        propeller=lv.get('propeller'),
-                       propeller_command=self.loops['speed'].last_output)
+                       propeller_command=(self.loops['speed'].last_output
+                                          if self.loops['speed'].alive else None))
 
     def _supervise(self, t_ns: int):
         if not self.supervisor_on or self.runner.state.state != 'running':

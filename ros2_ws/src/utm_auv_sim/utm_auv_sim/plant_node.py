@@ -330,8 +330,9 @@ class PlantNode(Node):
                 if now - self.publishers_wait_start < timeout:
                     return False
                 missing = [c for c in channels if self.cmd_subs[c].get_publisher_count() == 0]
-                self.get_logger().error(f'no publisher of {missing} commands after '
-                                        f'{timeout:g} s: starting without')
+                self.get_logger().error(f'{"lockstep: " if self.lockstep else ""}no publisher '
+                                        f'of {missing} commands after {timeout:g} s: '
+                                        'starting without')
                 self.publishers_seen = now - 0.5
         return now - self.publishers_seen >= 0.5
 

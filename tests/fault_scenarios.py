@@ -211,8 +211,9 @@ def table_rows() -> list:
                      f"depth at most {m['depth_dev_max_m']:.2f} m from the fault-free run, "
                      f"{m['depth_error_end_m']:+.3f} m off the setpoint at the end; {abort}")
         else:
-            detect = f"supervisor at t = {_f(m['abort_t'])}"
-            react = f"{abort}{rise}; deepest {m['max_depth_m']:.2f} m"
+            detect = f"supervisor at t = {_f(m['abort_t'])}, the first sample beyond 25 m"
+            react = (f"supervisor abort: “{m['abort_reason']}”{rise}; deepest "
+                     f"{m['max_depth_m']:.2f} m")
         outcome = (f"{m['final_state']}; depth <= {m['max_depth_m']:.2f} m, "
                    f"pitch within ±{m['max_abs_pitch_deg']:.1f} deg")
         rows.append((s.title, f'`{s.entry}`' if s.entry else 'mission to 30 m, max_depth 25 m',

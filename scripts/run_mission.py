@@ -40,6 +40,8 @@ SCRIPTS = Path(__file__).resolve().parent
 ROOT = SCRIPTS.parent
 NAMESPACE = '/auv'
 
+GO_TOPIC = 'ground_truth/fins'     # this script subscribes to it when the plant may start
+
 # Who subscribes to which plant topic (the plant starts its clock only when all have).
 CONSUMERS = {
     'sensors/compass': ('heading', 'mission'),
@@ -160,6 +162,20 @@ class Monitor:
 
     def subscribers(self, topic: str) -> int:
         return self.node.count_subscribers(f'{NAMESPACE}/{topic}')
+
+    def recorded(self, topic: str) -> bool:
+        """True once the bag recorder subscribes to the topic."""
+        return any(i.node_name == 'bag_recorder' for i in
+                   self.node.get_subscriptions_info_by_topic(f'{NAMESPACE}/{topic}'))
+
+    def go(self):
+        """Let the plant start its clock: it waits for this subscriber too."""
+        from rclpy.qos import HistoryPolicy
+        from utm_auv_msgs.msg import FinAngles
+        self.node.create_subscription(FinAngles, f'{NAMESPACE}/{GO_TOPIC}',
+                                      lambda m: None, QoSProfile(
+                                          depth=1, history=HistoryPolicy.KEEP_LAST,
+                                          reliability=ReliabilityPolicy.BEST_EFFORT))
 
     def spin(self, seconds: float):
         end = time.monotonic() + seconds
@@ -295,23 +311,10 @@ def main(argv=None) -> int:
         graph.start('mission', 'mission.py', *ros, *sim_arg,
                     '-p', f'mission_file:={args.mission.resolve()}',
                     *(['-p', 'autostart:=false'] if args.wait_for_start else []))
-        if not args.no_bag:
-            # The recorder subscribes to each topic once its publisher exists: wait for it
-            # on everything the controllers and the mission publish before the clock starts.
-            need = {f'cmd/{c}': 1 for c in ('propeller', 'rudder', 'stern_plane')}
-            need.update({f'setpoint/{lp}': 2 for lp in ('speed', 'heading', 'depth')})
-            need.update({f'control/{lp}/state': 2 for lp in ('speed', 'heading', 'depth')})
-            need['mission/status'] = 2
-            deadline = time.monotonic() + args.start_timeout
-            while not interrupted and any(monitor.subscribers(t) < n for t, n in need.items()):
-                monitor.spin(0.1)
-                if time.monotonic() > deadline or graph.exited():
-                    missing = [t for t, n in need.items() if monitor.subscribers(t) < n]
-                    print(f'run_mission: the recorder did not subscribe to {missing}; '
-                          f'exited: {graph.exited()}', file=sys.stderr)
-                    finished = 'error'
-                    interrupted = True
-        wait_for = [f'{topic}={len(users) + (0 if args.no_bag else 1)}'
+        # The plant starts now (its start-up overlaps the recorder's) but holds its clock
+        # until every consumer is there, the recorder included, plus this script's "go"
+        # subscription to ground_truth/fins, made once the recorder is ready below.
+        wait_for = [f'{topic}={len(users) + (0 if args.no_bag else 1) + (topic == GO_TOPIC)}'
                     for topic, users in CONSUMERS.items()]
         time_mode = 'lockstep' if lockstep else 'sim' if sim else 'realtime'
         plant_params = ['-p', f'time_mode:={time_mode}',
@@ -326,6 +329,23 @@ def main(argv=None) -> int:
         for p in args.plant_arg:
             plant_params += ['-p', p]
         graph.start('plant', 'plant.py', *ros, *plant_params)
+        if not args.no_bag:
+            # The recorder subscribes to each topic once its publisher exists: wait for it
+            # on everything the controllers and the mission publish before the clock starts.
+            need = [f'cmd/{c}' for c in ('propeller', 'rudder', 'stern_plane')]
+            need += [f'setpoint/{lp}' for lp in ('speed', 'heading', 'depth')]
+            need += [f'control/{lp}/state' for lp in ('speed', 'heading', 'depth')]
+            need.append('mission/status')
+            deadline = time.monotonic() + args.start_timeout
+            while not interrupted and not all(monitor.recorded(t) for t in need):
+                monitor.spin(0.1)
+                if time.monotonic() > deadline or graph.exited():
+                    missing = [t for t in need if not monitor.recorded(t)]
+                    print(f'run_mission: the recorder did not subscribe to {missing}; '
+                          f'exited: {graph.exited()}', file=sys.stderr)
+                    finished = 'error'
+                    interrupted = True
+        monitor.go()
         next_progress = 0.0
         t_plant_start = time.monotonic()
         restarts = []                    # (mission time, loop name)

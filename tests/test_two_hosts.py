@@ -293,7 +293,8 @@ def test_link_loss_between_controllers_and_plant_fails_safe_and_recovers(cut_run
     # resumed by themselves.
     for loop in ('speed', 'heading', 'depth'):
         tripped = trips(r['logs'][loop], t_up)
-        assert tripped and 1.0 <= tripped[0] - t_down <= 1.6, r['logs'][loop][-1500:]
+        # input_timeout (1 s) after the last sample, which came up to 0.1 s before the cut.
+        assert tripped and 0.9 <= tripped[0] - t_down <= 1.6, r['logs'][loop][-1500:]
         assert 'control resumed' in r['logs'][loop], r['logs'][loop][-1500:]
     # After the link is back: commands every sample again, the plant's status OK, and the
     # vehicle held its depth within 1.5 m through it all.

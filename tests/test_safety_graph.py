@@ -134,8 +134,10 @@ def test_pressure_loss_safe_output_abort_and_rise_in_the_node_graph(pressure_los
     # Depth loop: ERROR 'stale input: pressure' input_timeout (1 s) after the last
     # pressure sample before the fault, + up to 0.5 s of graph delay.
     last = max(stamp(m) for m in bag['/auv/sensors/pressure'] if stamp(m) <= t_fault)
+    # (Only those after the fault: at x4 the 1 s input_timeout is 0.25 s of wall time, and
+    # a stall of the machine can trip it for a moment before.)
     errs = [t for t, s in diagnostics(bag, 'depth loop', 2)
-            if 'stale input: pressure' in s.message]
+            if 'stale input: pressure' in s.message and t > last]
     assert errs, out
     assert 1.0 <= errs[0] - last <= 1.5
     # It flew the safe stern plane (-5 deg) while the pressure was gone.

@@ -63,8 +63,8 @@ FROZEN_TIMEOUT = ParamSpec('frozen_timeout', 2.0, 0.0, 60.0, 's',
 SATURATION_WARN_TIME = ParamSpec('saturation_warn_time', 5.0, 0.1, 3600.0, 's',
                                  'output saturated for longer than this is a WARN diagnostic')
 BEST_EFFORT_INPUTS = ParamSpec('best_effort_inputs', False, type=bool,
-                               description='subscribe the sensors BEST_EFFORT (across a '
-                               'lossy link: no waiting for repairs; read at start)')
+                               description='subscribe sensors and setpoints BEST_EFFORT '
+                               '(across a lossy link: no waiting for repairs; read at start)')
 DIAGNOSTICS_PERIOD = ParamSpec('diagnostics_period', 1.0, 0.05, 60.0, 's',
                                'time between /diagnostics reports (node clock)')
 
@@ -162,8 +162,11 @@ class ControllerNode(Node):
                                self.node_values['input_timeout'],
                                self.node_values['safe_output'], limit,
                                self.node_values['frozen_timeout'])
+        # Across a lossy link (best_effort_inputs) the setpoints too: the mission sends one
+        # per sample, so the next comes within 0.1 s instead of after a repair.
         self.create_subscription(Setpoint, self.prefix + setpoint_topic, self._on_setpoint,
-                                 SETPOINT_QOS)
+                                 INPUT_QOS_BEST_EFFORT if self.node_values['best_effort_inputs']
+                                 else SETPOINT_QOS)
         self.state_pub = self.create_publisher(
             ControllerState, self.prefix + f'control/{self.loop_name}/state', STATE_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', DIAGNOSTICS_QOS)

@@ -6,8 +6,9 @@ that a controller that (re)starts receives the setpoint in force at once.
 Over a lossy link (a controller on another host than the plant) a RELIABLE subscription
 waits for the repair of every lost sample (Fast DDS repairs after its heartbeat, about
 a second or more): with ``best_effort_inputs`` the controllers subscribe their sensors
-BEST_EFFORT instead (INPUT_QOS_BEST_EFFORT): a lost sample is simply missing, the next
-one comes on time (the README's two-host section has the measurements).
+BEST_EFFORT instead (INPUT_QOS_BEST_EFFORT), and their setpoints BEST_EFFORT and VOLATILE
+(the mission sends one per sample): a lost sample is simply missing, the next one comes
+on time (the README's two-host section has the measurements).
 """
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 

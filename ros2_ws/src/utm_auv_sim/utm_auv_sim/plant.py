@@ -7,8 +7,9 @@ exact integers (no float drift): t = step_index * step_ns.
 Command watchdog: with ``command_timeout`` set, a watched channel that has had no
 accepted command for that long (plant time) is driven to its safe value
 (``safe_commands``: fins neutral, propeller stopped by default) until a command
-arrives again. It starts with the first command of any channel, so a plant waiting for
-its controllers is not in failure.
+arrives again. Each channel's watchdog starts with its first command, so a plant
+waiting for its controllers is not in failure (the supervisor and the diagnostics see a
+controller that never starts).
 
 Faults (``faults.FaultInjector``): actuator faults (stuck or slow fin, propeller loss)
 act between the held command and the actuator model at every step; a current step is
@@ -149,7 +150,9 @@ class Plant:
         lost = []
         for c in self.watched:
             last = self.command_time_ns[c]
-            age = t - (last if last is not None else self.first_command_ns)
+            if last is None:
+                continue            # this channel has not started yet: waiting, not lost
+            age = t - last
             if age > self.command_timeout_ns and c not in self.commands_lost:
                 self.commands_lost.add(c)
                 self.commands_lost_count[c] += 1

@@ -18,7 +18,6 @@ import os
 import shutil
 import signal
 import subprocess
-import time
 
 SUBNET = '198.18.0'
 
@@ -119,19 +118,8 @@ class Hosts:
                        check=True, capture_output=True, timeout=30)
 
     def destroy(self):
-        for proc in self.procs:
-            if proc.poll() is None:
-                try:
-                    os.killpg(proc.pid, signal.SIGTERM)
-                except ProcessLookupError:
-                    pass
-        deadline = time.monotonic() + 5
-        for proc in self.procs:
-            try:
-                proc.wait(timeout=max(0.1, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait()
+        from ros_helpers import stop_processes
+        stop_processes(self.procs)
         for ns in [*self.ns.values(), self.switch]:
             pids = _run('ip', 'netns', 'pids', ns, check=False).stdout.split()
             for pid in pids:

@@ -34,6 +34,24 @@ def ros_env(domain_id: int) -> dict:
     return env
 
 
+def stop_processes(procs, grace: float = 5.0):
+    """SIGTERM each process group still running, SIGKILL what is left after ``grace`` s."""
+    procs = list(procs)
+    for proc in procs:
+        if proc.poll() is None:
+            try:
+                os.killpg(proc.pid, signal.SIGTERM)
+            except ProcessLookupError:
+                pass
+    deadline = time.monotonic() + grace
+    for proc in procs:
+        try:
+            proc.wait(timeout=max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+
+
 class ProcessGroup:
     """Processes started for one test; ``stop()`` ends them all."""
 
@@ -65,19 +83,7 @@ class ProcessGroup:
         return proc.wait(timeout=timeout)
 
     def stop(self):
-        for proc in self.procs.values():
-            if proc.poll() is None:
-                try:
-                    os.killpg(proc.pid, signal.SIGTERM)
-                except ProcessLookupError:
-                    pass
-        deadline = time.monotonic() + 5.0
-        for proc in self.procs.values():
-            try:
-                proc.wait(timeout=max(0.1, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait()
+        stop_processes(self.procs.values())
 
 
 class Probe:

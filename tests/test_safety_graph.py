@@ -7,10 +7,8 @@ graph's message delays (a few 0.1 s samples)."""
 import math
 import subprocess
 import sys
-import time
 
 import pytest
-import yaml
 
 import mission_report
 from ros_helpers import SCRIPTS, Probe, fresh_domain_id, ros_env

@@ -15,7 +15,6 @@ The station run uses sim time paced at 2x the wall clock (run_mission.py --free-
 the split runs use the wall clock (--real-time), as the design study's real-time set-up:
 a controller whose /clock came over the lost link would see its time stand still.
 """
-import math
 import os
 import sys
 import time
@@ -23,7 +22,7 @@ import time
 import pytest
 
 import netns
-from ros_helpers import ROOT, SCRIPTS, fresh_domain_id, ros_env
+from ros_helpers import SCRIPTS, fresh_domain_id, ros_env
 from test_safety_graph import diagnostics, read_bag, stamp
 
 REASON = netns.unavailable()

@@ -13,7 +13,7 @@ Times in s on the loop's clock. No rclpy here.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 OK, WARN, ERROR = 0, 1, 2
 LEVEL_NAMES = ('OK', 'WARN', 'ERROR')
@@ -31,7 +31,6 @@ class Health:
     rejected: int = 0
     rejected_reported: int = 0
     last_rejection: str = ''
-    extra: dict = field(default_factory=dict)
 
     def saturation(self, t: float, saturated: bool) -> None:
         if not saturated:
@@ -69,7 +68,6 @@ class Health:
         values = {'rejected_inputs': self.rejected, 'overruns': self.overruns,
                   'worst_update_ms': round(self.worst_update_s * 1e3, 3),
                   'saturated_for_s': (round(t - self.saturated_since, 3)
-                                      if self.saturated_since is not None else 0.0),
-                  **self.extra}
+                                      if self.saturated_since is not None else 0.0)}
         self.overruns = 0
         return level, '; '.join(parts) if parts else 'OK', values

@@ -213,7 +213,6 @@ class OfflineGraph:
 
     # -------------------------------------------------------------- one instant
     def _instant(self, t_ns: int):
-        t = t_ns * 1e-9
         x = self.plant.state
         self._kills(t_ns)
         delivered = self._sample(t_ns, x)

@@ -112,11 +112,12 @@ class LoopGuard:
         self.safe_output = float(safe_output)
         self.safe = False
         self.trips = 0
-        self.tripped_at = None
         self.last_t = -math.inf
 
     def set_timeout(self, timeout: float) -> None:
-        self.watchdog = _retimed(self.watchdog, timeout)
+        """A new staleness timeout for every input (the history is kept)."""
+        InputWatchdog({'timeout': timeout})            # the same validation
+        self.watchdog.timeouts = {name: timeout for name in self.watchdog.timeouts}
 
     def feed(self, name: str, t: float, value=None) -> None:
         self.watchdog.feed(name, t, value)
@@ -131,7 +132,6 @@ class LoopGuard:
         if stale and not self.safe:
             self.safe, transition = True, 'tripped'
             self.trips += 1
-            self.tripped_at = t
         elif not stale and self.safe:
             self.safe, transition = False, 'recovered'
         reason = ''
@@ -150,10 +150,3 @@ class LoopGuard:
                                  f'{wd.timeouts[n]:g} s)')
             reason = 'stale input: ' + ', '.join(parts)
         return GuardDecision(self.safe, stale, ages, transition, reason)
-
-
-def _retimed(old: InputWatchdog, timeout: float) -> InputWatchdog:
-    new = InputWatchdog({name: timeout for name in old.timeouts}, old.frozen_timeout)
-    new.last, new.start = dict(old.last), old.start
-    new.value, new.changed = dict(old.value), dict(old.changed)
-    return new

@@ -389,7 +389,7 @@ class BatchModel:
             np.subtract(u, u_c, out=W[0])
             np.subtract(v, v_c, out=W[1])
             np.subtract(w, w_c, out=W[2])
-        u_rel, v_rel, w_rel = W[0], W[1], W[2]
+        v_rel, w_rel = W[1], W[2]
         W[6:8] = act[0:2]                                  # dr, ds
         np.add(act[2], act[3], out=W[8])                   # db = dbp + dbs
 

@@ -106,7 +106,6 @@ class Plant:
                 raise ValueError(f'safe_commands: {channel} = {value!r} is outside '
                                  f'+-{self._limits[channel]:.4g}')
         self.command_time_ns = {c: None for c in CHANNELS}
-        self.first_command_ns = None
         self.commands_lost = set()        # channels now driven to their safe value
         self.commands_lost_count = {c: 0 for c in CHANNELS}
         self.faults = faults if faults is not None else FaultInjector(
@@ -134,8 +133,6 @@ class Plant:
             self.clipped_count[channel] += 1
         self.command[channel] = applied
         self.command_time_ns[channel] = self.time_ns
-        if self.first_command_ns is None:
-            self.first_command_ns = self.time_ns
         self.commands_lost.discard(channel)
         reason = (f'{channel} command {value:.4g} outside +-{lim:.4g}: clipped to {applied:.4g}'
                   if clipped else '')
@@ -144,7 +141,7 @@ class Plant:
     def check_commands(self) -> list:
         """Command watchdog at the current time: the channels that have just lost their
         commands (now driven to their safe values)."""
-        if not self.command_timeout_ns or self.first_command_ns is None:
+        if not self.command_timeout_ns:
             return []
         t = self.time_ns
         lost = []

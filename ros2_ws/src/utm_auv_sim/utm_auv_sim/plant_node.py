@@ -119,16 +119,21 @@ PARAMETERS = {
 CONFIG_DIR = Path(__file__).resolve().parent / 'config'
 
 
+def _read_yaml(path: Path, parameter: str):
+    """A YAML document named by a parameter; errors name the parameter and the file."""
+    try:
+        return yaml.safe_load(path.read_text())
+    except OSError as exc:
+        raise ValueError(f'{parameter} {path}: cannot read ({exc.strerror})') from exc
+    except yaml.YAMLError as exc:
+        raise ValueError(f'{parameter} {path}: not valid YAML ({exc})') from exc
+
+
 def load_environment(name: str) -> dict:
     """The sensor_errors and ocean_current sections of an environment YAML file."""
     path = Path(name) if name not in ('', 'ideal') else CONFIG_DIR / (
         'ideal.yaml' if name == 'ideal' else 'environment.yaml')
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise ValueError(f'environment_file {path}: cannot read ({exc.strerror})') from exc
-    except yaml.YAMLError as exc:
-        raise ValueError(f'environment_file {path}: not valid YAML ({exc})') from exc
+    doc = _read_yaml(path, 'environment_file')
     if not isinstance(doc, dict) or set(doc) - {'sensor_errors', 'ocean_current'}:
         raise ValueError(f'environment_file {path}: must be a mapping with the sections '
                          'sensor_errors and ocean_current only')
@@ -140,12 +145,7 @@ def load_faults(name: str) -> tuple:
     if not name:
         return ()
     path = Path(name)
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise ValueError(f'faults_file {path}: cannot read ({exc.strerror})') from exc
-    except yaml.YAMLError as exc:
-        raise ValueError(f'faults_file {path}: not valid YAML ({exc})') from exc
+    doc = _read_yaml(path, 'faults_file')
     if not isinstance(doc, dict):
         raise ValueError(f"faults_file {path}: must be a mapping with a 'faults' list")
     return parse_faults(doc.get('faults'), str(path))

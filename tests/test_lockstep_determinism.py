@@ -140,7 +140,11 @@ def test_missing_controller_is_reported_not_skipped(tmp_path):
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
     group = ProcessGroup(fresh_domain_id(), tmp_path / 'logs')
     probe = Probe(group.domain_id)
+    from sensor_msgs.msg import FluidPressure
     probe.subscribe(DiagnosticArray, '/diagnostics')
+    # The plant holds its clock until this probe is matched too (pressure=3 below), so
+    # the probe's /diagnostics subscription, discovered with it, does not miss the run.
+    probe.subscribe(FluidPressure, '/auv/sensors/pressure')
     try:
         ros = ['--ros-args', '-p', 'use_sim_time:=true', '-p', 'lockstep:=true']
         group.start('heading', 'heading_controller.py', *ros)
@@ -149,7 +153,7 @@ def test_missing_controller_is_reported_not_skipped(tmp_path):
         # No speed controller: every propeller command is missing.
         group.start('plant', 'plant.py', '--ros-args', '-p', 'time_mode:=lockstep',
                     '-p', 'duration:=1.0', '-p', 'lockstep_timeout:=0.2',
-                    '-p', 'wait_for_subscribers:=[sensors/compass=2,sensors/pressure=2,'
+                    '-p', 'wait_for_subscribers:=[sensors/compass=2,sensors/pressure=3,'
                           'sensors/gyro=2]')
         assert probe.spin_for(60.0, until=lambda: group.procs['plant'].poll() is not None)
         assert group.wait('plant', 10) == 0

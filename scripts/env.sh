@@ -118,6 +118,6 @@ auv_setup() {
   source "$AUV_ROOT/ros2_ws/install/local_setup.bash"
   set -u
   # The pure-Python packages are used straight from the source tree (edits are live).
-  export PYTHONPATH="$AUV_ROOT/ros2_ws/src/utm_auv_sim:$AUV_ROOT/ros2_ws/src/utm_auv_control${PYTHONPATH:+:$PYTHONPATH}"
+  export PYTHONPATH="$AUV_ROOT/ros2_ws/src/utm_auv_common:$AUV_ROOT/ros2_ws/src/utm_auv_sim:$AUV_ROOT/ros2_ws/src/utm_auv_control${PYTHONPATH:+:$PYTHONPATH}"
   export UTM_AUV_ENV="$AUV_ROOT"
 }

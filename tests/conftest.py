@@ -4,7 +4,7 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-for sub in ('ros2_ws/src/utm_auv_sim', 'ros2_ws/src/utm_auv_control', 'scripts', 'tests'):
+for sub in ('ros2_ws/src/utm_auv_common', 'ros2_ws/src/utm_auv_sim', 'ros2_ws/src/utm_auv_control', 'scripts', 'tests'):
     path = str(ROOT / sub)
     if path not in sys.path:
         sys.path.insert(0, path)

@@ -1,0 +1,198 @@
+"""Which publisher sent a message: its GID and sequence number, taken with the message.
+
+rclpy gives a subscription callback the message and at most a sequence number, not the
+publisher: the publisher's GID is in rcl's ``rmw_message_info_t`` but rclpy's binding
+drops it. A subscription made with :func:`subscribe_with_source` is taken by
+:class:`SourceAwareExecutor` through ``rcl_take_serialized_message`` (ctypes, the rcl
+that rclpy itself has loaded), and its callback gets ``(msg, source)`` with a
+:class:`MessageSource`. The GID is the one ``Node.get_publishers_info_by_topic`` reports
+as ``endpoint_gid``, so a source can be named by its node (:class:`SourceRegistry`).
+
+This is identity at the middleware level, not authentication: a peer that forges RTPS
+writer GUIDs is not stopped by it (that needs DDS Security / SROS2 enclaves, which the
+PyPI Fast DDS here is built without). It stops every ordinary ROS node on the same domain
+(``ros2 topic pub``, a second graph, a stray script) from being taken for ours.
+
+Layouts are those of ROS 2 Jazzy (rmw ``RMW_GID_STORAGE_SIZE`` 16); the executor hook is
+rclpy's ``Executor._take_subscription`` (rclpy 7.x, the pinned Jazzy wheels and the Jazzy
+debs alike). ``tests/test_message_source.py`` checks both against a live publisher.
+"""
+
+from __future__ import annotations
+
+import ctypes
+from dataclasses import dataclass
+
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.serialization import deserialize_message
+
+RCL_RET_OK = 0
+RCL_RET_SUBSCRIPTION_TAKE_FAILED = 401
+GID_SIZE = 16
+
+
+@dataclass(frozen=True)
+class MessageSource:
+    """Who sent a message: publisher GID (16 bytes), its sequence number (1, 2, ...),
+    source and reception time stamps (ns, the publisher's and this host's wall clock)."""
+    gid: bytes
+    sequence: int
+    source_ns: int
+    received_ns: int
+
+
+class _Allocator(ctypes.Structure):
+    _fields_ = [('allocate', ctypes.c_void_p), ('deallocate', ctypes.c_void_p),
+                ('reallocate', ctypes.c_void_p), ('zero_allocate', ctypes.c_void_p),
+                ('state', ctypes.c_void_p)]
+
+
+class _Uint8Array(ctypes.Structure):       # rcutils_uint8_array_t = rmw_serialized_message_t
+    _fields_ = [('buffer', ctypes.POINTER(ctypes.c_uint8)), ('buffer_length', ctypes.c_size_t),
+                ('buffer_capacity', ctypes.c_size_t), ('allocator', _Allocator)]
+
+
+class _Gid(ctypes.Structure):               # rmw_gid_t
+    _fields_ = [('implementation_identifier', ctypes.c_char_p),
+                ('data', ctypes.c_uint8 * GID_SIZE)]
+
+
+class _MessageInfo(ctypes.Structure):       # rmw_message_info_t
+    _fields_ = [('source_timestamp', ctypes.c_int64), ('received_timestamp', ctypes.c_int64),
+                ('publication_sequence_number', ctypes.c_uint64),
+                ('reception_sequence_number', ctypes.c_uint64),
+                ('publisher_gid', _Gid), ('from_intra_process', ctypes.c_bool)]
+
+
+def _loaded_library(name: str) -> ctypes.CDLL:
+    """The shared library ``lib<name>.so`` as this process (rclpy) has loaded it."""
+    with open('/proc/self/maps') as maps:
+        for line in maps:
+            path = line.rsplit(None, 1)[-1]
+            if path.rsplit('/', 1)[-1] == f'lib{name}.so':
+                return ctypes.CDLL(path)
+    return ctypes.CDLL(f'lib{name}.so')
+
+
+class _Rcl:
+    """The two rcl/rcutils functions used, bound once per process."""
+
+    def __init__(self):
+        import rclpy.impl.implementation_singleton  # noqa: F401  (loads rcl)
+        rcl, rcutils = _loaded_library('rcl'), _loaded_library('rcutils')
+        self.take = rcl.rcl_take_serialized_message
+        self.take.argtypes = [ctypes.c_void_p, ctypes.POINTER(_Uint8Array),
+                              ctypes.POINTER(_MessageInfo), ctypes.c_void_p]
+        self.take.restype = ctypes.c_int
+        rcutils.rcutils_get_default_allocator.restype = _Allocator
+        self.default_allocator = rcutils.rcutils_get_default_allocator
+        self.array_init = rcutils.rcutils_uint8_array_init
+        self.array_init.argtypes = [ctypes.POINTER(_Uint8Array), ctypes.c_size_t,
+                                    ctypes.POINTER(_Allocator)]
+        self.array_init.restype = ctypes.c_int
+
+
+_rcl: _Rcl | None = None
+
+
+class SourceTaker:
+    """Takes one serialized message and its source from a subscription (reused buffer)."""
+
+    def __init__(self, capacity: int = 1024):
+        global _rcl
+        if _rcl is None:
+            _rcl = _Rcl()
+        self._array = _Uint8Array()
+        allocator = _rcl.default_allocator()
+        if _rcl.array_init(ctypes.byref(self._array), capacity, ctypes.byref(allocator)):
+            raise MemoryError('rcutils_uint8_array_init failed')
+        self._info = _MessageInfo()
+
+    def take(self, subscription) -> tuple[bytes, MessageSource] | None:
+        """(CDR bytes, source), or None when nothing is waiting."""
+        with subscription.handle:
+            ret = _rcl.take(subscription.handle.pointer, ctypes.byref(self._array),
+                            ctypes.byref(self._info), None)
+        if ret == RCL_RET_SUBSCRIPTION_TAKE_FAILED:
+            return None
+        if ret != RCL_RET_OK:
+            raise RuntimeError(f'rcl_take_serialized_message on '
+                               f'{subscription.topic_name}: rcl error {ret}')
+        info = self._info
+        data = ctypes.string_at(self._array.buffer, self._array.buffer_length)
+        return data, MessageSource(bytes(info.publisher_gid.data),
+                                   int(info.publication_sequence_number),
+                                   int(info.source_timestamp), int(info.received_timestamp))
+
+
+def subscribe_with_source(node, msg_type, topic: str, callback, qos, *, raw: bool = False,
+                          callback_group=None):
+    """A subscription whose ``callback(msg, source)`` also gets the :class:`MessageSource`
+    (``msg`` is the CDR bytes with ``raw``). Served only by a :class:`SourceAwareExecutor`:
+    any other executor raises at the first message instead of dropping the source."""
+    def not_source_aware(*_):
+        raise RuntimeError(f'{topic}: subscribe_with_source needs the SourceAwareExecutor')
+
+    sub = node.create_subscription(msg_type, topic, not_source_aware, qos, raw=True,
+                                   callback_group=callback_group)
+    sub.utm_source_callback = callback
+    sub.utm_source_raw = raw
+    sub.utm_source_taker = SourceTaker()
+    return sub
+
+
+class SourceAwareExecutor(SingleThreadedExecutor):
+    """rclpy's SingleThreadedExecutor, taking :func:`subscribe_with_source` subscriptions
+    with their source; every other entity is served as usual."""
+
+    def _take_subscription(self, sub):
+        callback = getattr(sub, 'utm_source_callback', None)
+        if callback is None:
+            return super()._take_subscription(sub)
+        try:
+            taken = sub.utm_source_taker.take(sub)
+        except Exception:                     # destroyed meanwhile (InvalidHandle)
+            if sub.handle is None:
+                return None
+            raise
+        if taken is None:
+            return None
+        data, source = taken
+        msg = data if sub.utm_source_raw else deserialize_message(data, sub.msg_type)
+
+        async def _execute():
+            callback(msg, source)
+        return _execute
+
+
+def gid_text(gid: bytes) -> str:
+    """A GID as the hex string ``ros2 topic info -v`` shows (dot-separated bytes)."""
+    return '.'.join(f'{b:02x}' for b in gid)
+
+
+class SourceRegistry:
+    """Names the publishers of a node's topics: GID -> fully qualified node name, from
+    the ROS graph, looked up again when an unknown GID appears (at most every
+    ``refresh_s`` of wall time per topic)."""
+
+    def __init__(self, node, refresh_s: float = 0.5):
+        import time
+        self._node = node
+        self._now = time.monotonic
+        self._refresh_s = refresh_s
+        self._names: dict[bytes, str] = {}
+        self._looked_up: dict[str, float] = {}
+
+    def name(self, topic: str, gid: bytes) -> str | None:
+        """The publishing node's name ('/ns/node'), or None when the graph does not
+        (yet) know the publisher."""
+        if gid not in self._names:
+            last = self._looked_up.get(topic)
+            if last is None or self._now() - last >= self._refresh_s:
+                self._looked_up[topic] = self._now()
+                for info in self._node.get_publishers_info_by_topic(
+                        self._node.resolve_topic_name(topic)):
+                    ns = info.node_namespace.rstrip('/')
+                    self._names[bytes(info.endpoint_gid)[:GID_SIZE]] = \
+                        f'{ns}/{info.node_name}'
+        return self._names.get(gid)

@@ -1,0 +1,97 @@
+"""Publisher identity with the message (utm_auv_common.message_source) against a live
+DDS graph, and the trust/rate policy (utm_auv_common.trusted_sources) without one."""
+import time
+
+import pytest
+
+from utm_auv_common.trusted_sources import SourcePolicy, trusted_for, trusted_map
+
+
+def test_source_is_the_publishers_gid_and_sequence(monkeypatch):
+    import rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import String
+    from ros_helpers import fresh_domain_id
+    from utm_auv_common.message_source import (SourceAwareExecutor, SourceRegistry,
+                                               subscribe_with_source)
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(fresh_domain_id()))
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        node = rclpy.create_node('listener', namespace='/t', context=context)
+        talker = rclpy.create_node('talker', namespace='/t', context=context)
+        rogue = rclpy.create_node('rogue', context=context)
+        got = []
+        qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+        subscribe_with_source(node, String, 'x', lambda m, s: got.append((m.data, s)), qos)
+        raw = []
+        subscribe_with_source(node, String, 'x', lambda m, s: raw.append(m), qos, raw=True)
+        pubs = {'/t/talker': talker.create_publisher(String, '/t/x', qos),
+                '/rogue': rogue.create_publisher(String, '/t/x', qos)}
+        ex = SourceAwareExecutor(context=context)
+        for n in (node, talker, rogue):
+            ex.add_node(n)
+        deadline = time.monotonic() + 20
+        while node.count_publishers('/t/x') < 2 or \
+                sum(1 for _ in node.get_subscriptions_info_by_topic('/t/x')) < 2:
+            assert time.monotonic() < deadline
+            ex.spin_once(timeout_sec=0.05)
+        while not all(p.get_subscription_count() >= 2 for p in pubs.values()):
+            assert time.monotonic() < deadline
+            ex.spin_once(timeout_sec=0.05)
+        for k in range(5):
+            for name, pub in pubs.items():
+                pub.publish(String(data=f'{name}:{k}'))
+        while len(got) < 10 or len(raw) < 10:
+            assert time.monotonic() < deadline, (len(got), len(raw))
+            ex.spin_once(timeout_sec=0.05)
+        registry = SourceRegistry(node)
+        by_name = {}
+        for data, src in got:
+            name = registry.name('x', src.gid)
+            by_name.setdefault(name, []).append((data, src.sequence))
+        assert set(by_name) == {'/t/talker', '/rogue'}
+        for name, items in by_name.items():
+            assert [d for d, _ in items] == [f'{name}:{k}' for k in range(5)]
+            assert [s for _, s in items] == [1, 2, 3, 4, 5]
+        # raw: the CDR bytes, a 4-byte encapsulation header and the string
+        assert all(isinstance(r, bytes) and r[:2] == b'\x00\x01' for r in raw)
+        ex.shutdown()
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
+def test_untrusted_publisher_is_refused_and_reported_once():
+    policy = SourcePolicy(trusted_map(['cmd/rudder=heading_controller', 'sensors/*=plant'],
+                                      '/auv'), max_rate_hz=50, burst=5)
+    ok = policy.admit('cmd/rudder', '/auv/heading_controller', 'g1', 0.0)
+    assert ok.accepted and ok.report == ''
+    first = policy.admit('cmd/rudder', '/intruder', 'g2', 0.0)
+    second = policy.admit('cmd/rudder', '/intruder', 'g2', 0.1)
+    assert not first.accepted and '/intruder' in first.report and 'trusted' in first.report
+    assert not second.accepted and second.report == ''
+    assert policy.rejected[('cmd/rudder', '/intruder')] == 2
+    unnamed = policy.admit('sensors/gyro', None, 'ab.cd', 0.0)
+    assert not unnamed.accepted and 'ab.cd' in unnamed.report
+    assert policy.admit('sensors/gyro', '/auv/plant', 'g3', 0.0).accepted
+    assert trusted_for(policy.trusted, 'setpoint/depth') == ()
+    assert policy.admit('setpoint/depth', '/anyone', 'g4', 0.0).accepted
+
+
+def test_flood_is_cut_to_the_rate_and_reported_once_per_flood():
+    policy = SourcePolicy({}, max_rate_hz=50, burst=5)
+    accepted, reports = 0, []
+    for k in range(5000):                       # 5 kHz for 1 s
+        v = policy.admit('cmd/rudder', '/auv/heading_controller', 'g', k * 2e-4)
+        accepted += v.accepted
+        reports += [v.report] if v.report else []
+    assert 50 <= accepted <= 5 + 50 + 1         # the burst, then 50 Hz
+    assert len(reports) == 1 and 'faster than 50 Hz' in reports[0]
+    v = policy.admit('cmd/rudder', '/auv/heading_controller', 'g', 2.0)
+    assert v.accepted and 'over' in v.report and str(5000 - accepted) in v.report
+
+
+def test_trust_entries_are_checked():
+    with pytest.raises(ValueError, match="must be 'topic=node"):
+        trusted_map(['cmd/rudder'], '/auv')
+    assert trusted_map(['a=/x|y'], '/auv') == {'a': ('/x', '/auv/y')}

@@ -285,6 +285,8 @@ class ControllerNode(Node):
             self.cmd_pub.publish(cmd)
             self.health.update_time(time.perf_counter() - started,
                                     self.controller.parameters['control_period'])
+            if self.lockstep:
+                self.periodic_diagnostics(sample.stamp_ns)
 
     def guarded(self, t_ns: int) -> bool:
         """Evaluate the watchdog at t; on a transition log, reset and report. True while
@@ -325,18 +327,29 @@ class ControllerNode(Node):
                 cmd = self.command_message(self.guard.safe_output)
                 cmd.header.stamp.sec, cmd.header.stamp.nanosec = divmod(now, 1_000_000_000)
                 self.cmd_pub.publish(cmd)
-        if self.next_diagnostics_ns is None or now >= self.next_diagnostics_ns \
-                or now < self.next_diagnostics_ns - 2 * int(
-                    self.node_values['diagnostics_period'] * 1e9):
-            self.next_diagnostics_ns = now + int(self.node_values['diagnostics_period'] * 1e9)
-            self.publish_diagnostics(now)
+        if not self.lockstep:       # lockstep: at the sample instants (process)
+            self.periodic_diagnostics(now)
+
+    def periodic_diagnostics(self, t_ns: int):
+        """The report every diagnostics_period: on the node clock, or in lockstep at the
+        first sample instant of each period (so it does not depend on when the clock
+        messages happen to arrive)."""
+        period_ns = int(self.node_values['diagnostics_period'] * 1e9)
+        nxt = self.next_diagnostics_ns
+        if nxt is None or t_ns >= nxt or t_ns < nxt - 2 * period_ns:
+            self.next_diagnostics_ns = (t_ns // period_ns + 1) * period_ns if self.lockstep \
+                else t_ns + period_ns
+            self.publish_diagnostics(t_ns)
 
     def publish_diagnostics(self, t_ns: int):
-        level, message, values = self.health.report(t_ns * 1e-9)
+        """One report. In lockstep it carries only values of the run itself, none of
+        the machine's (input ages by arrival time, update durations), so that two runs
+        give the same bag."""
+        level, message, values = self.health.report(t_ns * 1e-9, timing=not self.lockstep)
+        ages = {} if self.lockstep else {
+            f'age_{n}_s': round(a, 3) for n, a in self.guard.watchdog.ages(t_ns * 1e-9).items()}
         values = {'updates': self.updates, 'skipped_updates': self.skipped,
-                  'safe_output_trips': self.guard.trips,
-                  **{f'age_{n}_s': round(a, 3) for n, a in
-                     self.guard.watchdog.ages(t_ns * 1e-9).items()}, **values}
+                  'safe_output_trips': self.guard.trips, **ages, **values}
         arr = DiagnosticArray()
         arr.header.stamp.sec, arr.header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
         arr.status = [DiagnosticStatus(

@@ -47,7 +47,9 @@ class Health:
         self.rejected += 1
         self.last_rejection = reason
 
-    def report(self, t: float) -> tuple[int, str, dict]:
+    def report(self, t: float, timing: bool = True) -> tuple[int, str, dict]:
+        """Level, message and values at t; ``timing`` False leaves out what depends on
+        the machine rather than the run (overruns and update durations: lockstep)."""
         level, parts = OK, []
         if self.stale_reason:
             level = ERROR
@@ -56,7 +58,7 @@ class Health:
                 t - self.saturated_since > self.saturation_warn_time:
             level = max(level, WARN)
             parts.append(f'output saturated for {t - self.saturated_since:.1f} s')
-        if self.overruns:
+        if self.overruns and timing:
             level = max(level, WARN)
             parts.append(f'{self.overruns} loop overruns (worst update '
                          f'{self.worst_update_s * 1e3:.1f} ms)')
@@ -65,8 +67,9 @@ class Health:
             parts.append(f'{self.rejected - self.rejected_reported} inputs rejected, last: '
                          f'{self.last_rejection}')
             self.rejected_reported = self.rejected
-        values = {'rejected_inputs': self.rejected, 'overruns': self.overruns,
-                  'worst_update_ms': round(self.worst_update_s * 1e3, 3),
+        values = {'rejected_inputs': self.rejected,
+                  **({'overruns': self.overruns,
+                      'worst_update_ms': round(self.worst_update_s * 1e3, 3)} if timing else {}),
                   'saturated_for_s': (round(t - self.saturated_since, 3)
                                       if self.saturated_since is not None else 0.0)}
         self.overruns = 0

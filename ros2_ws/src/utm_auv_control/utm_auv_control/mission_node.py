@@ -77,6 +77,9 @@ PARAMETERS = {
     'abort_speed': (1.0, 'm/s, speed setpoint after an abort'),
     'abort_pitch': (math.radians(10.0), 'rad, climb pitch of the surface ramp after an abort'),
     'check_period': (0.1, 's of node clock between sensor-age checks'),
+    'lockstep': (False, 'lockstep sim time: the periodic diagnostics follow the sample stamps '
+                        'and carry no arrival-time values, so that a run is reproducible to '
+                        'the byte'),
 }
 
 
@@ -148,6 +151,7 @@ class MissionNode(Node):
         self.last_t_ns = None
         self.next_check_ns = None
         self.next_diag_ns = None
+        self.lockstep = bool(g('lockstep').value)
         self.get_logger().info(f"mission '{self.mission.name}' from {path}: "
                                f'{len(self.mission.legs)} legs')
 
@@ -262,16 +266,25 @@ class MissionNode(Node):
                 if self.abort_t is not None:
                     state = self.runner.state
                     self.publish_setpoints(state, now)
-        if self.next_diag_ns is None or now >= self.next_diag_ns \
-                or now < self.next_diag_ns - 2_000_000_000:
-            self.next_diag_ns = now + 1_000_000_000
-            self.publish_diagnostics(now)
+        if not self.lockstep:       # lockstep: at the sample instants (on_sample)
+            self.periodic_diagnostics(now)
+
+    def periodic_diagnostics(self, t_ns: int):
+        """The report once a second: on the node clock, or in lockstep at the first
+        sample instant of each second."""
+        nxt = self.next_diag_ns
+        if nxt is None or t_ns >= nxt or t_ns < nxt - 2_000_000_000:
+            self.next_diag_ns = (t_ns // 1_000_000_000 + 1) * 1_000_000_000 if self.lockstep \
+                else t_ns + 1_000_000_000
+            self.publish_diagnostics(t_ns)
 
     def publish_diagnostics(self, t_ns: int):
+        """One report; in lockstep without the sensor ages (arrival times: the
+        machine's, not the run's)."""
         state = self.runner.state
         level = (DiagnosticStatus.ERROR if state.state in ('aborted', 'failed')
                  else DiagnosticStatus.OK)
-        ages = self.supervisor.sensor_ages(t_ns * 1e-9)
+        ages = {} if self.lockstep else self.supervisor.sensor_ages(t_ns * 1e-9)
         arr = DiagnosticArray()
         arr.header.stamp.sec, arr.header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
         arr.status = [DiagnosticStatus(
@@ -302,7 +315,7 @@ class MissionNode(Node):
                 # Waiting (for start_time or the mission/start service): say so.
                 self.publish_status(self.runner.state, t_ns)
                 return
-            if t_ns > self.start_ns + 1_000_000:
+            if self.start_ns > 0 and t_ns > self.start_ns + 1_000_000:
                 self.get_logger().warning(f'first pressure sample at {t_ns * 1e-9:.3f} s, after '
                                           f'the start time {self.start_ns * 1e-9:.3f} s: '
                                           'the mission starts late')
@@ -320,6 +333,8 @@ class MissionNode(Node):
             self.log_leg(state)
         self.publish_setpoints(state, t_ns)
         self.publish_status(state, t_ns)
+        if self.lockstep:
+            self.periodic_diagnostics(t_ns)
 
     def publish_setpoints(self, state, t_ns: int):
         """The setpoints in force at t, on every update: a controller pairs each of its

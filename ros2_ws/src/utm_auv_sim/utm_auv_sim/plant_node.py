@@ -54,7 +54,7 @@ from .lockstep import CommandBarrier, parse_channels
 from .ocean_current import OceanCurrent
 from .sensor_errors import build_error_models
 from .plant import InitialConditions, Plant
-from .qos import COMMAND_QOS, COMMAND_QOS_BEST_EFFORT, SENSOR_QOS, CLOCK_QOS
+from .qos import ACK_QOS, COMMAND_QOS, COMMAND_QOS_BEST_EFFORT, SENSOR_QOS, CLOCK_QOS
 from .vehicle_model import DEFAULT_VEHICLE_FILE, NpsAuv2Model, VehicleFileError, load_vehicle
 from .faults import FaultError, FaultInjector, describe, parse_fault, parse_faults
 
@@ -73,6 +73,12 @@ PARAMETERS = {
                           'trigger rates)'),
     'lockstep_timeout': (5.0, 'lockstep: wall seconds to wait for a due command before '
                               'reporting an error and going on with the last command'),
+    'recorder_ack_topic': ('', "lockstep: topic on which the bag recorder acknowledges each "
+                               "instant it has taken (rosgraph_msgs/Clock); the plant passes "
+                               "instant t only once the recorder has acknowledged "
+                               "t - recorder_max_lag, so it never falls behind far enough to "
+                               "lose a message; '' = the recorder is not in the barrier"),
+    'recorder_max_lag': (1.0, 'lockstep: s of sim time the recorder may be behind the plant'),
     'real_time_factor': (10.0, "sim time per wall time in time_mode 'sim'"),
     'wait_for_subscribers': (['all=0'], "do not start the clock until each topic has this many "
                                       "subscribers: 'sensors/compass=2', 'all=1' = every topic"),
@@ -284,6 +290,16 @@ class PlantNode(Node):
                 raise ValueError(f'lockstep_commands names unknown channels {sorted(unknown)}')
             self.lockstep_timeout = float(g('lockstep_timeout').value)
             self.wait_started = None
+        # The recorder in the barrier: the newest instant it has acknowledged.
+        ack_topic = g('recorder_ack_topic').value if self.lockstep else ''
+        self.recorder_lag_ns = int(round(float(g('recorder_max_lag').value) * 1e9))
+        if ack_topic and not 0 < self.recorder_lag_ns <= 60_000_000_000:
+            raise ValueError('recorder_max_lag must be in (0, 60] s')
+        self.recorder_acked_ns = -1 if ack_topic else None
+        self.recorder_wait_started = None
+        self.recorder_waits = 0
+        if ack_topic:
+            self.create_subscription(Clock, ack_topic, self._on_recorder_ack, ACK_QOS)
         self.publishers_seen = None
         self.publishers_wait_start = None
         if self.lockstep:
@@ -379,8 +395,26 @@ class PlantNode(Node):
                                'rejected_' + channel: self.plant.rejected_count[channel]})
 
     # ------------------------------------------------------------ lockstep
+    def _on_recorder_ack(self, msg: Clock):
+        t_ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+        if self.recorder_acked_ns is not None and t_ns > self.recorder_acked_ns:
+            self.recorder_acked_ns = t_ns
+            if self.wall_start is not None and self.recorder_wait_started is not None:
+                self._advance_lockstep()
+
+    def _recorder_behind(self, t_ns: int) -> bool:
+        """True (and the wait timed) while the recorder has not acknowledged the instant
+        recorder_max_lag before t_ns."""
+        if self.recorder_acked_ns is None or self.recorder_acked_ns >= t_ns - self.recorder_lag_ns:
+            self.recorder_wait_started = None
+            return False
+        if self.recorder_wait_started is None:
+            self.recorder_wait_started = time.monotonic()
+            self.recorder_waits += 1
+        return True
+
     def _advance_lockstep(self):
-        """Integrate as far as the commands received allow."""
+        """Integrate as far as the commands received (and the recorder) allow."""
         b = self.barrier
         while not self.done:
             due = b.due(self.plant.step_index)
@@ -389,7 +423,7 @@ class PlantNode(Node):
                 if b.waiting_for_ns != t_ns:    # commands stamped before t_ns are stale now
                     b.waiting_for_ns = t_ns
                     self.wait_started = time.monotonic()
-                if b.missing(due, t_ns):
+                if b.missing(due, t_ns) or self._recorder_behind(t_ns):
                     return
                 for channel, value in b.take(due, t_ns).items():
                     self._apply(channel, value)
@@ -406,6 +440,18 @@ class PlantNode(Node):
     def _check_lockstep_timeout(self):
         b = self.barrier
         if b.waiting_for_ns is None or self.done:
+            return
+        if self.recorder_wait_started is not None and \
+                time.monotonic() - self.recorder_wait_started >= self.lockstep_timeout:
+            # A lost recorder is no reason to stop the vehicle: fly on without it.
+            text = (f'lockstep: the recorder has acknowledged nothing after '
+                    f'{self.recorder_acked_ns * 1e-9:.3f} s for {self.lockstep_timeout:g} s: '
+                    'going on without waiting for it (the bag may be incomplete)')
+            self.get_logger().error(text)
+            self.diagnose(DiagnosticStatus.ERROR, 'lockstep', text,
+                          {'recorder_acked_s': round(self.recorder_acked_ns * 1e-9, 3)})
+            self.recorder_acked_ns = self.recorder_wait_started = None
+            self._advance_lockstep()
             return
         if time.monotonic() - self.wait_started < self.lockstep_timeout:
             return
@@ -561,6 +607,8 @@ class PlantNode(Node):
         if self.barrier is not None:
             text += (f'; lockstep timeouts {self.barrier.timeouts}, '
                      f'stale commands {self.barrier.stale}')
+        if self.recorder_waits:
+            text += f'; waited for the recorder {self.recorder_waits} times'
         if any(self.plant.commands_lost_count.values()):
             text += f'; commands lost (safe values applied) {self.plant.commands_lost_count}' 
         else:

@@ -10,6 +10,8 @@
     time_mode: "realtime"                       # 'realtime' (wall clock), 'sim' (publish /clock, run real_time_factor x wall clock) or 'lockstep'
     lockstep_commands: ["propeller=10.0", "rudder=10.0", "stern_plane=10.0"]  # lockstep: commands due, 'channel=rate_hz' (the controllers' trigger rates)
     lockstep_timeout: 5.0                       # lockstep: wall seconds to wait for a due command before reporting an error and going on with the last command
+    recorder_ack_topic: ""                      # lockstep: the bag recorder's acknowledgement topic (rosgraph_msgs/Clock); the plant passes instant t only once the recorder has acknowledged t - recorder_max_lag; '' = the recorder is not in the barrier
+    recorder_max_lag: 1.0                       # lockstep: s of sim time the recorder may be behind the plant
     real_time_factor: 10.0                      # sim time per wall time in time_mode 'sim'
     wait_for_subscribers: ["all=0"]             # do not start the clock until each topic has this many subscribers: 'sensors/compass=2', 'all=1' = every topic
     duration: 0.0                               # stop after this much simulated time, s (0 = run until stopped)

@@ -11,6 +11,12 @@ the bag recorder as separate processes, watches them, prints progress, stops the
 all when the mission ends (or on Ctrl-C), then prints the step-response metrics of
 every manoeuvre and writes the design study's figures. Everything goes to the output
 folder: bag/, figures/*.png, logs/*.log.
+
+Exit codes: 0 the mission completed and the bag is complete; 1 the mission did not
+complete (aborted, failed, a process died, interrupted); 2 bad arguments or mission file
+(nothing was started); 3 the mission completed but the recording is incomplete (the
+recorder lost messages or failed: its report says which topics). A run that ends before
+the mission starts keeps its logs but no bag and no figures.
 """
 from __future__ import annotations
 
@@ -41,6 +47,8 @@ ROOT = SCRIPTS.parent
 NAMESPACE = '/auv'
 
 GO_TOPIC = 'ground_truth/fins'     # this script subscribes to it when the plant may start
+RECORDER_ACK = '/bag_recorder/ack'  # lockstep: the recorder acknowledges each instant here
+EXIT_RECORDING_INCOMPLETE = 3
 
 # Who subscribes to which plant topic (the plant starts its clock only when all have).
 CONSUMERS = {
@@ -53,6 +61,16 @@ CONSUMERS = {
     'ground_truth/odometry': (),
     'ground_truth/fins': (),
 }
+
+
+def _die_with_parent():
+    """In the child before exec: SIGTERM when this script dies, even by SIGKILL (Linux
+    PR_SET_PDEATHSIG), so that no orphan keeps flying or recording."""
+    import ctypes
+    libc = ctypes.CDLL(None, use_errno=True)
+    libc.prctl(1, signal.SIGTERM)       # PR_SET_PDEATHSIG = 1
+    if os.getppid() == 1:               # the parent is already gone
+        os._exit(1)
 
 
 class Graph:
@@ -70,7 +88,8 @@ class Graph:
         log = open(self.log_dir / f'{name}.log', 'wb' if first else 'ab')
         self.procs[name] = subprocess.Popen(
             [sys.executable, str(SCRIPTS / script), *args], env=self.env, stdout=log,
-            stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True)
+            stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True,
+            preexec_fn=_die_with_parent)
 
     def kill(self, name: str):
         """SIGKILL a child (a fault: the process dies without cleaning up)."""
@@ -119,6 +138,7 @@ class Monitor:
         self.executor = EventsExecutor()
         self.executor.add_node(self.node)
         self.status = None
+        self.started = False             # the mission has left 'waiting'
         self.states = {}
         self.kill_requests = []          # controller_kill faults asked for by service
         from utm_auv_msgs.srv import InjectFault
@@ -135,6 +155,8 @@ class Monitor:
 
     def _on_status(self, msg):
         self.status = msg
+        if msg.state_name != 'waiting':
+            self.started = True
 
     def _on_inject_fault(self, request, response):
         """A controller_kill fault at run time (the plant simulates the other kinds)."""
@@ -288,6 +310,7 @@ def main(argv=None) -> int:
     ctl_arg = sim_arg + (['-p', 'lockstep:=true'] if lockstep else [])
     finished = None
     interrupted = False
+    recorder_lost = None
 
     def on_sigint(signum, frame):
         nonlocal interrupted
@@ -295,10 +318,12 @@ def main(argv=None) -> int:
 
     old = signal.signal(signal.SIGINT, on_sigint)
     signal.signal(signal.SIGTERM, on_sigint)
+    signal.signal(signal.SIGHUP, on_sigint)     # the terminal closed: stop like Ctrl-C
     try:
         if not args.no_bag:
             graph.start('recorder', 'record_bag.py', '-o', str(out / 'bag'), '--prefix', NAMESPACE,
-                        *(['--use-sim-time'] if sim else []))
+                        *(['--use-sim-time'] if sim else []),
+                        *(['--canonical', '--ack-topic', RECORDER_ACK] if lockstep else []))
         extra = {}
         for item in args.controller_arg:
             node, _, param = item.partition(':')
@@ -309,6 +334,7 @@ def main(argv=None) -> int:
                 graph.start(loop, f'{loop}_controller.py', *ros, *ctl_arg,
                             *extra.get(loop, []))
         graph.start('mission', 'mission.py', *ros, *sim_arg,
+                    *(['-p', 'lockstep:=true'] if lockstep else []),
                     '-p', f'mission_file:={args.mission.resolve()}',
                     *(['-p', 'autostart:=false'] if args.wait_for_start else []))
         # The plant starts now (its start-up overlaps the recorder's) but holds its clock
@@ -326,6 +352,8 @@ def main(argv=None) -> int:
                         '-p', f"wait_for_subscribers:=[{','.join(wait_for)}]"]
         if mission.faults:
             plant_params += ['-p', f'faults_file:={args.mission.resolve()}']
+        if lockstep and not args.no_bag:
+            plant_params += ['-p', f'recorder_ack_topic:={RECORDER_ACK}']
         for p in args.plant_arg:
             plant_params += ['-p', p]
         graph.start('plant', 'plant.py', *ros, *plant_params)
@@ -380,8 +408,14 @@ def main(argv=None) -> int:
                     killed.discard(loop)
                     print(f'run_mission: t = {mt:.1f} s: {loop} controller restarted',
                           flush=True)
+            if 'recorder' in graph.exited() and recorder_lost is None:
+                # A lost recorder is no reason to stop the vehicle: fly on, report it.
+                recorder_lost = graph.exited()['recorder']
+                print(f'run_mission: WARNING: the recorder exited with code {recorder_lost} '
+                      f'at t = {mt:.1f} s; the mission flies on, the bag is incomplete:\n'
+                      + graph.tail('recorder', 5), file=sys.stderr, flush=True)
             dead = {n: c for n, c in graph.exited().items()
-                    if (n != 'plant' or c != 0) and n not in killed}
+                    if (n != 'plant' or c != 0) and n not in killed and n != 'recorder'}
             if dead:
                 for n, c in dead.items():
                     print(f'run_mission: {n} exited with code {c}:\n{graph.tail(n)}',
@@ -436,7 +470,8 @@ def main(argv=None) -> int:
     if interrupted:
         print('run_mission: interrupted; all processes stopped')
     print(f'run_mission: mission {finished or "not finished"} after {wall:.1f} s wall time')
-    if not args.no_bag and (out / 'bag' / 'metadata.yaml').exists():
+    recording_ok = args.no_bag or report_recording(graph, out / 'bag', monitor.started)
+    if not args.no_bag and monitor.started and (out / 'bag' / 'metadata.yaml').exists():
         print(f'bag: {out / "bag"}')
         data = mission_report.read_bag(out / 'bag')
         print('step-response metrics (rise 10-90 %, overshoot, settling 2 % / +-0.5 deg / '
@@ -445,7 +480,35 @@ def main(argv=None) -> int:
         if not args.no_figures:
             for path in mission_report.plot(data, out / 'figures'):
                 print(f'figure: {path}')
-    return 0 if finished == 'completed' else 1
+    if finished != 'completed':
+        return 1
+    return 0 if recording_ok else EXIT_RECORDING_INCOMPLETE
+
+
+def report_recording(graph: Graph, bag: Path, mission_started: bool) -> bool:
+    """After the run: say whether the bag is complete; True when it is. A bag of a run
+    that never started its mission is removed (it holds no mission); one left without
+    its index by a dead recorder is repaired (record_bag.py --repair)."""
+    import shutil
+    proc = graph.procs.get('recorder')
+    if proc is None:
+        return False
+    if not mission_started:
+        if bag.exists():
+            shutil.rmtree(bag)
+        print('run_mission: the mission never started: no bag kept (see the logs in '
+              f'{graph.log_dir})', file=sys.stderr)
+        return False
+    code = proc.returncode
+    if code != 0:
+        print(f'run_mission: WARNING: the recording is incomplete (recorder exit code {code}):'
+              f'\n{graph.tail("recorder", 3)}', file=sys.stderr)
+    if bag.exists() and not (bag / 'metadata.yaml').exists():
+        print(f'run_mission: repairing {bag} (the recorder left it without its index)',
+              file=sys.stderr)
+        subprocess.run([sys.executable, str(SCRIPTS / 'record_bag.py'), '--repair', str(bag)],
+                       env=graph.env, check=False)
+    return code == 0
 
 
 if __name__ == '__main__':

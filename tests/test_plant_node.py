@@ -1,6 +1,7 @@
 """The plant node as its own process: every sensor topic at its configured rate, and
 the documented reaction to fin commands."""
 import math
+import time
 
 import pytest
 
@@ -31,12 +32,19 @@ def test_plant_publishes_every_sensor_at_its_rate_and_obeys_fin_signs(procs):
         stern = probe.publisher(FinCommand, '/auv/cmd/stern_plane')
         procs.start('plant', 'plant.py', '--ros-args', '-p', 'time_mode:=sim',
                     '-p', 'real_time_factor:=10.0', '-p', 'duration:=60.0', '-p', 'environment_file:=ideal', '-p', 'wait_for_subscribers:=[all=1]',
-                    '-p', 'command_timeout:=0.0')   # one command held for the whole run
+                    '-p', 'command_timeout:=0.0',   # one command held for the whole run
+                    # this probe is the trusted source of both fin commands
+                    '-p', 'command_sources:=[cmd/rudder=/test_probe,cmd/stern_plane=/test_probe]')
         assert probe.spin_for(30.0, until=lambda: len(probe.received['/auv/sensors/dvl']) >= 10), \
             procs.log('plant')
         # Turn: +10 deg rudder must turn the vehicle to port; +5 deg stern plane dives.
-        rudder.publish(FinCommand(angle=math.radians(10.0)))
-        stern.publish(FinCommand(angle=math.radians(5.0)))
+        # Stamped like a controller's command: with the newest sample's stamp.
+        newest = probe.received['/auv/sensors/dvl'][-1].header.stamp
+        cmd_rudder, cmd_stern = FinCommand(angle=math.radians(10.0)), \
+            FinCommand(angle=math.radians(5.0))
+        cmd_rudder.header.stamp = cmd_stern.header.stamp = newest
+        rudder.publish(cmd_rudder)
+        stern.publish(cmd_stern)
         probe.spin_for(30.0, until=lambda: procs.procs['plant'].poll() is not None)
     assert procs.wait('plant', 10) == 0, procs.log('plant')
 
@@ -69,3 +77,63 @@ def test_plant_publishes_every_sensor_at_its_rate_and_obeys_fin_signs(procs):
     assert press[-1].fluid_pressure > press[0].fluid_pressure + 1025.0 * 9.81 * 2.0
     odom = probe.received['/auv/ground_truth/odometry']
     assert odom[-1].pose.pose.position.z < -12.0      # ENU z up: deeper than 12 m
+
+
+def test_commands_only_from_trusted_publishers_with_plausible_stamps(procs):
+    """A second publisher on cmd/rudder (another node on the domain) is ignored and named
+    in an ERROR on /diagnostics; its 2 kHz flood does not delay the trusted stern-plane
+    commands; a trusted command with an implausible stamp is refused with the reason."""
+    import threading
+
+    from diagnostic_msgs.msg import DiagnosticArray
+    from utm_auv_msgs.msg import FinAngles, FinCommand
+    with Probe(procs.domain_id, name='depth_controller') as trusted, \
+            Probe(procs.domain_id, name='intruder') as rogue:
+        trusted.subscribe(FinAngles, '/auv/ground_truth/fins')
+        trusted.subscribe(DiagnosticArray, '/diagnostics')
+        stern = trusted.publisher(FinCommand, '/auv/cmd/stern_plane')
+        rudder_rogue = rogue.publisher(FinCommand, '/auv/cmd/rudder')
+        procs.start('plant', 'plant.py', '--ros-args', '-p', 'time_mode:=sim',
+                    '-p', 'real_time_factor:=2.0', '-p', 'duration:=40.0',
+                    '-p', 'environment_file:=ideal', '-p', 'wait_for_subscribers:=[all=0]',
+                    '-p', 'command_timeout:=0.0',
+                    '-p', 'command_sources:=[cmd/stern_plane=/depth_controller,'
+                          'cmd/rudder=heading_controller]')
+        fins = trusted.received['/auv/ground_truth/fins']
+        assert trusted.spin_for(30.0, until=lambda: len(fins) >= 5), procs.log('plant')
+        stop = threading.Event()
+
+        def flood():
+            m = FinCommand(angle=math.radians(20.0))
+            while not stop.is_set():
+                m.header.stamp = fins[-1].header.stamp
+                rudder_rogue.publish(m)
+                time.sleep(0.0005)
+
+        flooder = threading.Thread(target=flood, daemon=True)
+        flooder.start()
+        try:
+            # The trusted stern-plane command is applied within a few steps despite the
+            # flood; a far-future and a stale one are refused.
+            future = FinCommand(angle=math.radians(-10.0))
+            future.header.stamp.sec = fins[-1].header.stamp.sec + 100
+            stern.publish(future)
+            cmd = FinCommand(angle=math.radians(8.0))
+            cmd.header.stamp = fins[-1].header.stamp
+            sent_at = time.monotonic()
+            stern.publish(cmd)
+            assert trusted.spin_for(20.0, until=lambda: fins[-1].stern_plane > math.radians(7.5))
+            delay = time.monotonic() - sent_at
+            trusted.spin_for(3.0)
+        finally:
+            stop.set()
+            flooder.join()
+    diags = [s for arr in trusted.received['/diagnostics'] for s in arr.status]
+    assert delay < 1.5, delay                     # 0.8 s of fin lag at x2, plus transport
+    assert max(abs(f.rudder) for f in fins) < 1e-9   # the intruder never moved the rudder
+    assert min(f.stern_plane for f in fins) > math.radians(-0.5)  # the future one was refused
+    untrusted = [s for s in diags if s.name == 'plant: command sources']
+    assert untrusted and untrusted[0].level == b'\x02'
+    assert '/intruder' in untrusted[0].message and 'not a trusted source' in untrusted[0].message
+    refused = [s for s in diags if 'refused' in s.message and 'after the plant clock' in s.message]
+    assert refused, [s.message for s in diags]

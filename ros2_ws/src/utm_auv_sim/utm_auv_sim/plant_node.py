@@ -30,7 +30,6 @@ every active fault). Each fault start and end is logged and reported on /diagnos
 from __future__ import annotations
 
 import math
-import os
 import sys
 import time
 from pathlib import Path
@@ -38,7 +37,7 @@ from pathlib import Path
 import yaml
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rcl_interfaces.msg import ParameterDescriptor
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -57,6 +56,9 @@ from .plant import InitialConditions, Plant
 from .qos import ACK_QOS, COMMAND_QOS, COMMAND_QOS_BEST_EFFORT, SENSOR_QOS, CLOCK_QOS
 from .vehicle_model import DEFAULT_VEHICLE_FILE, NpsAuv2Model, VehicleFileError, load_vehicle
 from .faults import FaultError, FaultInjector, describe, parse_fault, parse_faults
+from utm_auv_common.message_source import (SourceAwareExecutor, SourceRegistry, gid_text,
+                                           subscribe_with_source)
+from utm_auv_common.trusted_sources import SourcePolicy, trusted_for, trusted_map
 
 SENSOR_NAMES = ('compass', 'gyro', 'inclinometer', 'pressure', 'dvl', 'propeller',
                 'ground_truth')
@@ -101,6 +103,17 @@ PARAMETERS = {
     'wait_for_commands': (0.0, 'realtime/sim: before the clock starts, wait up to this many '
                                'wall seconds until every controlled channel has a matched '
                                'command publisher (lockstep always waits, lockstep_timeout)'),
+    'command_sources': (['cmd/propeller=speed_controller', 'cmd/rudder=heading_controller',
+                         'cmd/stern_plane=depth_controller', 'cmd/bow_planes=depth_controller'],
+                        "the only publishers whose commands are used, 'topic=node[|node]' "
+                        "(node names relative to the plant's namespace unless they start "
+                        "with '/'; a topic without an entry takes any publisher); others are "
+                        'reported as an ERROR on /diagnostics and ignored'),
+    'max_command_rate_hz': (50.0, 'commands per publisher and channel beyond this average '
+                                  'rate (burst 20) are dropped and reported, Hz'),
+    'command_max_age': (1.0, 'commands stamped more than this before the plant clock, or '
+                             'more than one integration step after it (lockstep: this after '
+                             'the instant being computed), are refused, s'),
     'best_effort_commands': (False, 'subscribe the commands BEST_EFFORT (controllers across '
                                     'a lossy link; not with lockstep)'),
     'initial_speed': (1.0, 'initial surge speed, m/s (> 0)'),
@@ -264,13 +277,22 @@ class PlantNode(Node):
             raise ValueError('best_effort_commands cannot be used with time_mode lockstep '
                              '(the lockstep barrier needs every command)')
         cmd_qos = COMMAND_QOS_BEST_EFFORT if best_effort else COMMAND_QOS
-        self.cmd_subs['propeller'] = self.create_subscription(PropellerCommand, prefix + 'cmd/propeller',
-                                 lambda m: self._on_command('propeller', m),
-                                 cmd_qos)
-        for channel in ('rudder', 'stern_plane', 'bow_planes'):
-            self.cmd_subs[channel] = self.create_subscription(FinCommand, prefix + 'cmd/' + channel,
-                                     lambda m, c=channel: self._on_command(c, m),
-                                     cmd_qos)
+        self.cmd_prefix = prefix
+        self.sources = SourceRegistry(self)
+        self.source_policy = SourcePolicy(
+            trusted_map(g('command_sources').value, self.get_namespace()),
+            max_rate_hz=float(g('max_command_rate_hz').value))
+        if not self.source_policy.max_rate_hz > 0:
+            raise ValueError('max_command_rate_hz must be > 0')
+        self.command_max_age_ns = int(float(g('command_max_age').value) * 1e9)
+        if not self.command_max_age_ns > 0:
+            raise ValueError('command_max_age must be > 0 s')
+        self.refused_stamps = 0
+        for channel, msg_type in (('propeller', PropellerCommand), ('rudder', FinCommand),
+                                  ('stern_plane', FinCommand), ('bow_planes', FinCommand)):
+            self.cmd_subs[channel] = subscribe_with_source(
+                self, msg_type, prefix + 'cmd/' + channel,
+                lambda m, src, c=channel: self._on_command_from(c, m, src), cmd_qos)
 
         from std_srvs.srv import Trigger
         from utm_auv_msgs.srv import InjectFault
@@ -353,6 +375,66 @@ class PlantNode(Node):
         return now - self.publishers_seen >= 0.5
 
     # ------------------------------------------------------------ commands
+    def _on_command_from(self, channel: str, msg, source):
+        """A command with its publisher (source None: a direct call in this process):
+        used only from a trusted publisher, within its rate, with a plausible stamp."""
+        topic = 'cmd/' + channel
+        if source is not None:
+            name = self.sources.name(self.cmd_prefix + topic, source.gid)
+            verdict = self.source_policy.admit(topic, name, gid_text(source.gid),
+                                               time.monotonic())
+            if verdict.report:
+                level = DiagnosticStatus.WARN if verdict.accepted or name in \
+                    trusted_for(self.source_policy.trusted, topic) else DiagnosticStatus.ERROR
+                self.get_logger().error(verdict.report) if level == DiagnosticStatus.ERROR \
+                    else self.get_logger().warning(verdict.report)
+                self.diagnose(level, 'command sources', verdict.report, self._source_counts())
+            if not verdict.accepted:
+                return
+        reason = self._implausible_stamp(msg)
+        if reason:
+            self.refused_stamps += 1
+            text = f'{channel} command refused: {reason}'
+            now = time.monotonic()
+            if now - self.last_warning.get('stamp ' + channel, -math.inf) >= 1.0:
+                self.last_warning['stamp ' + channel] = now
+                self.get_logger().warning(text)
+                self.diagnose(DiagnosticStatus.WARN, 'commands', text,
+                              {'refused_stamps': self.refused_stamps})
+            return
+        self._on_command(channel, msg)
+
+    def _source_counts(self) -> dict:
+        p = self.source_policy
+        return {'untrusted_commands': sum(p.rejected.values()),
+                'dropped_commands': sum(p.dropped.values()),
+                'untrusted_publishers': '; '.join(p.untrusted_publishers) or 'none'}
+
+    def _implausible_stamp(self, msg) -> str:
+        """Why a command's stamp cannot be the stamp of a sample this plant published
+        recently ('' when it can). Lockstep checks only the future side here: the barrier
+        counts the stale ones."""
+        t_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        if self.wall_start is None:
+            return ''               # before the clock starts nothing is applied anyway
+        if self.barrier is not None:
+            ref = self.barrier.waiting_for_ns if self.barrier.waiting_for_ns is not None \
+                else self.plant.time_ns
+            if t_ns > ref + self.command_max_age_ns:
+                return (f'stamped {t_ns * 1e-9:.3f} s, more than command_max_age '
+                        f'{self.command_max_age_ns * 1e-9:g} s after the instant being '
+                        f'computed ({ref * 1e-9:.3f} s)')
+            return ''
+        now = self.stamp_base_ns + self.plant.time_ns
+        if t_ns > now + self.plant.step_ns:
+            return (f'stamped {t_ns * 1e-9:.3f} s, after the plant clock ({now * 1e-9:.3f} s): '
+                    'no sample of that time exists yet')
+        if t_ns < now - self.command_max_age_ns:
+            return (f'stamped {t_ns * 1e-9:.3f} s, more than command_max_age '
+                    f'{self.command_max_age_ns * 1e-9:g} s before the plant clock '
+                    f'({now * 1e-9:.3f} s)')
+        return ''
+
     def _on_command(self, channel: str, msg):
         value = msg.angular_velocity if channel == 'propeller' else msg.angle
         if self.barrier is not None and channel in self.barrier.divisors:
@@ -531,6 +613,9 @@ class PlantNode(Node):
             parts.append(f'no commands, safe values on {sorted(p.commands_lost)}')
         counts = {'clipped': sum(p.clipped_count.values()),
                   'rejected': sum(p.rejected_count.values()),
+                  'refused_stamps': self.refused_stamps,
+                  'untrusted_commands': sum(self.source_policy.rejected.values()),
+                  'dropped_commands': sum(self.source_policy.dropped.values()),
                   'overruns': self.overruns}
         if self.barrier is not None:
             counts['lockstep_timeouts'] = sum(self.barrier.timeouts.values())
@@ -746,13 +831,10 @@ def main(args=None):
         node = PlantNode()
         # One persistent executor that serves every ready callback in turn (rclpy.spin_once
         # on a fresh executor each call would serve the always-ready timer first every
-        # time and starve the command subscriptions). The EventsExecutor has several times
-        # less overhead per message; in this rclpy only its spin_once works.
-        if os.environ.get('UTM_AUV_EXECUTOR', 'events') == 'single':
-            executor = SingleThreadedExecutor()
-        else:
-            from rclpy.experimental import EventsExecutor
-            executor = EventsExecutor()
+        # time and starve the command subscriptions); source-aware, for the commands'
+        # publishers. It takes one message per ready subscription and turn, so a flood on
+        # one channel does not hold back the others.
+        executor = SourceAwareExecutor()
         executor.add_node(node)
         next_tick = time.monotonic()
         while rclpy.ok() and not node.done:

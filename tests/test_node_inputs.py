@@ -39,7 +39,8 @@ def test_heading_gain_set_takes_effect_and_bad_values_are_refused(procs):
     from sensor_msgs.msg import Imu
     from utm_auv_msgs.msg import CompassHeading, FinCommand, Setpoint
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-    procs.start('heading', 'heading_controller.py')
+    procs.start('heading', 'heading_controller.py', '--ros-args',  # the probe plays the graph
+                '-p', 'trusted_sources:=[sensors/*=/test_probe,setpoint/*=/test_probe]')
     with Probe(procs.domain_id) as probe:
         latched = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -117,17 +118,22 @@ def test_plant_rejects_nan_and_clips_out_of_range_commands(procs):
         procs.start('plant', 'plant.py', '--ros-args', '-p', 'time_mode:=sim',
                     '-p', 'real_time_factor:=5.0', '-p', 'duration:=40.0',
                     '-p', 'wait_for_subscribers:=[ground_truth/fins=1]',
+                    '-p', 'command_sources:=[cmd/*=/test_probe]',   # the probe commands
                     '-p', 'command_timeout:=0.0')     # single commands held
         assert probe.spin_for(20.0, until=lambda: len(fins) > 5 and probe.node.count_subscribers(
             '/auv/cmd/rudder') > 0)
-        rudder.publish(FinCommand(angle=5 * DEG))
+
+        def now(msg):           # stamped like a controller's: with the newest sample's stamp
+            msg.header.stamp = fins[-1].header.stamp
+            return msg
+        rudder.publish(now(FinCommand(angle=5 * DEG)))
         probe.spin_for(3.0)                          # 15 s sim: the lag has settled
         assert fins[-1].rudder == pytest.approx(5 * DEG, abs=1e-6)
-        rudder.publish(FinCommand(angle=math.nan))
-        prop.publish(PropellerCommand(angular_velocity=math.inf))
+        rudder.publish(now(FinCommand(angle=math.nan)))
+        prop.publish(now(PropellerCommand(angular_velocity=math.inf)))
         probe.spin_for(1.5)
         assert fins[-1].rudder == pytest.approx(5 * DEG, abs=1e-6)   # last valid kept
-        rudder.publish(FinCommand(angle=1.0))          # 57 deg: clipped to 20 deg
+        rudder.publish(now(FinCommand(angle=1.0)))     # 57 deg: clipped to 20 deg
         probe.spin_for(1.5)
         assert fins[-1].rudder == pytest.approx(20 * DEG, abs=1e-6)
         procs.wait('plant', 30)

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.serialization import deserialize_message
 
+UNKNOWN_NODE_NAME = '_NODE_NAME_UNKNOWN_'    # rmw's name for a not yet discovered node
 RCL_RET_OK = 0
 RCL_RET_SUBSCRIPTION_TAKE_FAILED = 401
 GID_SIZE = 16
@@ -192,7 +193,73 @@ class SourceRegistry:
                 self._looked_up[topic] = self._now()
                 for info in self._node.get_publishers_info_by_topic(
                         self._node.resolve_topic_name(topic)):
+                    if info.node_name == UNKNOWN_NODE_NAME:
+                        continue         # its node's discovery info has not arrived yet
                     ns = info.node_namespace.rstrip('/')
                     self._names[bytes(info.endpoint_gid)[:GID_SIZE]] = \
                         f'{ns}/{info.node_name}'
         return self._names.get(gid)
+
+
+class TrustedSubscriber:
+    """A node's subscriptions that use a message only from a trusted publisher, within
+    its rate (``trusted_sources.SourcePolicy``). ``on_report(error, text)`` is called once
+    per new condition: error True for an untrusted publisher, False for a flood. A
+    callback called directly with ``source=None`` (a test in this process) is trusted.
+
+    A message from a publisher whose node the graph does not name yet (its discovery
+    information trails the publisher's by moments: a latched message arrives at once) is
+    held, at most ``NAME_GRACE_S`` and ``MAX_HELD`` messages, and decided when the name
+    is known (looked up again whenever a message arrives); past that it counts as an
+    unnamed, untrusted publisher."""
+
+    NAME_GRACE_S = 2.0
+    MAX_HELD = 50
+
+    def __init__(self, node, policy, on_report):
+        import time
+        self._node = node
+        self._now = time.monotonic
+        self.policy = policy
+        self.registry = SourceRegistry(node, refresh_s=0.05)
+        self._on_report = on_report
+        self._held: list = []          # (deadline, key, topic, source, callback, msg)
+
+    def admit(self, key: str, topic: str, source: MessageSource | None,
+              name: str | None = None) -> bool:
+        """Use this message on ``topic`` (policy key ``key``, e.g. the relative name)?"""
+        if source is None:
+            return True
+        if name is None:
+            name = self.registry.name(topic, source.gid)
+        verdict = self.policy.admit(key, name, gid_text(source.gid), self._now())
+        if verdict.report:
+            from .trusted_sources import trusted_for
+            untrusted = bool(trusted_for(self.policy.trusted, key)) and \
+                name not in trusted_for(self.policy.trusted, key)
+            self._on_report(untrusted, verdict.report)
+        return verdict.accepted
+
+    def subscribe(self, msg_type, key: str, topic: str, callback, qos):
+        """``callback(msg)`` for the admitted messages of ``topic``."""
+        def on_message(msg, source):
+            if self._held:
+                self._decide_held()
+            if source is not None and self.registry.name(topic, source.gid) is None:
+                if len(self._held) < self.MAX_HELD:
+                    self._held.append((self._now() + self.NAME_GRACE_S, key, topic, source,
+                                       callback, msg))
+                    return
+            if self.admit(key, topic, source):
+                callback(msg)
+        return subscribe_with_source(self._node, msg_type, topic, on_message, qos)
+
+    def _decide_held(self):
+        now, held, self._held = self._now(), self._held, []
+        for item in held:
+            deadline, key, topic, source, callback, msg = item
+            name = self.registry.name(topic, source.gid)
+            if name is None and now < deadline:
+                self._held.append(item)
+            elif self.admit(key, topic, source, name):
+                callback(msg)

@@ -2,7 +2,8 @@
 (OK / WARN / ERROR, the DiagnosticStatus codes 0 / 1 / 2), one-line reason and values.
 
 What each level means for a control loop:
-  ERROR  an input is stale: the loop flies its safe output (see ``watchdog.py``)
+  ERROR  an input is stale: the loop flies its safe output (see ``watchdog.py``);
+         an untrusted publisher sent on an input since the last report (ignored)
   WARN   the output has been saturated for longer than ``saturation_warn_time``;
          an update took longer than the control period (loop overrun);
          inputs or parameter sets were rejected since the last report
@@ -31,6 +32,9 @@ class Health:
     rejected: int = 0
     rejected_reported: int = 0
     last_rejection: str = ''
+    intrusions: int = 0
+    intrusions_reported: int = 0
+    last_intrusion: str = ''
 
     def saturation(self, t: float, saturated: bool) -> None:
         if not saturated:
@@ -42,6 +46,12 @@ class Health:
         self.worst_update_s = max(self.worst_update_s, seconds)
         if seconds > period:
             self.overruns += 1
+
+    def intrusion(self, reason: str) -> None:
+        """An untrusted publisher on an input (its messages are not used): an ERROR in
+        the next report."""
+        self.intrusions += 1
+        self.last_intrusion = reason
 
     def reject(self, reason: str) -> None:
         self.rejected += 1
@@ -62,12 +72,16 @@ class Health:
             level = max(level, WARN)
             parts.append(f'{self.overruns} loop overruns (worst update '
                          f'{self.worst_update_s * 1e3:.1f} ms)')
+        if self.intrusions > self.intrusions_reported:
+            level = ERROR
+            parts.append(self.last_intrusion)
+            self.intrusions_reported = self.intrusions
         if self.rejected > self.rejected_reported:
             level = max(level, WARN)
             parts.append(f'{self.rejected - self.rejected_reported} inputs rejected, last: '
                          f'{self.last_rejection}')
             self.rejected_reported = self.rejected
-        values = {'rejected_inputs': self.rejected,
+        values = {'rejected_inputs': self.rejected, 'untrusted_publishers': self.intrusions,
                   **({'overruns': self.overruns,
                       'worst_update_ms': round(self.worst_update_s * 1e3, 3)} if timing else {}),
                   'saturated_for_s': (round(t - self.saturated_since, 3)

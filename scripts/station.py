@@ -15,7 +15,8 @@ and propeller commands; saturation and safe-output flags; the newest /diagnostic
 status of every node; the age of the last message from each node (plant: sensors,
 controllers: their commands, mission: its status), on the station's wall clock. A node
 whose last message is older than --stale s is shown STALE. Exit codes: 0 done,
-1 refused by the vehicle, 2 bad arguments or the vehicle not reachable.
+1 refused by the vehicle, 2 bad arguments (also a parameter the controller does not have,
+or a value not of its type) or the vehicle not reachable.
 """
 from __future__ import annotations
 
@@ -226,37 +227,78 @@ def main(argv=None) -> int:
         station.close()
 
 
+def typed_value(text: str, ptype: int):
+    """The command-line text as a rcl_interfaces ParameterValue of the parameter's declared
+    type (ParameterType), or raise ValueError saying what the text should be."""
+    from rcl_interfaces.msg import ParameterType, ParameterValue
+    pv = ParameterValue(type=ptype)
+    if ptype == ParameterType.PARAMETER_BOOL:
+        if text.lower() not in ('true', 'false'):
+            raise ValueError('must be true or false')
+        pv.bool_value = text.lower() == 'true'
+    elif ptype == ParameterType.PARAMETER_INTEGER:
+        try:
+            pv.integer_value = int(text)
+        except ValueError:
+            raise ValueError('must be an integer') from None
+    elif ptype == ParameterType.PARAMETER_DOUBLE:
+        try:
+            pv.double_value = float(text)      # '2' is sent as 2.0
+        except ValueError:
+            raise ValueError('must be a number') from None
+    elif ptype == ParameterType.PARAMETER_STRING:
+        pv.string_value = text
+    else:
+        raise ValueError('is an array or byte parameter: set it with ros2 param or a '
+                         'parameter file')
+    return pv
+
+
+def _declared(station: Station, node: str, name: str, timeout: float):
+    """The descriptor of parameter ``name`` of ``node``, or None when the node has no such
+    parameter (rclpy answers a DescribeParameters of an undeclared name with nothing)."""
+    from rcl_interfaces.srv import DescribeParameters
+    r = station.call(DescribeParameters, f'{node}/describe_parameters',
+                     DescribeParameters.Request(names=[name]), timeout)
+    return r.descriptors[0] if r.descriptors else None
+
+
+def _unknown(station: Station, node: str, command: str, name: str, timeout: float) -> int:
+    from rcl_interfaces.srv import ListParameters
+    r = station.call(ListParameters, f'{node}/list_parameters', ListParameters.Request(),
+                     timeout)
+    print(f'{command}: {node} has no parameter {name!r} (its parameters: '
+          f'{", ".join(sorted(r.result.names))})', file=sys.stderr)
+    return 2
+
+
 def parameter_command(station: Station, args) -> int:
-    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    """get / set one parameter of a controller. The name is checked against the node's
+    declared parameters first (an unknown one: exit 2 with the names it has) and the
+    value is sent in the declared type."""
+    from rcl_interfaces.msg import Parameter
     from rcl_interfaces.srv import GetParameters, SetParameters
+    from rclpy.parameter import parameter_value_to_python
     node = f'{station.ns}/{args.loop}_controller'
+    descriptor = _declared(station, node, args.parameter, args.timeout)
+    if descriptor is None:
+        return _unknown(station, node, args.command, args.parameter, args.timeout)
     if args.command == 'get':
         r = station.call(GetParameters, f'{node}/get_parameters',
                          GetParameters.Request(names=[args.parameter]), args.timeout)
-        v = r.values[0] if r.values else None
-        value = {ParameterType.PARAMETER_DOUBLE: 'double_value',
-                 ParameterType.PARAMETER_INTEGER: 'integer_value',
-                 ParameterType.PARAMETER_BOOL: 'bool_value'}.get(v.type if v else None)
-        if value is None:
-            print(f'get: {node} has no parameter {args.parameter!r}', file=sys.stderr)
-            return 1
-        print(f'{args.loop} {args.parameter} = {getattr(v, value)}')
+        if not r.values:
+            return _unknown(station, node, 'get', args.parameter, args.timeout)
+        print(f'{args.loop} {args.parameter} = {parameter_value_to_python(r.values[0])}')
         return 0
     try:
-        value = parameter_value(args.value)
-    except ValueError:
-        print(f'set: {args.value!r} is not a number or true/false', file=sys.stderr)
+        pv = typed_value(args.value, descriptor.type)
+    except ValueError as exc:
+        print(f'set: {args.loop} {args.parameter} {exc}, got {args.value!r}', file=sys.stderr)
         return 2
-    pv = ParameterValue()
-    if isinstance(value, bool):
-        pv.type, pv.bool_value = ParameterType.PARAMETER_BOOL, value
-    else:
-        # The controllers' numeric parameters are all doubles: '2' is sent as 2.0.
-        pv.type, pv.double_value = ParameterType.PARAMETER_DOUBLE, float(value)
     r = station.call(SetParameters, f'{node}/set_parameters', SetParameters.Request(
         parameters=[Parameter(name=args.parameter, value=pv)]), args.timeout)
     res = r.results[0]
-    print(f'set {args.loop} {args.parameter} = {value}: '
+    print(f'set {args.loop} {args.parameter} = {parameter_value_to_python(pv)}: '
           + ('ok' if res.successful else f'refused: {res.reason}'))
     return 0 if res.successful else 1
 

@@ -167,7 +167,9 @@ BAD_FILES = {
                            LEG2 + 'depth: must be finite, got <1329-bit integer>'),
     'exponent read as text': (dive(end='{duration_s: 1e3}'),
                               LEG2 + "end.duration_s: must be a number, got '1e3' (a string: "
-                                     'YAML reads exponent forms like 1e3 as text; write 1.0e3)'),
+                                     'YAML reads a number with an exponent as text unless it '
+                                     'has a dot and a signed exponent; write 1.0e+3, not 1e3 '
+                                     'or 1.0e3)'),
     'word setpoint': (dive(speed='fast'),
                       LEG2 + "speed: must be 'hold' or a mapping with one unit key (m_s), "
                              "got 'fast'"),

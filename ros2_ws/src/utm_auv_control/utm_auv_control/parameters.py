@@ -5,6 +5,9 @@
   default values (the nodes declare their ROS parameters and YAML defaults from it).
 * ``validate`` says why a value is not acceptable for a parameter (or ``None``); the
   nodes call it from their on-set-parameters callback, the controllers on every change.
+* ``fixed_at_start``, ``watchdog_timing`` and ``safe_output_direction`` are the checks
+  beyond one value's range that the nodes apply at start and to every run-time set, so
+  that no parameter set can blind a safety check (see their docstrings).
 * ``ControlOutput`` is what every ``update`` returns.
 * ``Controller`` is the base of the three loops: validated parameters, the time step
   taken from the input stamps; ``require_finite`` checks the inputs, ``clamp`` and
@@ -193,6 +196,78 @@ def require_finite(**inputs: float) -> None:
             raise ValueError(f'input {name} must be a number, got {value!r}')
         if not math.isfinite(value):
             raise ValueError(f'input {name} must be finite, got {value!r}')
+
+
+FIXED_AT_START = {
+    'use_sim_time': 'the node clock (wall time, or /clock in the sim modes) is chosen at '
+                    'start-up; switching it would stop the watchdogs and diagnostics',
+    'lockstep': 'the input pairing is built at start-up',
+    'best_effort_inputs': 'the subscriptions are made at start-up',
+}
+"""Parameters that may not change at run time (the nodes refuse a set to another value):
+rclpy's own ``use_sim_time`` and what a node reads only when it starts."""
+
+
+def fixed_at_start(name: str, value, current, fixed: Mapping[str, str] = FIXED_AT_START
+                   ) -> str | None:
+    """The reason a run-time set of ``name`` from ``current`` to ``value`` is refused
+    because the parameter is read only at start-up, or None (not fixed, or no change)."""
+    if name not in fixed or (type(value) is type(current) and value == current):
+        return None
+    return (f'parameter {name} cannot change at run time (it is {current!r}): '
+            f'{fixed[name]}; restart the node with -p {name}:=... instead')
+
+
+def declaration_error(name: str, exc: Exception) -> ValueError:
+    """A clear error for a start-up value rclpy refused to declare (wrong type)."""
+    text = ' '.join(str(exc).split())
+    if "of type 'INTEGER', expecting type 'DOUBLE'" in text:
+        text += ' (write it with a decimal point, e.g. 2.0)'
+    return ValueError(f'parameter {name}: {text}')
+
+
+def check_number(name: str, value, low: float, high: float, unit: str = '', *,
+                 low_open: bool = False) -> str | None:
+    """Why ``value`` is not a finite number in [low, high] ((low, high] with
+    ``low_open``), or None; for parameters without a ParamSpec."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return f'parameter {name} must be a number, got {value!r}'
+    if not math.isfinite(value):
+        return f'parameter {name} must be finite, got {value!r}'
+    if value < low or (low_open and value == low) or value > high:
+        unit = f' {unit}' if unit else ''
+        bracket = '(' if low_open else '['
+        return (f'parameter {name} = {value!r}{unit} is out of range '
+                f'{bracket}{low!r}, {high!r}]{unit}')
+    return None
+
+
+def watchdog_timing(control_period: float, input_timeout: float) -> str | None:
+    """Why a control period / input timeout pair is refused, or None.
+
+    With the primary input gone, a controller node evaluates its watchdog once per
+    control period, so the safe output starts up to one control period after the input
+    timeout. ``control_period <= input_timeout / 2`` keeps that delay within half the
+    timeout (the loop trips at most 1.5 input_timeout after the last sample).
+    """
+    if control_period > input_timeout / 2.0:
+        return (f'control_period {control_period!r} s must be at most half of '
+                f'input_timeout {input_timeout!r} s (the watchdog is evaluated once per '
+                'control period; lower control_period or raise input_timeout)')
+    return None
+
+
+def safe_output_direction(loop: str, value: float) -> str | None:
+    """Why a loop's safe output points the wrong way, or None: the depth loop's must
+    not pitch the vehicle nose down (<= 0 rad: it should rise when its inputs are lost),
+    the speed loop's must not drive astern (>= 0 rad/s: way on keeps the fins working)."""
+    if loop == 'depth' and value > 0.0:
+        return (f'parameter safe_output = {value!r} rad would dive while the depth inputs '
+                'are lost: it must be <= 0 (nose up or level)')
+    if loop == 'speed' and value < 0.0:
+        return (f'parameter safe_output = {value!r} rad/s would drive astern while the DVL '
+                'is lost: it must be >= 0 (ahead or stopped)')
+    return None
 
 
 def common_parameters(control_period: float, max_dt: float) -> dict[str, ParamSpec]:

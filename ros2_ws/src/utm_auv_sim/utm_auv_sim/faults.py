@@ -42,6 +42,11 @@ Limits: at most MAX_FAULTS entries; at_s in [0, 1e6]; duration_s in (0, 1e6];
 fin_slow rate in (0, 1000] deg/s; propeller_loss fraction in (0, 1]; current_step
 |component| <= 5 m/s; restart_after_s in (0, 1e6].
 
+Text sent at run time (the plant's ~/inject_fault, run_mission.py's inject_fault) is
+parsed within bounded_yaml.REQUEST_LIMITS (4096 bytes, 8 levels, 64 nodes, 8 aliases)
+and files within bounded_yaml.FILE_LIMITS (1 MB, 32 levels, 20,000 nodes, 100 aliases)
+before it gets here.
+
 Unknown keys, missing keys, wrong types (a bool is not a number), NaN/Inf, values out
 of range, unknown unit keys: every problem raises FaultError, whose message names the
 source, the entry (numbered from 1, as a person counts them) and the field, e.g.
@@ -56,6 +61,7 @@ current steps add. A biased compass or inclinometer value is wrapped back into i
 from __future__ import annotations
 
 import math
+import re
 import reprlib
 from dataclasses import dataclass
 from numbers import Integral, Real
@@ -600,10 +606,23 @@ def _check_mapping(value: dict, where: _Where, required: tuple, optional: tuple)
             raise where.error(key, 'missing')
 
 
+# YAML 1.1 (PyYAML) reads a number with an exponent as a float only with a dot in the
+# mantissa and a sign in the exponent (1.0e+3); 1e3, 1e+3 and 1.0e3 are strings.
+_EXPONENT_READ_AS_TEXT = re.compile(r'[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)'
+                                    r'[eE][-+]?[0-9]+')
+_YAML_FLOAT_EXPONENT = re.compile(r'[-+]?[0-9_]*\.[0-9_]*[eE][-+][0-9]+')
+
+
 def _number(value: Any, where: _Where, field: str) -> float:
     """A finite int or float (not a bool) as float."""
     if isinstance(value, bool) or not isinstance(value, Real):
-        raise where.error(field, f'must be a number, got {_show(value)}')
+        hint = ''
+        if isinstance(value, str) and len(value) < 100 \
+                and _EXPONENT_READ_AS_TEXT.fullmatch(value.strip()) \
+                and not _YAML_FLOAT_EXPONENT.fullmatch(value.strip()):
+            hint = (' (a string: YAML reads a number with an exponent as text unless it '
+                    'has a dot and a signed exponent; write 1.0e+3, not 1e3 or 1.0e3)')
+        raise where.error(field, f'must be a number, got {_show(value)}{hint}')
     try:
         number = float(value)
     except OverflowError:

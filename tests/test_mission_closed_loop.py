@@ -63,7 +63,12 @@ def test_speed_step(flown):
     _, _, data = flown
     m, _ = mission_report.manoeuvre_metrics(data)['speed@0s']
     assert m.initial == pytest.approx(1.0, abs=1e-3) and m.setpoint == pytest.approx(1.5)
+    assert (m.t_step, m.t_end) == (0.0, pytest.approx(50.0))      # its own leg
     assert m.rise_time is not None and m.rise_time < 30.0
+    assert m.settling_time is not None and m.settling_time < 40.0  # within 2 % of the step
+    assert abs(m.steady_state_error) < 0.01                         # m/s, at 40-50 s
+    # The propeller is at its 1500 rpm limit for most of the rise.
+    assert 15.0 < m.actuators['propeller'].time_saturated < 30.0
     # Settled: within 2 % of 1.5 m/s for the rest of the speed leg and the heading leg,
     # and at the end of the mission.
     assert np.all(np.abs(window(data['true_speed'], 35.0, 150.0) - 1.5) < 0.02 * 1.5)
@@ -74,8 +79,14 @@ def test_heading_change(flown):
     _, _, data = flown
     m, unit = mission_report.manoeuvre_metrics(data)['heading@50s']
     assert unit == 'deg' and m.setpoint == pytest.approx(10.0)
+    assert (m.t_step, m.t_end) == (pytest.approx(50.0), pytest.approx(150.0))
     assert m.overshoot_percent < 15.0
-    assert m.settling_time is not None and m.settling_time < 60.0   # within +-0.5 deg
+    assert m.absolute_band == 0.5
+    assert m.settling_time_absolute is not None and m.settling_time_absolute < 60.0
+    # The end of the heading leg (140-150 s), not of the mission.
+    tail = window(data["true_heading"], 140.0, 149.95) / DEG - 10.0
+    assert m.steady_state_error == pytest.approx(-np.mean(tail), abs=1e-9)
+    assert abs(m.steady_state_error) < 0.5
     err = window(data['true_heading'], 110.0, 350.0) / DEG - 10.0
     assert np.all(np.abs(err) < 0.5)
 
@@ -85,7 +96,10 @@ def test_depth_change(flown):
     m, unit = mission_report.manoeuvre_metrics(data)['depth@150s']
     assert m.initial == pytest.approx(10.0) and m.setpoint == pytest.approx(30.0)
     assert m.overshoot < 1.0
-    assert m.settling_time is not None and m.settling_time < 150.0  # within +-0.25 m
+    assert m.settling_time_absolute is not None and m.settling_time_absolute < 150.0
+    assert m.settling_time is not None and m.settling_time < 150.0  # within 2 % (0.4 m)
+    # The stern plane at its limit when the dive starts, for a few seconds at most.
+    assert 0.0 < m.actuators['stern_plane'].time_saturated < 5.0
     assert np.all(np.abs(window(data['true_depth'], 300.0, 350.0) - 30.0) < 0.25)
 
 

@@ -1,7 +1,7 @@
 """The paper's mission flown by the real node graph (run_mission.py: plant, three
 controllers, mission node and recorder as separate processes, lockstep sim time, the
 default sensor errors on), with the manoeuvres' numbers asserted from the recorded bag
-on the ground truth."""
+on the ground truth, and the README's paper table compared with this run's."""
 import math
 import os
 import signal
@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import mission_report
+import readme_tables
 from ros_helpers import SCRIPTS, fresh_domain_id, ros_env
 
 DEG = math.pi / 180
@@ -110,3 +111,15 @@ def test_fins_and_pitch_within_limits(flown):
     assert np.max(np.abs(data['stern_plane'].y)) > 10 * DEG   # the dive used the planes
     # Depth loop pitch limit (15 deg) plus a small margin.
     assert np.max(np.abs(data['true_pitch'].y)) < 17 * DEG
+
+
+def test_readme_paper_table_is_what_this_run_prints(flown):
+    """README.md's paper-table block is rendered from this run (lockstep and the seeded
+    sensor errors make it deterministic), and its tables are what run_mission printed.
+    Stale: regenerate with `python3 scripts/readme_tables.py --write`."""
+    _, stdout, data = flown
+    metrics = mission_report.manoeuvre_metrics(data)
+    assert (mission_report.metrics_table(metrics) + '\n'
+            + mission_report.activity_table(metrics)) in stdout
+    assert readme_tables.readme_block('paper-table') == readme_tables.paper_table(data), (
+        'README paper-table is stale: python3 scripts/readme_tables.py --write')

@@ -1,0 +1,328 @@
+#!/usr/bin/env python3
+"""Regenerate the README tables that come from a command, between the markers
+`<!-- NAME:begin -->` and `<!-- NAME:end -->`.
+
+    python3 scripts/readme_tables.py                 # print every table
+    python3 scripts/readme_tables.py --check         # exit 1 listing the stale tables
+    python3 scripts/readme_tables.py --write         # rewrite the stale tables in README.md
+    python3 scripts/readme_tables.py --only sensor-table --check   # without the flight
+    python3 scripts/readme_tables.py --bag output/paper-.../bag --write
+
+Tables:
+  paper-table   what `./auv run` prints for the paper mission (lockstep sim time, the
+                default sensor errors, seed 0: deterministic), rendered by
+                mission_report from the bag of such a run, plus one sentence on the
+                fin, pitch and speed envelope of the same run. Without --bag this flies
+                the mission (scripts/run_mission.py into a temporary folder, ~40 s).
+  sensor-table  the sensor error terms of the plant's default environment file
+                (utm_auv_sim/config/environment.yaml over the built-in defaults of
+                sensor_errors.py, exactly as the plant merges them, at the plant's
+                default sensor rates): what is on, what is given but off.
+
+The fault table (scripts/fault_table.py) and the link table (benchmarks/bench_link.py)
+have their own generators. Exit codes: 0 fine, 1 stale tables (--check) or a failed
+flight, 2 a README without the markers of a table.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import re
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import _auv_env
+
+_auv_env.ensure()
+
+import yaml  # noqa: E402
+
+import mission_report  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+README = ROOT / 'README.md'
+SIM_CONFIG = ROOT / 'ros2_ws/src/utm_auv_sim/utm_auv_sim/config'
+ENVIRONMENT = SIM_CONFIG / 'environment.yaml'
+PLANT_DEFAULTS = SIM_CONFIG / 'plant.yaml'
+TABLES = ('paper-table', 'sensor-table')
+DEG = 180.0 / math.pi
+RPM = 60.0 / (2.0 * math.pi)
+
+
+# ------------------------------------------------------------------ markers
+def markers(name: str) -> tuple:
+    return f'<!-- {name}:begin -->\n', f'<!-- {name}:end -->'
+
+
+def _pattern(name: str):
+    begin, end = markers(name)
+    return re.compile(re.escape(begin) + '(.*?)' + re.escape(end), re.S)
+
+
+def readme_block(name: str, text: str | None = None) -> str | None:
+    """The text between the markers of ``name`` in README.md (or ``text``); None when the
+    markers are missing."""
+    text = README.read_text() if text is None else text
+    found = _pattern(name).search(text)
+    return found.group(1) if found else None
+
+
+def replace_block(text: str, name: str, content: str) -> str:
+    begin, end = markers(name)
+    return _pattern(name).sub(lambda _: begin + content + end, text, count=1)
+
+
+# --------------------------------------------------------------- paper table
+def paper_table(data: dict) -> str:
+    """The paper-table block from a bag's data: the two tables mission_report prints
+    after a run (``print_metrics``), then the envelope sentence."""
+    metrics = mission_report.manoeuvre_metrics(data)
+    if not metrics:
+        raise ValueError('no manoeuvre in this bag')
+    return (mission_report.metrics_table(metrics) + '\n' + mission_report.activity_table(metrics)
+            + '\n' + mission_report.envelope_text(data, metrics))
+
+
+def fly_paper_mission(out: Path) -> Path:
+    """Fly the paper mission as `./auv run` does (lockstep, defaults) into ``out``."""
+    proc = subprocess.run([sys.executable, str(ROOT / 'scripts/run_mission.py'), '--output',
+                           str(out), '--no-figures', '--progress-every', '1000'],
+                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                          timeout=900)
+    if proc.returncode != 0:
+        raise RuntimeError(f'run_mission.py failed (exit {proc.returncode}):\n'
+                           + proc.stdout[-3000:])
+    return out / 'bag'
+
+
+# -------------------------------------------------------------- sensor table
+SENSOR_ROWS = (  # sensor name, label in the table, basis (documentation, not numbers)
+    ('compass', 'compass', 'fluxgate compasses of the KVH C100 / HMR3000 class'),
+    ('gyro', 'gyro', 'Xsens MTi-300 datasheet (0.01 °/s/√Hz, 10 °/h bias stability)'),
+    ('inclinometer', 'inclinometer', 'static inclinometers; MTi-300 quotes 0.2° RMS in motion'),
+    ('pressure', 'pressure', 'strain-gauge transducer, 0–50 bar for a 300 m vehicle'),
+    ('dvl', 'DVL', '600 kHz class DVL'),
+    ('propeller', 'propeller', 'shaft encoder'),
+)
+# Display unit and scale from the sensor's SI output unit.
+SENSOR_UNITS = {'compass': ('°', DEG), 'inclinometer': ('°', DEG), 'gyro': (' °/s', DEG),
+                'pressure': (' Pa', 1.0), 'dvl': (' mm/s', 1000.0), 'propeller': (' rpm', RPM)}
+
+
+def _num(x: float, digits: int = 3) -> str:
+    """Rounded to ``digits`` significant digits, no float noise, whole numbers in full
+    (1000, not 1e+03), short exponents for small ones (3e-5)."""
+    x = float(x)
+    if x == 0.0 or not math.isfinite(x):
+        return f'{x:g}'
+    x = round(x, digits - 1 - math.floor(math.log10(abs(x))))
+    s = f'{x:.{digits}g}' if abs(x) < 1e-4 else f'{x:f}'.rstrip('0').rstrip('.')
+    if 'e' in s:
+        mantissa, exp = s.split('e')
+        s = f'{mantissa}e{int(exp)}'
+    return s
+
+
+def _values(v, scale: float) -> str:
+    if isinstance(v, (list, tuple)):
+        vals = [_num(float(x) * scale) for x in v]
+        return vals[0] if len(set(vals)) == 1 else '(' + ', '.join(vals) + ')'
+    return _num(float(v) * scale)
+
+
+def merged_terms(env: dict | None) -> dict:
+    """sensor -> term -> (term dict, enabled), as the plant merges them: a term written
+    in the file replaces the built-in default term as a whole; a sensor or the whole
+    section with ``enabled: false`` has every term off."""
+    from utm_auv_sim.sensor_errors import DEFAULTS, SENSORS, TERMS
+    section = (env or {}).get('sensor_errors') or {}
+    on = section.get('enabled', True)
+    out = {}
+    for sensor in SENSORS:
+        spec = section.get(sensor) or {}
+        sensor_on = on and spec.get('enabled', True)
+        terms = {}
+        for term in TERMS:
+            t = spec[term] if term in spec else (DEFAULTS[sensor].get(term) if on else None)
+            t = dict(t or {})
+            terms[term] = (t, bool(t.get('enabled', False)) and sensor_on)
+        out[sensor] = terms
+    return out
+
+
+def _parsed(sensor: str, term: str, spec: dict, rate: float):
+    """The plant's parse of one term (switched on), for its derived values."""
+    from utm_auv_sim.sensor_errors import SensorErrorConfig
+    cfg = SensorErrorConfig.from_dict(sensor, {term: {**spec, 'enabled': True}}, rate,
+                                      defaults=None)
+    return getattr(cfg, term)
+
+
+def _describe(sensor: str, term: str, spec: dict, rate: float, rho_g: float) -> str | None:
+    """One error term in words, or None when it carries no value (nothing given)."""
+    from utm_auv_sim.sensor_errors import PRESSURE_FULL_SCALE, SENSORS
+    unit, scale = SENSOR_UNITS[sensor]
+    axes = ' per axis' if SENSORS[sensor][0] > 1 and sensor == 'dvl' else ''
+    if term == 'noise':
+        if 'density' in spec:
+            if not spec['density']:
+                return None
+            std = _parsed(sensor, term, spec, rate).std
+            return (f'{_num(spec["density"] * scale)}{unit}/√Hz noise density '
+                    f'({_num(std * scale, 2)}{unit} at {rate:g} Hz)')
+        std, prop = float(spec.get('std', 0.0)), float(spec.get('proportional', 0.0))
+        if not std and not prop:
+            return None
+        if prop:
+            of = 'speed' if sensor == 'dvl' else 'the value'
+            return f'{_num(std * scale)}{unit} + {_num(100 * prop)} % of {of} noise{axes}'
+        text = f'{_num(std * scale)}{unit} RMS noise{axes}'
+        if sensor == 'pressure':
+            text += (f' ({_num(100 * std / PRESSURE_FULL_SCALE)} % of a '
+                     f'{_num(PRESSURE_FULL_SCALE / 1e5)} bar full scale, ≈ '
+                     f'{_num(100 * std / rho_g, 1)} cm)')
+        return text
+    if term == 'bias':
+        v = spec.get('value', 0.0)
+        if not any(float(x) for x in (v if isinstance(v, (list, tuple)) else [v])):
+            return None
+        text = f'{_values(v, scale)}{unit} bias'
+        if sensor == 'pressure' and not isinstance(v, (list, tuple)):
+            text += (f' ({_num(100 * float(v) / PRESSURE_FULL_SCALE)} % FS, ≈ '
+                     f'{_num(float(v) / rho_g, 1)} m)')
+        return text
+    if term == 'bias_random_walk':
+        v = spec.get('std', 0.0)
+        if not any(float(x) for x in (v if isinstance(v, (list, tuple)) else [v])):
+            return None
+        return f'{_values(v, scale)}{unit}/√s bias random walk'
+    if term == 'scale_factor':
+        if 'ppm' in spec and any(float(x) for x in (spec['ppm'] if isinstance(
+                spec['ppm'], (list, tuple)) else [spec['ppm']])):
+            return f'{_values(spec["ppm"], 1.0)} ppm scale'
+        v = spec.get('fraction', 0.0)
+        if not any(float(x) for x in (v if isinstance(v, (list, tuple)) else [v])):
+            return None
+        return f'{_values(v, 100.0)} % scale'
+    if term == 'quantisation':
+        if 'pulses_per_revolution' in spec:
+            step = _parsed(sensor, term, spec, rate).step
+            return (f'{spec["pulses_per_revolution"]:d} pulses per revolution '
+                    f'({_num(step * scale, 2)}{unit} at {rate:g} Hz)')
+        if not spec.get('step'):
+            return None
+        return f'{_num(spec["step"] * scale)}{unit} resolution'
+    if term == 'latency':
+        return f'{_num(spec["delay"])} s latency' if spec.get('delay') else None
+    if term == 'dropout':
+        p, n = float(spec.get('probability', 0.0)), int(spec.get('burst_length', 1))
+        if not p:
+            return None
+        lost = 100 * p * n / (1 + p * (n - 1))
+        if n > 1:
+            return f'dropout bursts of {n} at p = {_num(100 * p)} % ({_num(lost, 2)} % of the samples)'
+        return f'{_num(100 * p)} % dropout'
+    raise ValueError(f'unknown term {term!r}')
+
+
+def sensor_table(environment: Path = ENVIRONMENT, plant_defaults: Path = PLANT_DEFAULTS) -> str:
+    """The sensor errors table from an environment file, at the sensor rates, water
+    density and gravity of the plant's parameter file."""
+    from utm_auv_sim.sensor_errors import TERMS, build_error_models
+    from utm_auv_sim.vehicle_model import load_vehicle
+    env = yaml.safe_load(Path(environment).read_text()) or {}
+    params = yaml.safe_load(Path(plant_defaults).read_text())['/**/plant']['ros__parameters']
+    rates = {s: float(params[f'{s}_rate_hz']) for s, _, _ in SENSOR_ROWS}
+    rho_g = float(params['water_density']) * load_vehicle().g    # as the plant's depth
+    # The plant's own parser first: a file it would refuse is refused here too.
+    build_error_models(env.get('sensor_errors'), 0, rates)
+    merged = merged_terms(env)
+    lines = ['| sensor | on by default | given, off by default | basis |', '|---|---|---|---|']
+    for sensor, label, basis in SENSOR_ROWS:
+        on, off = [], []
+        for term in TERMS:
+            spec, enabled = merged[sensor][term]
+            text = _describe(sensor, term, spec, rates[sensor], rho_g) if spec else None
+            if text:
+                (on if enabled else off).append(text)
+        lines.append(f'| {label} | {", ".join(on) or "—"} | {", ".join(off) or "—"} | {basis} |')
+    return '\n'.join(lines) + '\n'
+
+
+SENSOR_CAPTION = (
+    "\nRendered from the plant's default `config/environment.yaml` over the built-in defaults\n"
+    'of `sensor_errors.py`, at the default sensor rates, by `scripts/readme_tables.py`;\n'
+    '`tests/test_readme_tables.py` keeps it in step.\n')
+
+
+def sensor_block() -> str:
+    """The sensor-table block of the README: the default table and where it comes from."""
+    return sensor_table() + SENSOR_CAPTION
+
+
+# ---------------------------------------------------------------------- main
+def render(names, bag: Path | None = None) -> dict:
+    out = {}
+    if 'sensor-table' in names:
+        out['sensor-table'] = sensor_block()
+    if 'paper-table' in names:
+        if bag is None:
+            with tempfile.TemporaryDirectory(prefix='readme-paper-') as tmp:
+                print('readme_tables: flying the paper mission for paper-table ...',
+                      file=sys.stderr, flush=True)
+                out['paper-table'] = paper_table(mission_report.read_bag(
+                    fly_paper_mission(Path(tmp) / 'run')))
+        else:
+            out['paper-table'] = paper_table(mission_report.read_bag(bag))
+    return {n: out[n] for n in names}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    mode = ap.add_mutually_exclusive_group()
+    mode.add_argument('--check', action='store_true', help='exit 1 listing the stale tables')
+    mode.add_argument('--write', action='store_true', help='rewrite the stale tables')
+    ap.add_argument('--only', action='append', choices=TABLES, metavar='NAME',
+                    help=f'only this table (repeatable): {", ".join(TABLES)}')
+    ap.add_argument('--bag', type=Path, help='paper-table from this bag of a `./auv run` '
+                    'instead of flying the mission')
+    ap.add_argument('--readme', type=Path, default=README, help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    names = tuple(n for n in TABLES if n in (args.only or TABLES))
+    text = args.readme.read_text() if (args.check or args.write) else ''
+    if args.check or args.write:
+        missing = [n for n in names if readme_block(n, text) is None]
+        if missing:
+            print(f'readme_tables: {args.readme} has no markers for: '
+                  + ', '.join(f'{markers(n)[0].strip()} ... {markers(n)[1]}' for n in missing),
+                  file=sys.stderr)
+            return 2
+    try:
+        tables = render(names, args.bag)
+    except (RuntimeError, ValueError) as exc:
+        print(f'readme_tables: {exc}', file=sys.stderr)
+        return 1
+    if not (args.check or args.write):
+        for name, table in tables.items():
+            print(f'{markers(name)[0]}{table}{markers(name)[1]}')
+        return 0
+    stale = [n for n, table in tables.items() if readme_block(n, text) != table]
+    if args.check:
+        if stale:
+            print(f'readme_tables: stale in {args.readme}: {", ".join(stale)} (regenerate: '
+                  'python3 scripts/readme_tables.py --write)', file=sys.stderr)
+            return 1
+        print(f'readme_tables: up to date: {", ".join(names)}')
+        return 0
+    for name in stale:
+        text = replace_block(text, name, tables[name])
+    if stale:
+        args.readme.write_text(text)
+    print(f'readme_tables: rewrote {", ".join(stale) or "nothing (all up to date)"}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -255,13 +255,14 @@ def manoeuvre_metrics(data: dict, initial: dict | None = None, *,
         sp, resp = data[f'{loop.name}_setpoint'], data[loop.response]
         if len(sp.t) == 0 or len(resp.t) == 0:
             continue
-        sp_t, resp_t = timeline.time(sp), timeline.time(resp)
-        keep = sp_t >= -1e-9          # setpoints of the mission, not from before it
+        sp_t, sp_y = by_time(timeline.time(sp), sp.y)
+        resp_t, resp_y = by_time(timeline.time(resp), resp.y)
+        keep = sp_t >= 0.0            # setpoints of the mission, not from before it
         if not np.any(keep):
             continue
-        for s in setpoint_steps(sp_t[keep], sp.y[keep], t_end=timeline.end, breaks=breaks):
-            sel = (resp_t >= s.t_step) & (resp_t < s.t_end) & np.isfinite(resp.y)
-            t, y = resp_t[sel], resp.y[sel]
+        for s in setpoint_steps(sp_t[keep], sp_y[keep], t_end=timeline.end, breaks=breaks):
+            sel = (resp_t >= s.t_step) & (resp_t < s.t_end) & np.isfinite(resp_y)
+            t, y = resp_t[sel], resp_y[sel]
             if len(t) < 3:
                 continue
             target = s.target
@@ -290,16 +291,25 @@ def manoeuvre_metrics(data: dict, initial: dict | None = None, *,
                                                      (s.t_end - s.t_step) / 2))
             actuators = {}
             for name, (signal, scale, _, limit) in limits.items():
-                cmd = data[signal]
-                ct = timeline.time(cmd)
-                ok = np.isfinite(cmd.y) & (ct >= s.t_step) & (ct < s.t_end)
+                ct, cy = by_time(timeline.time(data[signal]), data[signal].y)
+                ok = np.isfinite(cy) & (ct >= s.t_step) & (ct < s.t_end)
                 if np.count_nonzero(ok) >= 2:
-                    actuators[name] = fin_activity(ct[ok], cmd.y[ok] * scale, limit=limit,
+                    actuators[name] = fin_activity(ct[ok], cy[ok] * scale, limit=limit,
                                                    t_start=s.t_step, t_end=s.t_end)
             results[f'{loop.name}@{_g(s.t_step)}s'] = (ManoeuvreMetrics(
                 **asdict(m), loop=loop.name, unit=loop.unit, t_end=s.t_end,
                 actuators=actuators), loop.unit)
     return results
+
+
+def by_time(t: np.ndarray, y: np.ndarray) -> tuple:
+    """Samples in stamp order, one per stamp (the last received): the mission node may
+    publish a setpoint twice for one instant (at an abort) or out of order (the abort
+    setpoints on its own clock)."""
+    order = np.argsort(t, kind='stable')
+    t, y = t[order], y[order]
+    last = np.append(np.diff(t) > 0.0, True)
+    return t[last], y[last]
 
 
 def _g(t: float) -> str:

@@ -82,7 +82,9 @@ def write_bag(path: Path, *, start_ns: int = 0, mission: bool = True, nan_setpoi
     indices whose heading setpoint is NaN. waiting_s: the plant runs (and the status says
     'waiting') this long before the mission starts. stop_s: the bag ends there.
     heading_offset_deg: see profiles. abort_s: the mission aborts then; from then on the
-    speed setpoint is the abort speed, 1.0 m/s (the run goes on flying the abort)."""
+    speed setpoint is the abort speed, 1.0 m/s (the run goes on flying the abort); the
+    setpoints of the abort instant are written twice, then once more stamped 30 ms
+    earlier (out of stamp order)."""
     from rosbags.rosbag2 import StoragePlugin, Writer
     store = mission_report.typestore()
     T = {name: _with_defaults(cls) for name, cls in store.types.items()}
@@ -135,8 +137,18 @@ def write_bag(path: Path, *, start_ns: int = 0, mission: bool = True, nan_setpoi
                         value = 1.0
                     if loop == 'heading' and int(k) in nan_setpoints:
                         value = math.nan
-                    put(f'/auv/setpoint/{loop}', 'utm_auv_msgs/msg/Setpoint',
-                        T['utm_auv_msgs/msg/Setpoint'](header=h, value=value, enabled=True), k)
+                    sp = T['utm_auv_msgs/msg/Setpoint'](header=h, value=value, enabled=True)
+                    put(f'/auv/setpoint/{loop}', 'utm_auv_msgs/msg/Setpoint', sp, k)
+                    if abort_s is not None and abs(t[i] - abort_s) < 1e-6:
+                        # The mission node publishes the abort setpoints at once and again
+                        # for the same sample, and between samples on its own clock.
+                        put(f'/auv/setpoint/{loop}', 'utm_auv_msgs/msg/Setpoint', sp, k)
+                        early = start_ns + int(k) * DT_NS - 30_000_000
+                        sp_early = T['utm_auv_msgs/msg/Setpoint'](header=T['std_msgs/msg/Header'](
+                            stamp=T['builtin_interfaces/msg/Time'](
+                                sec=early // 1_000_000_000, nanosec=early % 1_000_000_000),
+                            frame_id=''), value=value, enabled=True)
+                        put(f'/auv/setpoint/{loop}', 'utm_auv_msgs/msg/Setpoint', sp_early, k)
                 for topic, key in (('cmd/rudder', 'rudder'), ('cmd/stern_plane', 'stern')):
                     put(f'/auv/{topic}', 'utm_auv_msgs/msg/FinCommand',
                         T['utm_auv_msgs/msg/FinCommand'](header=h, angle=float(p[key][i])), k)

@@ -15,7 +15,7 @@ Inf) are skipped, with one note on stderr.
 
 A manoeuvre is a change of the speed, heading or depth setpoint while the mission runs
 (the first setpoint counts when it differs from the vehicle's state at the mission start
-by more than the loop's hold band). It is judged on the simulator's ground truth (the
+by at least the loop's hold band: speed 0.02 m/s, heading 0.5 deg, depth 0.25 m). It is judged on the simulator's ground truth (the
 vehicle's motion, not the noisy sensors it was controlled from) over its own window:
 from the change to the next change of that setpoint, the next leg start or the mission
 end, whichever comes first. The steady-state error is the mean error over the last 10 s

@@ -222,7 +222,8 @@ def _describe(sensor: str, term: str, spec: dict, rate: float, rho_g: float) -> 
             return None
         lost = 100 * p * n / (1 + p * (n - 1))
         if n > 1:
-            return f'dropout bursts of {n} at p = {_num(100 * p)} % ({_num(lost, 2)} % of the samples)'
+            return (f'dropout bursts of {n} at p = {_num(100 * p)} % '
+                    f'({_num(lost, 2)} % of the samples)')
         return f'{_num(100 * p)} % dropout'
     raise ValueError(f'unknown term {term!r}')
 
@@ -247,7 +248,8 @@ def sensor_table(environment: Path = ENVIRONMENT, plant_defaults: Path = PLANT_D
             text = _describe(sensor, term, spec, rates[sensor], rho_g) if spec else None
             if text:
                 (on if enabled else off).append(text)
-        lines.append(f'| {label} | {", ".join(on) or "—"} | {", ".join(off) or "—"} | {basis} |')
+        on_text, off_text = ', '.join(on) or '—', ', '.join(off) or '—'
+        lines.append(f'| {label} | {on_text} | {off_text} | {basis} |')
     return '\n'.join(lines) + '\n'
 
 

@@ -4,7 +4,7 @@
 
     python3 scripts/record_bag.py -o output/bags/run1                # all topics under /auv
     python3 scripts/record_bag.py -o out --topics /auv/sensors/compass /clock
-    python3 scripts/record_bag.py -o out --all --duration 30
+    python3 scripts/record_bag.py -o out --all --duration 30 --exclude /rosout_agg
     python3 scripts/record_bag.py -o out --canonical --ack-topic /auv/recorder/ack
     python3 scripts/record_bag.py --repair out                      # after a crash
 
@@ -179,7 +179,7 @@ def make_node(writer, account, args):
             self.discover()
 
         def wanted(self, topic):
-            if topic == self.ack_topic and topic not in self.explicit:
+            if topic in args.exclude or (topic == self.ack_topic and topic not in self.explicit):
                 return False
             if self.explicit:
                 return topic in self.explicit
@@ -291,6 +291,9 @@ def main(argv=None):
                     help='record every topic under this namespace (default /auv), '
                          'plus /diagnostics')
     ap.add_argument('--all', action='store_true', help='record every topic')
+    ap.add_argument('--exclude', nargs='+', default=[], metavar='TOPIC',
+                    help='never record these topics (e.g. /diagnostics, whose payload '
+                         'carries wall-clock measurements, from a --canonical bag)')
     ap.add_argument('--duration', type=float, default=0.0,
                     help='stop after this many wall seconds (0 = until Ctrl-C)')
     ap.add_argument('--use-sim-time', action='store_true',

@@ -889,11 +889,12 @@ class RepairError(Exception):
 
 @dataclass
 class Scan:
-    schemas: dict          # id -> (name, encoding, data)
-    channels: dict         # id -> (schema id, topic, encoding, metadata dict)
-    messages: list         # (channel id, log time, publish time, data), file order
+    messages: int          # complete messages found
+    start: int | None      # their log time span
+    end: int | None
+    channels: int
     good_end: int          # offset after the last record taken
-    dropped: int           # bytes of torn tail
+    dropped: int           # bytes from there to the end (0 when an old summary follows)
     size: int
 
 
@@ -929,11 +930,19 @@ def _read_map(buf, pos: int, end: int) -> tuple[dict, int]:
 
 
 class _Scanner:
-    def __init__(self):
-        self.schemas, self.channels, self.messages = {}, {}, []
+    """Validates records and hands them, in file order, to `sink` (an object with
+    schema(sid, name, encoding, data), channel(cid, sid, topic, metadata) and
+    message(cid, log_time, publish_time, data)); the records of a chunk only once the
+    chunk (or, when torn, its complete records) has been read."""
 
-    def inner(self, op: int, buf, pos: int, end: int):
-        """One schema, channel or message record body at buf[pos:end]."""
+    def __init__(self, sink):
+        self.sink = sink
+        self.schemas, self.channels = {}, {}
+        self.count, self.tmin, self.tmax = 0, None, None
+
+    def record(self, op: int, buf, pos: int, end: int, out: list, bounds=None):
+        """Validate one schema, channel or message record body at buf[pos:end] and
+        append it to `out`."""
         if op == OP_SCHEMA:
             if end - pos < 2:
                 raise _Bad
@@ -943,29 +952,48 @@ class _Scanner:
             data, p = _read_string(buf, p, end)
             if p != end or sid == 0:
                 raise _Bad
-            self.schemas[sid] = (name, encoding, data)
+            self.schemas[sid] = name
+            out.append((OP_SCHEMA, sid, name, encoding, data))
         elif op == OP_CHANNEL:
             if end - pos < 4:
                 raise _Bad
             cid, sid = struct.unpack_from('<HH', buf, pos)
             topic, p = _read_string(buf, pos + 4, end)
-            encoding, p = _read_string(buf, p, end)
+            _, p = _read_string(buf, p, end)
             metadata, p = _read_map(buf, p, end)
             if p != end or (sid and sid not in self.schemas):
                 raise _Bad
-            self.channels[cid] = (sid, topic, encoding, metadata)
+            self.channels[cid] = topic
+            out.append((OP_CHANNEL, cid, sid, topic, metadata))
         elif op == OP_MESSAGE:
             if end - pos < 22:
                 raise _Bad
             cid, _, log_time, pub_time = struct.unpack_from('<HIQQ', buf, pos)
             if cid not in self.channels:
                 raise _Bad
-            self.messages.append((cid, log_time, pub_time, bytes(buf[pos + 22:end])))
+            if bounds is not None and not bounds[0] <= log_time <= bounds[1]:
+                raise _Bad
+            out.append((OP_MESSAGE, cid, log_time, pub_time, bytes(buf[pos + 22:end])))
         else:
             raise _Bad
 
-    def chunk(self, buf, pos: int, end: int, complete: bool):
-        """A chunk body at buf[pos:end] (end = what is there when torn)."""
+    def emit(self, records: list):
+        for rec in records:
+            if rec[0] == OP_SCHEMA:
+                self.sink.schema(*rec[1:])
+            elif rec[0] == OP_CHANNEL:
+                self.sink.channel(*rec[1:])
+            else:
+                self.sink.message(*rec[1:])
+                self.count += 1
+                t = rec[2]
+                self.tmin = t if self.tmin is None else min(self.tmin, t)
+                self.tmax = t if self.tmax is None else max(self.tmax, t)
+
+    def chunk(self, buf, pos: int, end: int, complete: bool) -> bool:
+        """A chunk body at buf[pos:end] (end = the end of the file when torn). A
+        complete chunk must be valid to its end (and match its CRC), else nothing of it
+        is kept; a torn one keeps its complete records. False when torn."""
         if end - pos < 28:
             raise _Bad
         start, stop, usize, crc = struct.unpack_from('<QQQI', buf, pos)
@@ -990,8 +1018,8 @@ class _Scanner:
             if compression:
                 raise _Bad                       # a torn compressed chunk is lost
             records = bytes(buf[p:min(end, p + csize)])
-        # Records go in one at a time; a torn chunk keeps the complete ones.
-        q, before = 0, (dict(self.schemas), dict(self.channels), len(self.messages))
+        before = dict(self.schemas), dict(self.channels)
+        out, q = [], 0
         try:
             while q < len(records):
                 if q + 9 > len(records):
@@ -999,38 +1027,41 @@ class _Scanner:
                 op, n = records[q], _U64.unpack_from(records, q + 1)[0]
                 if q + 9 + n > len(records):
                     raise _Bad
-                self.inner(op, records, q + 9, q + 9 + n)
-                if op == OP_MESSAGE and not (start <= self.messages[-1][1] <= stop):
-                    self.messages.pop()
-                    raise _Bad
+                self.record(op, records, q + 9, q + 9 + n, out, (start, stop))
                 q += 9 + n
         except _Bad:
             if complete:
-                # A complete chunk must parse to its end; keep nothing of it.
-                self.schemas, self.channels = before[0], before[1]
-                del self.messages[before[2]:]
+                self.schemas, self.channels = before
                 raise
+            self.emit(out)
             return False
+        self.emit(out)
         return True
 
 
-def scan_mcap(path: Path) -> Scan:
-    """Read an MCAP front to back; keep every schema, channel and complete message up to
-    the first record that is torn or not valid (the tail left by a crash)."""
-    data = Path(path).read_bytes()
-    size = len(data)
-    sc = _Scanner()
+def scan_mcap(path: Path, sink) -> Scan:
+    """Read an MCAP front to back and hand every schema, channel and complete message
+    to `sink`, up to the first record that is torn or not valid (the tail a crash
+    leaves), or to the end of the data section."""
+    import mmap
+    size = Path(path).stat().st_size
+    with open(path, 'rb') as f:
+        if size == 0:
+            return Scan(0, None, None, 0, 0, 0, 0)
+        with mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as data:
+            return _scan(path, data, size, _Scanner(sink))
+
+
+def _scan(path, data, size: int, sc: _Scanner) -> Scan:
     if size < len(MAGIC):
-        if data and not MAGIC.startswith(data):
+        if not MAGIC.startswith(bytes(data[:size])):
             raise RepairError(f'{path}: not an MCAP file (bad magic)')
-        return Scan({}, {}, [], 0, size, size)
-    if data[:8] != MAGIC:
+        return Scan(0, None, None, 0, 0, size, size)
+    if bytes(data[:8]) != MAGIC:
         raise RepairError(f'{path}: not an MCAP file (bad magic)')
-    pos, good = 8, 8
+    pos = good = 8
     header_seen = False
-    while pos < size:
-        if pos + 9 > size:
-            break
+    while pos + 9 <= size:
         op = data[pos]
         n = _U64.unpack_from(data, pos + 1)[0]
         body, end = pos + 9, pos + 9 + n
@@ -1049,7 +1080,9 @@ def scan_mcap(path: Path) -> Scan:
             elif torn:
                 break
             elif op in (OP_SCHEMA, OP_CHANNEL, OP_MESSAGE):
-                sc.inner(op, data, body, end)
+                out = []
+                sc.record(op, data, body, end, out)
+                sc.emit(out)
             elif op in (OP_DATA_END, OP_FOOTER):
                 good = size            # the rest is the old summary, not lost data
                 break
@@ -1059,11 +1092,41 @@ def scan_mcap(path: Path) -> Scan:
                 raise _Bad
         except _Bad:
             break
-        if torn:
-            break
         pos = good = end
-    return Scan(sc.schemas, sc.channels, sc.messages, min(good, size),
-                size - min(good, size) if good < size else 0, size)
+    return Scan(sc.count, sc.tmin, sc.tmax, len(sc.channels), min(good, size),
+                size - good if good < size else 0, size)
+
+
+class _RepairSink:
+    """Writes what the scanner finds into a new McapFile, ids renumbered in order."""
+
+    def __init__(self, out: McapFile):
+        from rosbags.rosbag2.metadata import parse_qos
+        self.parse_qos = parse_qos
+        self.out = out
+        self.sids, self.cids = {}, {}          # old id -> (new id, definition)
+        self.names = {}                        # new schema id -> type name
+        self.topics: list[Topic] = []
+
+    def schema(self, sid, name, encoding, data):
+        if self.sids.get(sid, (None, None))[1] != (name, encoding, data):
+            new = self.out.add_schema(name, encoding, data)
+            self.sids[sid] = (new, (name, encoding, data))
+            self.names[new] = name
+
+    def channel(self, cid, sid, topic, metadata):
+        new_sid = self.sids[sid][0] if sid in self.sids else 0
+        if self.cids.get(cid, (None, None))[1] != (new_sid, topic, metadata):
+            new = self.out.add_channel(topic, new_sid, metadata)
+            self.cids[cid] = (new, (new_sid, topic, metadata))
+            self.topics.append(Topic(topic, self.names.get(new_sid, ''), '',
+                                     metadata.get('topic_type_hash', ''),
+                                     self.parse_qos(metadata.get('offered_qos_profiles', '')),
+                                     cid=new))
+
+    def message(self, cid, log_time, publish_time, data):
+        if self.out.write(self.cids[cid][0], log_time, data, publish_time):
+            self.out.commit()
 
 
 def bag_is_readable(bag: Path) -> bool:
@@ -1123,53 +1186,50 @@ class RepairResult:
 def repair(path: Path) -> RepairResult:
     """Rebuild a readable bag (MCAP with summary + metadata.yaml) from a torn MCAP,
     keeping the original as <name>.damaged. A readable bag is left alone."""
-    from rosbags.rosbag2.metadata import parse_qos
     bag, mcap = find_mcap(path)
     if (bag / 'metadata.yaml').exists() and bag_is_readable(bag):
         return RepairResult(False, f'{bag}: nothing to repair (the bag reads back as it is)')
-    scan = scan_mcap(mcap)
+    with open(mcap, 'rb') as f:                 # refuse what is not an MCAP before moving it
+        head = f.read(8)
+    if head[:len(MAGIC)] != MAGIC[:len(head)]:
+        raise RepairError(f'{mcap}: not an MCAP file (bad magic)')
     aside = [(mcap, _keep_aside(mcap))]
     meta = bag / 'metadata.yaml'
     if meta.exists():
         aside.append((meta, _keep_aside(meta)))
+    out = None
     try:
         out = McapFile(mcap)
-        sids, topics = {}, {}
-        for sid, (name, encoding, data) in sorted(scan.schemas.items()):
-            sids[sid] = out.add_schema(name, encoding, data)
-        for cid, (sid, topic, _, metadata) in sorted(scan.channels.items()):
-            new = out.add_channel(topic, sids.get(sid, 0), metadata)
-            msgtype = scan.schemas[sid][0] if sid in scan.schemas else ''
-            topics[cid] = Topic(topic, msgtype, '', metadata.get('topic_type_hash', ''),
-                                parse_qos(metadata.get('offered_qos_profiles', '')), cid=new)
-        for cid, log_time, pub_time, data in scan.messages:
-            if out.write(topics[cid].cid, log_time, data, pub_time):
-                out.commit()
-        times = [m[1] for m in scan.messages]
-        info = {'source': aside[0][1].name, 'messages': len(scan.messages),
+        sink = _RepairSink(out)
+        scan = scan_mcap(aside[0][1], sink)
+        info = {'source': aside[0][1].name, 'messages': scan.messages,
                 'bytes_dropped': scan.dropped}
         custom = {'utm_auv.repair': json.dumps(info, sort_keys=True, separators=(',', ':'))}
         holder = {}
 
         def text(stats):
-            holder['meta'] = bag_metadata(mcap.name, list(topics.values()), stats, custom)
+            holder['meta'] = bag_metadata(mcap.name, sink.topics, stats, custom)
             return dump_yaml(holder['meta']['rosbag2_bagfile_information']).strip()
 
         out.finish(text)
         write_text_atomic(meta, dump_yaml(holder['meta']))
-    except OSError as exc:
+    except (OSError, RepairError) as exc:
+        if out is not None:
+            out.close_fd()
         for original, moved in aside:
             try:
-                if original.exists():
-                    original.unlink()
+                original.unlink(missing_ok=True)
                 moved.rename(original)
             except OSError:
                 pass
+        if isinstance(exc, RepairError):
+            raise
         raise RepairError(f'{bag}: repair failed writing {mcap.name}: {_oserror_text(exc)}; '
                           'the damaged file is unchanged', EXIT_WRITE_ERROR) from None
-    span = (f'{(max(times) - min(times)) * 1e-9:.3f} s of log time from '
-            f'{min(times) * 1e-9:.3f} s' if times else 'no messages')
-    line = (f'{bag}: repaired: {len(scan.messages)} messages on {len(scan.channels)} '
+    (bag / RESERVE_NAME).unlink(missing_ok=True)        # left by a killed recorder
+    span = (f'{(scan.end - scan.start) * 1e-9:.3f} s of log time from '
+            f'{scan.start * 1e-9:.3f} s' if scan.messages else 'no messages')
+    line = (f'{bag}: repaired: {scan.messages} messages on {scan.channels} '
             f'channels, {span}; {scan.dropped} bytes of torn tail dropped; '
             f'original kept as {aside[0][1].name}')
-    return RepairResult(True, line, len(scan.messages), scan.dropped)
+    return RepairResult(True, line, scan.messages, scan.dropped)

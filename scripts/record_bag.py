@@ -79,6 +79,15 @@ KEEP_LAST 100), so a plant can wait until the recorder has reached t - lag.
 Exit codes: 0 complete; 1 could not run; 2 bad command line; 3 write error; 4 messages
 lost or late (3 wins over 4). --repair: 0 repaired or nothing to repair, 2 not a bag,
 3 write error (the damaged file is left as it was).
+
+Cost, measured on the 2-core VM with other work on it (20 FluidPressure topics and
+/clock, 4200 messages/s for 5 s; recorder CPU from /proc/PID/stat): 91-96 us of CPU
+per message (the rosbags-Writer recorder before: 108-143 us), 101-124 us with
+--canonical, 108-110 us with --canonical --ack-topic; a --canonical bag is 6 % larger
+(a chunk per 0.5 s of sim time at 10 instants/s). An ack comes back to the /clock
+publisher in 1.25 ms (p50; p99 2.3 ms). The 40 s lockstep mission of
+test_lockstep_determinism took 5.7-6.2 s of wall time without the plant waiting for
+the acks and 6.1-8.9 s with it (the plant waited for the recorder 3-47 times).
 """
 import argparse
 import importlib
@@ -280,10 +289,8 @@ def repair_main(path: Path) -> int:
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0],
-                                 epilog='Exit codes: 0 complete, 1 could not run, 2 bad '
-                                        'command line, 3 write error, 4 messages lost or '
-                                        'late. See the module docstring.')
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument('-o', '--output', type=Path,
                     help='bag directory to create (default output/bags/<date-time>)')
     ap.add_argument('--topics', nargs='+', help='record exactly these topics')
@@ -314,7 +321,10 @@ def main(argv=None):
                     help='rebuild a readable bag from a torn MCAP (after a crash), then exit')
     ap.add_argument('--test-delay-per-message', type=float, default=0.0, metavar='S',
                     help='test hook: sleep S seconds in every message callback')
-    args, ros_args = ap.parse_known_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    # Everything from --ros-args on is for rclpy; anything else unknown is an error.
+    split = argv.index('--ros-args') if '--ros-args' in argv else len(argv)
+    args, ros_args = ap.parse_args(argv[:split]), argv[split:]
 
     def usage_error(text):
         print(f'record_bag: error: {text}', file=sys.stderr)
@@ -361,7 +371,7 @@ def main(argv=None):
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
     if args.use_sim_time:
-        ros_args += ['--ros-args', '-p', 'use_sim_time:=true']
+        ros_args = (ros_args or ['--ros-args']) + ['-p', 'use_sim_time:=true']
     stop = {'flag': False}
 
     def on_signal(signum, frame):
@@ -407,7 +417,7 @@ def main(argv=None):
             print(f'record_bag: error: {writer.error.line}', file=sys.stderr, flush=True)
             code = core.EXIT_WRITE_ERROR
         report = account.report(writer.late if args.canonical else None)
-        stats = getattr(writer, 'stats', None) or writer.file.stats()
+        stats = writer.stats or writer.file.stats()
         written = stats.messages
         topics = len([t for t in writer.topics.values() if t.cid is not None])
         print(f'record_bag: wrote {written} messages on {topics} topics to {output}; '

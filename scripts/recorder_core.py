@@ -25,9 +25,15 @@ call returns. What can be lost is only what is still in this process's memory:
   extra chunk, after the last complete one, holding the pending chunk's records plus
   every held message (with provisional schema/channel records for connections not
   added yet). The next flush writes the chunks completed since then *over* that tail
-  and a new tail after them, in one pwrite, then truncates the file to its new end;
-  close truncates the tail away. The final file never contains a tail, a file cut by
-  kill -9 ends with one, and `repair` reads it like any other chunk.
+  and a new tail after them, in one pwrite (the file only grows: the new bytes hold
+  everything the old tail held, so no stale bytes are left behind; were it shorter,
+  it is truncated). Close writes the last chunks over the tail and the summary after
+  them. The final file never contains a tail, a file cut by kill -9 ends with one,
+  and `repair` reads it like any other chunk.
+
+rosbags' own McapWriter is not used: cutting the file back to a known offset after a
+write error, writing the summary of exactly the chunks on disk, and the tail all need
+control of offsets and of the index that its private state does not give.
 
 A write error (ENOSPC, EIO, ...) makes the writer stop and *salvage*: it deletes a
 reserve file (`.record_bag.reserve` in the bag folder, at least 256 KiB and twice the
@@ -532,6 +538,7 @@ class BagWriter:
         self.dirty = False
         self.error: BagWriteError | None = None
         self.write_error: str | None = None
+        self.stats: Stats | None = None          # of the closed (or salvaged) file
         self.closed = False
         self.bag.mkdir()
         self.mcap_path = self.bag / f'{self.bag.name}.mcap'

@@ -33,8 +33,9 @@ says to run --repair). Exit code 3.
 Loss accounting. Every message's publication sequence number (from the message info)
 is counted per topic and per publisher: received, first and last number, gaps. The
 publisher is the message info's `publisher_gid` when the executor provides it, else
-the topic's only publisher (its gid from the ROS graph, refreshed every 0.2 s; a
-sequence number going back means a new publisher took over); with several publishers
+the topic's only publisher (its gid from the ROS graph, looked up again when the
+number of publishers changes and every 2 s; a sequence number going back means a new
+publisher took over); with several publishers
 and no gid the topic's messages are counted as received only, "expected unknown (N
 publishers)". Expected = last - first + 1 per publisher: the start of a topic is when
 its first message arrives (what was published before the recorder subscribed is not
@@ -51,8 +52,9 @@ producers before the recorder). The result goes into metadata.yaml, custom_data 
      "totals": {"received": int, "lost": int, "late": int, "unknown": int}}
 
 `lost` counts the missing sequence numbers (a lower bound when expected is null),
-`late` the messages written out of canonical order, `unknown` the topics without an
-expected count. The last log line says the same in words.
+`late` the messages written out of canonical order, `publishers` the most publishers
+the graph showed at once or the streams of sequence numbers seen, whichever is more,
+`unknown` the topics without an expected count. The last log line says the same in words.
 
 Canonical bags (--canonical, for lockstep sim time). The log time is the message's
 header stamp (decoded from the CDR bytes; a type that does not start with a Header or
@@ -175,6 +177,7 @@ def make_node(writer, account, args):
             self.seen = {}             # topic -> 'recorded' | 'clock' | None (skipped)
             self.pub_gids = {}       # recorded topic -> gids (bytes) of its publishers
             self.subs = []
+            self.ticks = 0
             self.ack_pub = None
             if self.ack_topic:
                 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -197,9 +200,14 @@ def make_node(writer, account, args):
             return topic.startswith(self.prefix) or topic == '/diagnostics'
 
         def discover(self):
+            self.ticks += 1
             for topic, types in self.get_topic_names_and_types():
                 if topic in self.seen:
-                    if self.seen[topic] == 'recorded':
+                    # Publisher gids for the loss accounting: a full query (~0.3 ms) when
+                    # the count (~0.05 ms) changed, and every 2 s.
+                    if self.seen[topic] == 'recorded' and (
+                            self.ticks % 10 == 0 or self.count_publishers(topic)
+                            != len(self.pub_gids.get(topic, ()))):
                         self.refresh(topic)
                     continue
                 recorded = self.wanted(topic)

@@ -849,7 +849,7 @@ class LossAccount:
             streams = [s for sessions in acc.streams.values() for s in sessions]
             lost = sum(s.lost for s in streams)
             entry = {'received': acc.received, 'lost': lost, 'late': late.get(name, 0),
-                     'publishers': max(acc.publishers, len(acc.streams))}
+                     'publishers': max(acc.publishers, len(streams))}
             if acc.unattributed:
                 entry['expected'] = None
                 entry['note'] = f"expected unknown ({entry['publishers']} publishers)"

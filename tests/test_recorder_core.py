@@ -356,7 +356,7 @@ def test_loss_accounting_from_sequence_numbers():
     assert rep['topics']['/a'] == {'received': 7, 'expected': 10, 'lost': 3, 'late': 2,
                                    'publishers': 1}
     assert rep['topics']['/b'] == {'received': 6, 'expected': 6, 'lost': 0, 'late': 0,
-                                   'publishers': 1}
+                                   'publishers': 2}            # before and after the restart
     assert rep['topics']['/c'] == {'received': 3, 'expected': None, 'lost': 0, 'late': 0,
                                    'publishers': 3, 'note': 'expected unknown (3 publishers)'}
     assert rep['topics']['/d'] == {'received': 3, 'expected': 5, 'lost': 3, 'late': 0,

@@ -265,6 +265,32 @@ def test_losses_are_counted_per_publisher_and_reported(procs, tmp_path):
                     f'expected unknown on /probe/twins (2 publishers)')
 
 
+def test_a_replaced_publisher_is_not_a_loss(procs, tmp_path):
+    """A node restarted: the topic's publisher goes, a new one starts again at sequence
+    number 1. Identified by the graph (no gid in the message info), it is a new
+    stream, not a jump back."""
+    bag = tmp_path / 'bag'
+    with Probe(procs.domain_id) as probe:
+        first = probe.publisher(type(pressure(0, 0)), '/probe/x', reliable())
+        recorder = procs.start('recorder', 'record_bag.py', '-o', str(bag), '--prefix',
+                               '/probe')
+        wait_matched(probe, [first])
+        for k in range(60):
+            first.publish(pressure(k, k))
+        probe.spin_for(0.5)
+        probe.node.destroy_publisher(first)
+        second = probe.publisher(type(pressure(0, 0)), '/probe/x', reliable())
+        wait_matched(probe, [second])
+        for k in range(40):
+            second.publish(pressure(100 + k, k))
+        probe.spin_for(1.0)
+        os.killpg(recorder.pid, signal.SIGINT)
+        assert recorder.wait(20) == 0, procs.log('recorder')
+    assert len(bag_messages(bag)['/probe/x']) == 100
+    assert recording(bag)['topics']['/probe/x'] == {'received': 100, 'expected': 100,
+                                                    'lost': 0, 'late': 0, 'publishers': 2}
+
+
 # ----------------------------------------------------------------------------- canonical
 def sha(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()

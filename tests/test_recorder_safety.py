@@ -133,6 +133,10 @@ def test_kill_9_at_a_random_moment_then_repair_keeps_all_but_the_last_second(
     assert received <= {(topic, k) for _, topic, k in sent}, info
     n = sum(len(v) for v in got.values())
     assert f'repaired: {n} messages on ' in line
+    lost_at = [t for t, topic, k in sent if (topic, k) not in received]
+    print(f'kill -9 after {t_kill - t0:.2f} s: {len(lost_at)} of {len(sent)} messages not '
+          'in the repaired bag' + (f', all published in the last {t_kill - min(lost_at):.3f} s'
+                                   if lost_at else ''))
     assert (bag / 'bag.mcap.damaged').exists()
     if canonical:
         # Log time = header stamp.

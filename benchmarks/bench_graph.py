@@ -384,7 +384,8 @@ def step_metrics_of(bag: Path) -> dict:
     out = {}
     for key, (m, unit) in mission_report.manoeuvre_metrics(mission_report.read_bag(bag)).items():
         out[key] = {'unit': unit, 'rise_s': m.rise_time, 'overshoot': m.overshoot,
-                    'settling_s': m.settling_time, 'steady_state_error': m.steady_state_error}
+                    'settling_s': m.settling_time, 'settling_abs_s': m.settling_time_absolute,
+                    'steady_state_error': m.steady_state_error}
     return out
 
 

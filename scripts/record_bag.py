@@ -368,7 +368,9 @@ def main(argv=None):
     try:
         writer = core.BagWriter(output, canonical=args.canonical,
                                 window_ns=int(args.canonical_window * 1e9),
-                                flush_period=args.flush_period, custom_data=custom_data)
+                                flush_period=args.flush_period, custom_data=custom_data,
+                                normalize=(core.zero_padding(build_typestore())
+                                           if args.canonical else None))
     except core.BagWriteError as exc:
         print(f'record_bag: error: {exc.line}', file=sys.stderr)
         return core.EXIT_WRITE_ERROR

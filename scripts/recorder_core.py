@@ -499,7 +499,11 @@ class BagWriter:
     order; connections are added when the topic is (discovery order, as rosbag2 does);
     the pending chunk is closed and written at every `tick` `flush_period` s apart.
 
-    Canonical mode: the log time is the message's stamp. Messages are held and written
+    Canonical mode: the message bytes are first passed through `normalize` (msgtype,
+    bytes) -> bytes when given: the publisher's CDR alignment padding is whatever its
+    buffer held (Fast DDS does not clear it), so equal messages can differ in those
+    bytes; record_bag re-serializes them with zero padding (`zero_padding`). The log
+    time is the message's stamp. Messages are held and written
     in (log time, topic, bytes) order once older than the newest /clock (`clock()`)
     minus `window_ns`; the rest, sorted, at close. A message sorting before one already
     written is still written, and counted in `late`. A connection is added right
@@ -518,10 +522,12 @@ class BagWriter:
     def __init__(self, bag: Path, *, canonical: bool = False, window_ns: int = 2_000_000_000,
                  flush_period: float = 0.5, chunk_bytes: int = CHUNK_BYTES,
                  reserve_min: int = RESERVE_MIN, custom_data: Callable[[], dict] = dict,
-                 now: Callable[[], float] | None = None):
+                 now: Callable[[], float] | None = None,
+                 normalize: Callable[[str, bytes], bytes] | None = None):
         import time
         self.bag = Path(bag)
         self.canonical = canonical
+        self.normalize = normalize
         self.window_ns = int(window_ns)
         self.flush_period = float(flush_period)
         self.period_ns = max(1, int(round(self.flush_period * 1e9)))
@@ -586,6 +592,8 @@ class BagWriter:
         if not self.canonical:
             self._guard(self._write_now, topic, receive_ns, data)
             return
+        if self.normalize is not None:
+            data = self.normalize(topic.msgtype, data)
         stamp = cdr_stamp_ns(data) if topic.stamped else None
         if stamp is None:
             stamp = self.clock_ns or 0
@@ -864,6 +872,18 @@ class LossAccount:
 
 def report_json(report: dict, **extra) -> str:
     return json.dumps({'version': 1, **extra, **report}, sort_keys=True, separators=(',', ':'))
+
+
+def zero_padding(typestore) -> Callable[[str, bytes], bytes]:
+    """(msgtype, CDR bytes) -> the same message serialized again by rosbags, with
+    every alignment padding byte zero (and the same encapsulation, little-endian)."""
+    def normalize(msgtype: str, data: bytes) -> bytes:
+        try:
+            return bytes(typestore.serialize_cdr(typestore.deserialize_cdr(data, msgtype),
+                                                 msgtype))
+        except Exception:          # not decodable with the announced type: keep it as is
+            return bytes(data)
+    return normalize
 
 
 def report_line(report: dict, canonical: bool = False) -> str:

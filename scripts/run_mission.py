@@ -15,18 +15,34 @@ folder: bag/, figures/*.png, logs/*.log.
 Exit codes: 0 the mission completed and the bag is complete; 1 the mission did not
 complete (aborted, failed, a process died, interrupted); 2 bad arguments or mission file
 (nothing was started); 3 the mission completed but the recording is incomplete (the
-recorder lost messages or failed: its report says which topics). A run that ends before
-the mission starts keeps its logs but no bag and no figures.
+recorder lost messages or failed: its report says which topics); 4 the mission
+completed although a process of the graph died during it (each death and the graph's
+reaction are printed). A run that ends before the mission starts keeps its logs but no
+bag and no figures.
+
+One graph per domain: before starting anything the script looks at the domain for
+--discovery-wait s and refuses to start (exit 2, naming them) when nodes of another graph
+are in its namespace (an orphan plant, a second run_mission.py). Each run has a run id,
+carried in every MissionStatus; status of any other run is ignored.
+
+When a node dies unexpectedly: a controller's death is reported and the graph flies on
+(the plant's command watchdog drives that channel to its safe value after
+command_timeout, and the loop stays lost; with --respawn the controller is restarted after
+1 s, as ros2 launch's respawn does); the recorder's death is reported and the mission flies
+on (exit 3); the plant's or the mission node's death ends the run (no vehicle, or no
+supervisor: exit 1).
 """
 from __future__ import annotations
 
 import argparse
+import hashlib
 import math
 import os
 import signal
 import subprocess
 import sys
 import time
+import uuid
 from pathlib import Path
 
 import _auv_env
@@ -49,6 +65,8 @@ NAMESPACE = '/auv'
 GO_TOPIC = 'ground_truth/fins'     # this script subscribes to it when the plant may start
 RECORDER_ACK = '/bag_recorder/ack'  # lockstep: the recorder acknowledges each instant here
 EXIT_RECORDING_INCOMPLETE = 3
+EXIT_PROCESS_DIED = 4
+CONTROLLERS = ('speed', 'heading', 'depth')
 
 # Who subscribes to which plant topic (the plant starts its clock only when all have).
 CONSUMERS = {
@@ -132,9 +150,11 @@ class Monitor:
     """An rclpy node of this script: mission status and controller states, for
     progress lines and to know when the mission ends."""
 
-    def __init__(self, sim_time: bool):
+    def __init__(self, sim_time: bool, run_id: str):
         rclpy.init(args=['--ros-args', '-p', f'use_sim_time:={str(sim_time).lower()}'])
         self.node = rclpy.create_node('run_mission_monitor')
+        self.run_id = run_id
+        self.foreign_status = 0          # MissionStatus messages of another run, ignored
         self.executor = EventsExecutor()
         self.executor.add_node(self.node)
         self.status = None
@@ -154,16 +174,21 @@ class Monitor:
                 lambda m, lp=loop: self.states.__setitem__(lp, m), 10)
 
     def _on_status(self, msg):
+        if msg.run_id != self.run_id:
+            self.foreign_status += 1
+            return
         self.status = msg
         if msg.state_name != 'waiting':
             self.started = True
 
     def _on_inject_fault(self, request, response):
-        """A controller_kill fault at run time (the plant simulates the other kinds)."""
-        import yaml
+        """A controller_kill fault at run time (the plant simulates the other kinds).
+        The request is bounded (utm_auv_common.bounded_yaml.REQUEST_LIMITS: 4096 bytes, 8
+        levels, 64 nodes): a hostile one is refused in milliseconds, never kills us."""
+        from utm_auv_common.bounded_yaml import parse_request
         from utm_auv_sim.faults import FaultError, describe, parse_fault
         try:
-            entry = yaml.safe_load(request.fault)
+            entry = parse_request(request.fault, f'{NAMESPACE}/run_mission/inject_fault')
             if isinstance(entry, dict) and 'at_s' not in entry:
                 now = self.status.mission_time if self.status is not None else 0.0
                 entry = {**entry, 'at_s': now}
@@ -171,12 +196,39 @@ class Monitor:
             if fault.kind != 'controller_kill':
                 raise FaultError(f'{fault.kind}: the plant simulates it: call '
                                  f'{NAMESPACE}/plant/inject_fault')
-        except (yaml.YAMLError, ValueError) as exc:
+        except ValueError as exc:           # DocumentError, FaultError
             response.success, response.message = False, ' '.join(str(exc).split())
             return response
         self.kill_requests.append(fault)
         response.success, response.message = True, describe(fault)
         return response
+
+    def foreign_nodes(self, ours) -> list:
+        """Nodes of another graph now on the domain, once ours run: a node in this
+        namespace that is not one of ``ours`` (names), or one of ours twice, or a second
+        recorder or run_mission monitor."""
+        names = [f"{ns.rstrip('/')}/{n}" for n, ns in self.node.get_node_names_and_namespaces()]
+        ours = set(ours) | {'/bag_recorder', '/run_mission_monitor'}
+        return sorted({n for n in names
+                       if (n.startswith(NAMESPACE + '/') and n not in ours)
+                       or (n in ours and names.count(n) > 1)})
+
+    def other_graph(self, seconds: float, allowed=()) -> list:
+        """Nodes of another graph in this namespace (or another run_mission.py), looked
+        for during ``seconds`` of discovery; ``allowed``: names of ours started elsewhere
+        (--external controllers)."""
+        end = time.monotonic() + seconds
+        found = set()
+        me = self.node.get_fully_qualified_name()
+        while time.monotonic() < end:
+            self.spin(min(0.1, max(0.0, end - time.monotonic())))
+            for name, ns in self.node.get_node_names_and_namespaces():
+                full = f"{ns.rstrip('/')}/{name}"
+                ours = ns.rstrip('/') == NAMESPACE or name in ('run_mission_monitor',
+                                                               'bag_recorder')
+                if ours and full not in allowed and full != me:
+                    found.add(full)
+        return sorted(found)
 
     def now(self) -> float:
         """s on the monitor's clock (sim time with --free-run / lockstep)."""
@@ -251,6 +303,13 @@ def parse_args(argv):
     ap.add_argument('--external', default='', metavar='LOOPS',
                     help="controllers started elsewhere (e.g. on another host), not by this "
                          "script: comma-separated from speed,heading,depth")
+    ap.add_argument('--respawn', action='store_true',
+                    help='restart a controller that dies unexpectedly after 1 s (like ros2 '
+                         "launch's respawn); without it the loop stays lost and the plant's "
+                         'command watchdog holds that channel at its safe value')
+    ap.add_argument('--discovery-wait', type=float, default=1.5, metavar='S',
+                    help='look for another graph on the domain for S s before starting, and '
+                         'once more before the clock starts (default 1.5; 0 = do not look)')
     ap.add_argument('--plant-arg', action='append', default=[], metavar='NAME:=VALUE',
                     help='extra plant parameter (repeatable)')
     ap.add_argument('--controller-arg', action='append', default=[], metavar='NODE:NAME:=VALUE',
@@ -260,10 +319,15 @@ def parse_args(argv):
 
 def main(argv=None) -> int:
     args = parse_args(argv)
+    # Before any process starts: load_mission refuses a FIFO, device or /proc file without
+    # blocking; the mission node and the plant read the file again, so it must be a
+    # regular file (a process substitution such as <(cat f) is a pipe, read only once).
     try:
         mission = load_mission(args.mission)
     except MissionError as exc:
-        print(f'run_mission: {exc}', file=sys.stderr)
+        hint = ('' if args.mission.is_file() or not args.mission.exists() else
+                ' (the mission node and the plant read it too: give a regular file)')
+        print(f'run_mission: {exc}{hint}', file=sys.stderr)
         return 2
     max_duration = sum(leg.end.timeout if isinstance(leg.end, ReachedEnd) else leg.end.duration
                        for leg in mission.legs)
@@ -293,17 +357,33 @@ def main(argv=None) -> int:
         print(f'run_mission: {out / "bag"} exists already: choose another --output',
               file=sys.stderr)
         return 2
-    (out / 'logs').mkdir(parents=True, exist_ok=True)
     env = dict(os.environ, PYTHONUNBUFFERED='1')
     if args.domain_id is not None:
         env['ROS_DOMAIN_ID'] = str(args.domain_id)
         os.environ['ROS_DOMAIN_ID'] = str(args.domain_id)
+    # Lockstep runs are reproducible to the byte, their run id too: it names what was
+    # flown (mission file and extra parameters); other runs get a random one.
+    run_id = ('ls-' + hashlib.sha256(repr((args.mission.read_bytes(), args.plant_arg,
+                                           args.controller_arg)).encode()).hexdigest()[:12]
+              if lockstep else uuid.uuid4().hex[:12])
+    monitor = Monitor(sim, run_id)
+    external = {e for e in args.external.split(',') if e}
+    if args.discovery_wait > 0:
+        others = monitor.other_graph(args.discovery_wait,
+                                     allowed={f'{NAMESPACE}/{e}_controller' for e in external})
+        if others:
+            monitor.close()
+            print(f"run_mission: another graph is on ROS_DOMAIN_ID "
+                  f"{os.environ.get('ROS_DOMAIN_ID', '0')} in {NAMESPACE}: "
+                  f"{', '.join(others)}; not starting (stop it, or use another --domain-id)",
+                  file=sys.stderr)
+            return 2
+    (out / 'logs').mkdir(parents=True, exist_ok=True)
 
     print(f"run_mission: '{mission.name}' ({len(mission.legs)} legs, up to {max_duration:g} s) "
           f"in {'lockstep sim time' if lockstep else 'sim time x%g' % factor if sim else 'real time'}"
           f'; output in {out}', flush=True)
     graph = Graph(out / 'logs', env)
-    monitor = Monitor(sim)
     t_wall0 = time.monotonic()
     ros = ['--ros-args', '-r', f'__ns:={NAMESPACE}']
     sim_arg = ['-p', f'use_sim_time:={str(sim).lower()}']
@@ -311,6 +391,7 @@ def main(argv=None) -> int:
     finished = None
     interrupted = False
     recorder_lost = None
+    deaths = []                          # processes that died during the mission
 
     def on_sigint(signum, frame):
         nonlocal interrupted
@@ -328,12 +409,11 @@ def main(argv=None) -> int:
         for item in args.controller_arg:
             node, _, param = item.partition(':')
             extra.setdefault(node, []).extend(['-p', param])
-        external = {e for e in args.external.split(',') if e}
         for loop in ('speed', 'heading', 'depth'):
             if loop not in external:
                 graph.start(loop, f'{loop}_controller.py', *ros, *ctl_arg,
                             *extra.get(loop, []))
-        graph.start('mission', 'mission.py', *ros, *sim_arg,
+        graph.start('mission', 'mission.py', *ros, *sim_arg, '-p', f'run_id:={run_id}',
                     *(['-p', 'lockstep:=true'] if lockstep else []),
                     '-p', f'mission_file:={args.mission.resolve()}',
                     *(['-p', 'autostart:=false'] if args.wait_for_start else []))
@@ -373,13 +453,25 @@ def main(argv=None) -> int:
                           f'exited: {graph.exited()}', file=sys.stderr)
                     finished = 'error'
                     interrupted = True
+        # Discovery goes on while ours start: look once more before the clock starts.
+        ours = {f'{NAMESPACE}/{n}' for n in ('plant', 'mission', 'speed_controller',
+                                             'heading_controller', 'depth_controller')}
+        others = monitor.foreign_nodes(ours) if args.discovery_wait > 0 else []
+        if others and not interrupted:
+            print(f"run_mission: another graph is on ROS_DOMAIN_ID "
+                  f"{os.environ.get('ROS_DOMAIN_ID', '0')} in {NAMESPACE}: "
+                  f"{', '.join(others)}; stopping (stop it, or use another --domain-id)",
+                  file=sys.stderr)
+            finished = 'refused'
+            interrupted = True
         monitor.go()
         next_progress = 0.0
         t_plant_start = time.monotonic()
         restarts = []                    # (mission time, loop name)
         abort_clock = None
         clock_offset = None
-        killed = set()
+        killed = set()                   # controllers stopped on purpose (faults, respawn)
+        lost = set()                     # controllers that died by themselves
         while not interrupted:
             monitor.spin(0.05)
             s = monitor.status
@@ -406,6 +498,7 @@ def main(argv=None) -> int:
                     restarts.remove((when, loop))
                     graph.restart(loop)
                     killed.discard(loop)
+                    lost.discard(loop)
                     print(f'run_mission: t = {mt:.1f} s: {loop} controller restarted',
                           flush=True)
             if 'recorder' in graph.exited() and recorder_lost is None:
@@ -414,8 +507,25 @@ def main(argv=None) -> int:
                 print(f'run_mission: WARNING: the recorder exited with code {recorder_lost} '
                       f'at t = {mt:.1f} s; the mission flies on, the bag is incomplete:\n'
                       + graph.tail('recorder', 5), file=sys.stderr, flush=True)
+            for n, c in graph.exited().items():
+                if n in CONTROLLERS and n not in killed and n not in lost:
+                    # A controller died: the graph flies on (plant command watchdog).
+                    lost.add(n)
+                    deaths.append(f'{n} controller (exit code {c}) at t = {mt:.1f} s')
+                    if args.respawn:
+                        restarts.append((mt + 1.0, n))
+                        killed.add(n)
+                    print(f'run_mission: the {n} controller died (exit code {c}) at '
+                          f't = {mt:.1f} s: ' + (
+                              'restarting it in 1 s' if args.respawn else
+                              "the plant's command watchdog sets its channel to the safe "
+                              'value after command_timeout; the mission flies on without '
+                              'the loop') + ':\n' + graph.tail(n, 5), file=sys.stderr,
+                          flush=True)
             dead = {n: c for n, c in graph.exited().items()
-                    if (n != 'plant' or c != 0) and n not in killed and n != 'recorder'}
+                    if n in ('plant', 'mission') and (n != 'plant' or c != 0)}
+            if dead and s is not None and s.state_name == 'running':
+                deaths.extend(f'{n} (exit code {c}) at t = {mt:.1f} s' for n, c in dead.items())
             if dead:
                 for n, c in dead.items():
                     print(f'run_mission: {n} exited with code {c}:\n{graph.tail(n)}',
@@ -467,21 +577,33 @@ def main(argv=None) -> int:
         graph.stop(['recorder'])
         monitor.close()
         signal.signal(signal.SIGINT, old)
-    if interrupted:
+    if interrupted and finished != 'refused':
         print('run_mission: interrupted; all processes stopped')
     print(f'run_mission: mission {finished or "not finished"} after {wall:.1f} s wall time')
     recording_ok = args.no_bag or report_recording(graph, out / 'bag', monitor.started)
     if not args.no_bag and monitor.started and (out / 'bag' / 'metadata.yaml').exists():
         print(f'bag: {out / "bag"}')
-        data = mission_report.read_bag(out / 'bag')
-        print('step-response metrics (rise 10-90 %, overshoot, settling 2 % / +-0.5 deg / '
-              '+-0.25 m, steady-state error):')
-        mission_report.print_metrics(mission_report.manoeuvre_metrics(data))
-        if not args.no_figures:
-            for path in mission_report.plot(data, out / 'figures'):
-                print(f'figure: {path}')
+        try:
+            data = mission_report.read_bag(out / 'bag')
+            print('step-response metrics per manoeuvre, over its own leg, on the ground truth '
+                  '(mission time):')
+            mission_report.print_metrics(mission_report.manoeuvre_metrics(data))
+            if not args.no_figures:
+                for path in mission_report.plot(data, out / 'figures'):
+                    print(f'figure: {path}')
+        except Exception as exc:           # the run is over: its report must not hide it
+            import traceback
+            traceback.print_exc()
+            print(f'run_mission: the report of {out / "bag"} failed ({exc}); the bag is '
+                  'kept: scripts/mission_report.py reads it', file=sys.stderr)
+    if deaths:
+        print('run_mission: died during the run: ' + '; '.join(deaths), file=sys.stderr)
+    if finished == 'refused':
+        return 2
     if finished != 'completed':
         return 1
+    if deaths:
+        return EXIT_PROCESS_DIED
     return 0 if recording_ok else EXIT_RECORDING_INCOMPLETE
 
 

@@ -23,3 +23,27 @@ def procs(tmp_path):
     group = ProcessGroup(fresh_domain_id(), tmp_path / 'logs')
     yield group
     group.stop()
+
+
+@pytest.fixture(scope='session')
+def paper_flight(tmp_path_factory):
+    """The design study's mission flown once per session by run_mission.py, as
+    `./auv run` flies it (lockstep, default sensor errors, bag and figures):
+    (output folder, what it printed). Exit code 0 asserted."""
+    import signal
+    import subprocess
+    from ros_helpers import SCRIPTS, fresh_domain_id, ros_env
+    out = tmp_path_factory.mktemp('paper')
+    domain = fresh_domain_id()
+    proc = subprocess.Popen([sys.executable, str(SCRIPTS / 'run_mission.py'), '--output',
+                             str(out), '--domain-id', str(domain), '--progress-every', '50'],
+                            env=ros_env(domain), stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    try:
+        stdout, _ = proc.communicate(timeout=600)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == 0, stdout
+    return out, stdout

@@ -9,15 +9,23 @@ for 60 s. Faults start at t = 55 s, when the vehicle is settled, 5 s before the
 manoeuvre (so fin faults meet a manoeuvre). Default sensor errors (seed 0), default
 node parameters: input_timeout 1 s, frozen_timeout 2 s, plant command_timeout 2 s,
 supervisor max_sensor_age 2 s, propeller_time 3 s, abort action 'surface' at 10 deg.
+
+Two scenarios test the escalation of a diverging abort (supervisor.py: stage 2 abort
+gains, stage 3 safe actuators), flown for 180 s: every gain at the top of its range
+from the start ('unstable_gains': speed kp, ki; heading kp, ki, kd; depth kp, ki,
+k_theta, k_q, and the pitch command limit max_pitch 45 deg), and a stern plane stuck
+nose down ('stern_stuck_down'). ``without_escalation`` flies the same with the abort
+never escalating (stage 1 only), for comparison.
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import numpy as np
 
+from utm_auv_control import depth_controller, heading_controller, speed_controller
 from utm_auv_control.mission import parse_mission_text
 from utm_auv_control.offline_graph import OfflineGraph
 from utm_auv_control.supervisor import Envelope
@@ -47,11 +55,27 @@ class Scenario:
     faults: tuple = ()
     mission: str = MISSION
     envelope: Envelope = Envelope()
+    controller_params: tuple = ()      # ((loop, {name: value}), ...)
+    duration: float | None = None      # s; None: the mission's
 
 
-def _s(key, title, entry, mission=MISSION, envelope=Envelope()):
+def _s(key, title, entry, mission=MISSION, envelope=Envelope(), controller_params=(),
+       duration=None):
     faults = parse_faults(__import__('yaml').safe_load(f'[{entry}]')) if entry else ()
-    return Scenario(key, title, entry, faults, mission, envelope)
+    return Scenario(key, title, entry, faults, mission, envelope, controller_params,
+                    duration)
+
+
+def _top_of_range(module, names):
+    return {n: module.PARAMETERS[n].maximum for n in names}
+
+
+LARGEST_GAINS = (
+    ('speed', _top_of_range(speed_controller, ('kp', 'ki'))),
+    ('heading', _top_of_range(heading_controller, ('kp', 'ki', 'kd'))),
+    ('depth', _top_of_range(depth_controller, ('kp', 'ki', 'k_theta', 'k_q', 'max_pitch'))),
+)
+ESCALATION_S = 180.0
 
 
 SCENARIOS = (
@@ -75,6 +99,11 @@ SCENARIOS = (
        '{kind: controller_kill, controller: depth_controller, at_s: 55, restart_after_s: 5}'),
     _s('max_depth', 'mission deeper than max_depth (30 m vs 25 m)', '', DEEP_MISSION,
        Envelope(max_depth=25.0)),
+    _s('unstable_gains', 'every gain at the top of its range (and max_pitch 45 deg)', '',
+       controller_params=LARGEST_GAINS, duration=ESCALATION_S),
+    _s('stern_stuck_down', 'stern plane stuck at +10 deg (nose down)',
+       '{kind: fin_stuck, fin: stern_plane, at_s: 55, angle: {deg: 10}}',
+       duration=ESCALATION_S),
 )
 BY_KEY = {s.key: s for s in SCENARIOS}
 
@@ -85,9 +114,16 @@ def nominal():
 
 
 @lru_cache(maxsize=None)
-def run(key: str):
+def run(key: str, escalation: bool = True):
     s = BY_KEY[key]
-    return OfflineGraph(parse_mission_text(s.mission), s.faults, envelope=s.envelope).run()
+    envelope = s.envelope if escalation else replace(s.envelope, escalation_time=1e9)
+    return OfflineGraph(parse_mission_text(s.mission), s.faults, envelope=envelope,
+                        controller_params=dict(s.controller_params)).run(s.duration)
+
+
+def without_escalation(key: str):
+    """The scenario with the abort never escalating (stage 1 only)."""
+    return run(key, escalation=False)
 
 
 def after(trace, source, contains='', t0=T_FAULT):
@@ -158,7 +194,52 @@ def measure(key: str) -> dict:
         m['speed_at_abort_30s'] = float(tr.speed[tr.at(T_FAULT + m['abort_s'] + 30)])
     if key == 'max_depth':
         m['abort_t'] = after(tr, 'supervisor', 'abort', 0.0)
+    if key in ('unstable_gains', 'stern_stuck_down'):
+        m.update(_escalation(tr, without_escalation(key)))
     return m
+
+
+def _escalation(tr, stage1_only) -> dict:
+    """Stage times (mission time, s) and how the abort goes with and without them."""
+    m = {}
+    for stage in (2, 3):
+        e = tr.first_event('supervisor', f'stage {stage} (')
+        m[f'stage{stage}_t'] = None if e is None else round(e[0], 3)
+        m[f'stage{stage}_reason'] = '' if e is None else e[1]
+    t_abort = tr.first_event('supervisor', 'abort')[0]
+    m['abort_t'] = round(t_abort, 3)
+    ia, i2 = tr.at(t_abort), tr.at(m['stage2_t'])
+    pitch = np.degrees(tr.pitch)
+    # Stage 1 alone: the largest pitch of the abort from 10 s after it (the abort's own
+    # attitude excursion excluded), and the stern plane's time at its limit in 30 s.
+    alone = np.degrees(stage1_only.pitch)
+    m['stage1_only_max_pitch_deg'] = float(np.abs(alone[ia + 100:]).max())
+    m['stage1_only_stern_at_limit_s'] = float(
+        (np.abs(np.degrees(stage1_only.commands[ia:ia + 300, 2])) >= 20.0 - 1e-9).sum() * 0.1)
+    m['stage1_only_pitch_end_deg'] = float(alone[-1])
+    m['stage1_only_max_depth_m'] = float(stage1_only.depth[ia:].max())
+    # With the escalation: from 10 s after stage 2 on.
+    m['after_stage2_max_pitch_deg'] = float(np.abs(pitch[i2 + 100:]).max())
+    m['stage2_depth_m'] = float(tr.depth[i2])
+    m['rise_30s_after_stage2_m'] = float(tr.depth[i2] - tr.depth[min(i2 + 300, len(tr.t) - 1)])
+    m['depth_end_m'] = float(tr.depth[-1])
+    if m['stage3_t'] is not None:
+        i3 = tr.at(m['stage3_t'])
+        m['shaft_after_stage3'] = float(np.abs(tr.shaft[i3 + 20:]).max())
+        m['stern_cmd_stage3_deg'] = float(np.degrees(tr.commands[i3, 2]))
+        # Depth rate over the 10 s before stage 3 and 20-30 s after it.
+        m['sink_rate_before_stage3'] = float((tr.depth[i3] - tr.depth[i3 - 100]) / 10.0)
+        m['sink_rate_after_stage3'] = float((tr.depth[i3 + 300] - tr.depth[i3 + 200]) / 10.0)
+        m['stage1_only_depth_end_m'] = float(stage1_only.depth[-1])
+        m['sink_rate_end'] = float((tr.depth[-1] - tr.depth[-101]) / 10.0)
+        m['stage1_only_sink_rate_end'] = float(
+            (stage1_only.depth[-1] - stage1_only.depth[-101]) / 10.0)
+    return m
+
+
+def _why(reason: str) -> str:
+    """'sinking' or 'attitude' from a stage-change reason."""
+    return 'depth sinking' if 'sink_margin' in reason else 'attitude beyond the envelope'
 
 
 def _f(x, unit='s', digits=1):
@@ -210,14 +291,39 @@ def table_rows() -> list:
             react = (f"restarted after {_f(m['restarted_s'])}, takes the latched setpoint; "
                      f"depth at most {m['depth_dev_max_m']:.2f} m from the fault-free run, "
                      f"{m['depth_error_end_m']:+.3f} m off the setpoint at the end; {abort}")
+        elif k == 'unstable_gains':
+            detect = (f"supervisor abort at t = {_f(m['abort_t'])}: “{m['abort_reason']}”; "
+                      f"stage 2 (abort gains) at t = {_f(m['stage2_t'])} "
+                      f"({_why(m['stage2_reason'])})")
+            react = (f"stage 1 alone (the same gains) goes on bang-bang: pitch up to "
+                     f"{m['stage1_only_max_pitch_deg']:.1f} deg, stern plane at its limit "
+                     f"{m['stage1_only_stern_at_limit_s']:.0f} s of the 30 s after the abort; "
+                     f"with stage 2 pitch within ±{m['after_stage2_max_pitch_deg']:.1f} deg "
+                     f"from 10 s after it, rises {m['rise_30s_after_stage2_m']:.1f} m in 30 s, "
+                     f"{m['depth_end_m']:.1f} m at t = {ESCALATION_S:.0f} s")
+        elif k == 'stern_stuck_down':
+            detect = (f"supervisor abort at t = {_f(m['abort_t'])}: “{m['abort_reason']}”; "
+                      f"stage 2 at t = {_f(m['stage2_t'])}, stage 3 (safe actuators) at "
+                      f"t = {_f(m['stage3_t'])} ({_why(m['stage3_reason'])})")
+            react = (f"stage 3 stops the propeller (stern plane command "
+                     f"{m['stern_cmd_stage3_deg']:.0f} deg, stuck): sinking "
+                     f"{m['sink_rate_before_stage3']:.2f} m/s before, "
+                     f"{m['sink_rate_after_stage3']:.2f} m/s 20-30 s after, "
+                     f"{m['sink_rate_end']:.2f} m/s at t = {ESCALATION_S:.0f} s "
+                     f"({m['depth_end_m']:.1f} m); stage 1 alone: "
+                     f"{m['stage1_only_sink_rate_end']:.2f} m/s "
+                     f"({m['stage1_only_depth_end_m']:.1f} m)")
         else:
             detect = f"supervisor at t = {_f(m['abort_t'])}, the first sample beyond 25 m"
             react = (f"supervisor abort: “{m['abort_reason']}”{rise}; deepest "
                      f"{m['max_depth_m']:.2f} m")
         outcome = (f"{m['final_state']}; depth <= {m['max_depth_m']:.2f} m, "
                    f"pitch within ±{m['max_abs_pitch_deg']:.1f} deg")
-        rows.append((s.title, f'`{s.entry}`' if s.entry else 'mission to 30 m, max_depth 25 m',
-                     detect, react, outcome))
+        injected = (f'`{s.entry}`' if s.entry else
+                    'controller parameters at the top of their ranges' if k == 'unstable_gains'
+                    else 'mission to 30 m, max_depth 25 m (flown offline: the mission node '
+                         'refuses such a file)')
+        rows.append((s.title, injected, detect, react, outcome))
     return rows
 
 

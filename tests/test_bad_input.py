@@ -74,7 +74,11 @@ def make_node(ros_context):
 def callbacks(node) -> dict:
     """Subscription callbacks by topic name relative to the node's prefix
     ('/sensors/compass' -> 'sensors/compass')."""
-    return {sub.topic_name.lstrip('/'): sub.callback for sub in node.subscriptions}
+    # A trusted (source-aware) subscription's callback takes (msg, source); source None
+    # is a call from within this process.
+    return {sub.topic_name.lstrip('/'): (
+        (lambda m, cb=sub.utm_source_callback: cb(m, None))
+        if hasattr(sub, 'utm_source_callback') else sub.callback) for sub in node.subscriptions}
 
 
 def recorder(log: list, kind: str):
@@ -120,8 +124,10 @@ WILD = st.one_of(
 
 
 def value(low, high):
-    """Mostly plausible values (so the loops really update), often wild ones."""
-    return st.one_of(st.floats(low, high), st.floats(low, high), WILD)
+    """Mostly plausible values (so the loops really update), often wild ones (one in five:
+    a sample with any implausible field is rejected, and a depth instant has six)."""
+    plausible = st.floats(low, high)
+    return st.integers(0, 4).flatmap(lambda k: WILD if k == 4 else plausible)
 
 
 def _stamped(msg, stamp):
@@ -178,17 +184,22 @@ def fin_cmd_msg(stamp, angle):
     return _stamped(FinCommand(angle=angle), stamp)
 
 
-ANGLE = value(-4.0, 4.0)
-RATE = value(-1.0, 1.0)
+# The plausible values are within each sensor's physical range and within one sample's
+# largest change of each other (utm_auv_control/plausibility.py: 0.1 s apart, heading
+# 0.4 rad, pitch/roll 0.35 rad, body rates 1.1 rad/s, depth 1 m, DVL 1 m/s), so that the
+# loops really update; the wild ones are rejected as implausible (or not finite).
+ANGLE = value(-0.15, 0.15)
+RATE = value(-0.3, 0.3)
+P_10M = 101325.0 + 10.0 * 1025.0 * 9.81
 ENABLED = st.sampled_from([True, True, True, False])
 # topic: (message builder, strategy of its fields after the stamp)
 TOPICS = {
-    'sensors/compass': (compass_msg, st.tuples(value(0.0, 2 * math.pi))),
+    'sensors/compass': (compass_msg, st.tuples(value(0.0, 0.3))),
     'sensors/gyro': (gyro_msg, st.tuples(RATE, RATE, RATE)),
-    'sensors/pressure': (pressure_msg, st.tuples(value(101325.0, 101325.0 + 1.0e6))),
+    'sensors/pressure': (pressure_msg, st.tuples(value(P_10M, P_10M + 0.9 * 1025.0 * 9.81))),
     'sensors/inclinometer': (inclinometer_msg, st.tuples(ANGLE, ANGLE)),
-    'sensors/dvl': (dvl_msg, st.tuples(st.booleans(), value(-0.5, 3.0), RATE, RATE,
-                                       value(0.0, 100.0))),
+    'sensors/dvl': (dvl_msg, st.tuples(st.booleans(), value(1.0, 1.4), value(-0.1, 0.1),
+                                       value(-0.1, 0.1), value(0.0, 100.0))),
     'sensors/propeller': (propeller_speed_msg, st.tuples(value(-200.0, 200.0))),
     'cmd/propeller': (propeller_cmd_msg, st.tuples(value(-200.0, 200.0))),
     'setpoint/speed': (setpoint_msg, st.tuples(value(0.0, 3.0), ENABLED)),
@@ -287,10 +298,11 @@ def _controller_fuzz(make_node, loop, regime, lockstep, max_examples=150):
             if kind == 'cmd':
                 v = _command_value(m)
                 assert math.isfinite(v) and abs(v) <= limit, (loop, v, limit)
-                # Every command is the safe output or the output of the last update
-                # (a value computed from finite inputs), never anything else.
-                assert v == node.guard.safe_output or v == seen['last_active'], \
-                    (loop, v, seen['last_active'])
+                # Every command is the safe output, the output of the last update
+                # (a value computed from finite inputs) or, with a setpoint not enabled,
+                # the neutral output; never anything else.
+                assert v in (node.guard.safe_output, seen['last_active'],
+                             node.NEUTRAL_OUTPUT), (loop, v, seen['last_active'])
                 seen['cmds'] += 1
             elif kind == 'state':
                 assert math.isfinite(m.output) and abs(m.output) <= limit, (loop, m)
@@ -380,7 +392,11 @@ def test_speed_node_huge_setpoint_is_rejected_and_huge_speed_gives_a_finite_comm
     cb['sensors/dvl'](dvl_msg((1, 0), True, 1e308, 0.0, 0.0, 20.0))
     assert _commands(log) == []                                  # no setpoint in force
     cb['setpoint/speed'](setpoint_msg((0, 0), 3.0, True))
+    # A DVL speed of 1e308 m/s is implausible (|v| <= 10 m/s): not used, no update.
     cb['sensors/dvl'](dvl_msg((2, 0), True, 1e308, 0.0, 0.0, 20.0))
+    assert _commands(log) == [] and node.updates == 0
+    assert 'dvl velocity |v| 1e+308 m/s beyond 10 m/s' in node.health.last_rejection
+    cb['sensors/dvl'](dvl_msg((3, 0), True, 2.0, 0.0, 0.0, 20.0))
     cmds = _commands(log)
     assert len(cmds) == 1
     assert math.isfinite(cmds[0]) and abs(cmds[0]) <= 1500 * RPM_TO_RAD_S, cmds
@@ -391,10 +407,15 @@ def test_speed_node_huge_dvl_speeds_keep_integral_and_command_finite(make_node):
     cb['setpoint/speed'](setpoint_msg((0, 0), 1.0, True))
     for t_s, vx in ((1, 1.0), (2, -1e308), (3, 1e308), (4, 1.0)):
         cb['sensors/dvl'](dvl_msg((t_s, 0), True, vx, 0.0, 0.0, 20.0))
+    # The two huge speeds are implausible: not used (the last command is kept for them)
+    # and reported once for the episode, not once per sample.
     states = [m for kind, m in log if kind == 'state']
-    assert len(states) == 4
+    assert len(states) == 2 and node.updates == 2
     assert all(math.isfinite(m.integral) for m in states), [m.integral for m in states]
-    assert all(math.isfinite(v) and abs(v) <= 1500 * RPM_TO_RAD_S for v in _commands(log))
+    cmds = _commands(log)
+    assert len(cmds) == 4 and cmds[1] == cmds[2] == cmds[0], cmds
+    assert all(math.isfinite(v) and abs(v) <= 1500 * RPM_TO_RAD_S for v in cmds)
+    assert node.health.rejected == 1 and node.guard.plausibility.rejected['dvl'] == 2
 
 
 def test_depth_node_huge_pitch_and_rate_give_a_finite_stern_plane_command(make_node):
@@ -404,14 +425,19 @@ def test_depth_node_huge_pitch_and_rate_give_a_finite_stern_plane_command(make_n
     cb['sensors/inclinometer'](inclinometer_msg((1, 0), 0.01, 0.0))
     cb['sensors/gyro'](gyro_msg((1, 0), 0.0, 0.0, 0.0))
     cb['sensors/pressure'](pressure_msg((1, 0), p10))
-    # Overflowing inputs (inf - inf in the inner loop): rejected, the last command kept.
+    # Inputs that would overflow the inner loop (inf - inf) are implausible (pitch beyond
+    # pi/2, |body rate| beyond 3 rad/s): rejected, the last command kept.
     cb['sensors/inclinometer'](inclinometer_msg((1, 100_000_000), 1e308, 0.0))
     cb['sensors/gyro'](gyro_msg((1, 100_000_000), 0.0, 1e308, 0.0))
     cb['sensors/pressure'](pressure_msg((1, 100_000_000), p10))
     cmds = _commands(log)
     assert len(cmds) == 2 and cmds[1] == cmds[0]
     assert math.isfinite(cmds[0]) and abs(cmds[0]) <= 20 * DEG, cmds
-    assert 'not a number' in node.health.last_rejection
+    assert 'gyro body rate |w| 1e+308 rad/s beyond 3 rad/s' in node.health.last_rejection
+    assert node.updates == 1
+    # The overflow itself is still caught in the controller core (the last output kept).
+    with pytest.raises(ValueError, match='not a number'):
+        node.controller.update(1.2, 10.0, 10.0, 1e308, -1e308)
 
 
 def test_depth_node_rejects_a_negative_absolute_pressure(make_node):
@@ -430,7 +456,8 @@ def test_depth_node_rejects_a_negative_absolute_pressure(make_node):
 def test_lowering_the_output_limit_below_the_safe_output_is_refused_or_clips_it(
         make_node, loop, name, value):
     from rclpy.parameter import Parameter
-    node, log, cb = _loop_node(make_node, loop, input_timeout=0.05)
+    # (control_period at most half of input_timeout: the start-up cross-check.)
+    node, log, cb = _loop_node(make_node, loop, input_timeout=0.05, control_period=0.025)
     result = node._on_set_parameters([Parameter(name, value=value)])
     limit = node.output_limit()
     if loop == 'depth':
@@ -556,22 +583,43 @@ def test_stale_pressure_sample_after_the_mission_ended_is_harmless(make_node):
     assert [kind for kind, m in log[n:]] == ['speed', 'heading', 'depth', 'status']
 
 
-def test_abort_after_a_bogus_deep_pressure_sample_never_commands_a_dive(make_node):
-    node, log = _mission_node(make_node)
-    cb = callbacks(node)
+def _mission_samples(cb, depths, k0=0):
     g = 1025.0 * 9.81
-    for k in range(5):
+    for k, depth in enumerate(depths, k0):
         stamp = divmod(k * 100_000_000, 1_000_000_000)
-        depth = 500.0 if k == 3 else 10.0
         cb['sensors/dvl'](dvl_msg(stamp, True, 1.5, 0.0, 0.0, 40.0))
         cb['sensors/compass'](compass_msg(stamp, 0.0))
         cb['sensors/inclinometer'](inclinometer_msg(stamp, 0.0, 0.0))
         cb['sensors/gyro'](gyro_msg(stamp, 0.0, 0.0, 0.0))
         cb['sensors/pressure'](pressure_msg(stamp, 101325.0 + depth * g))
-    assert node.runner.state.state == 'aborted'
-    assert 'max_depth' in node.runner.state.message
+
+
+def test_a_bogus_deep_pressure_sample_is_rejected_and_does_not_abort(make_node):
+    node, log = _mission_node(make_node)
+    cb = callbacks(node)
+    # 10 m -> 500 m in 0.1 s: beyond the largest depth rate (5 m/s + 0.5 m).
+    _mission_samples(cb, [10.0, 10.0, 10.0, 500.0, 10.0])
+    assert node.runner.state.state == 'running'
+    assert node.reading(400_000_000).depth == pytest.approx(10.0)
+    assert node.supervisor.plausibility.rejected['pressure'] == 1
+    assert 'pressure depth changed by 490 m' in node.rejections[0]
     depths = [m.value for kind, m in log if kind == 'depth']
     assert max(depths) <= 100.0, depths
+
+
+def test_abort_after_a_deep_reading_never_commands_a_dive(make_node, tmp_path):
+    """A plausible reading deeper than max_depth (the sensor drifts 0.8 m per sample)
+    aborts; the abort ramp starts at the planned depth, not at the deeper reading."""
+    mission = tmp_path / 'shallow.yaml'
+    mission.write_text('name: shallow\nlegs:\n  - {name: cruise, speed: {m_s: 1.5}, heading: '
+                       '{deg: 0}, depth: {m: 10}, end: {duration_s: 100}}\n')
+    node, log = _mission_node(make_node, mission_file=str(mission), max_depth=12.0)
+    cb = callbacks(node)
+    _mission_samples(cb, [10.0, 10.0, 10.0, 10.8, 11.6, 12.4, 13.2])
+    assert node.runner.state.state == 'aborted'
+    assert 'depth 12.40 m exceeds max_depth 12 m' in node.runner.state.message
+    depths = [m.value for kind, m in log if kind == 'depth']
+    assert max(depths) <= 10.0, depths
 
 
 # --------------------------------------------------------------- plant node
@@ -764,8 +812,11 @@ def test_unknown_parameter_is_refused_naming_it(make_node):
     with pytest.raises(ParameterNotDeclaredException):
         node.set_parameters([_param('kpp', 1.0)])
     assert not node.has_parameter('kpp')
-    # ... so the callback lets names it does not own pass (rclpy's own use_sim_time).
+    # ... so the callback sees only declared names: rclpy's own use_sim_time may be set
+    # to the value it has, never changed at run time (it would stop the watchdogs).
     assert node._on_set_parameters([_param('use_sim_time', False)]).successful
+    result = node._on_set_parameters([_param('use_sim_time', True)])
+    assert not result.successful and 'use_sim_time cannot change at run time' in result.reason
 
 
 @pytest.mark.parametrize('loop, name, value, check', [
@@ -854,11 +905,14 @@ def test_bad_vehicle_file_raises_vehicle_file_error_naming_file_and_problem(
 
 def test_missing_vehicle_file_or_a_directory_raises_vehicle_file_error(tmp_path):
     from utm_auv_sim.vehicle_model import VehicleFileError, load_vehicle
+    fifo = tmp_path / 'pipe.yaml'
+    os.mkfifo(fifo)             # refused without blocking on the open
     for path, why in ((tmp_path / 'nope.yaml', 'No such file'),
-                      (tmp_path, 'Is a directory')):
+                      (tmp_path, 'is a directory, not a regular file'),
+                      (fifo, 'not a regular file')):
         with pytest.raises(VehicleFileError) as exc:
             load_vehicle(path)
-        assert str(path) in str(exc.value) and 'cannot read' in str(exc.value)
+        assert str(path) in str(exc.value)
         assert why in str(exc.value), str(exc.value)
 
 

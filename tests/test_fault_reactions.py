@@ -139,3 +139,40 @@ def test_readme_fault_table_is_the_measured_one():
     assert found, 'README has no fault table (run scripts/fault_table.py --write)'
     assert found.group(1) == fs.markdown_table(), \
         'README fault table is out of date: run ./auv exec python scripts/fault_table.py --write'
+
+
+ESCALATION_TIME = ENVELOPE.escalation_time
+
+
+def test_diverging_abort_with_the_largest_gains_escalates_to_abort_gains_and_converges(m):
+    r = m['unstable_gains']
+    assert r['abort_reason'] == 'pitch -30.0 deg beyond max_pitch 30 deg'
+    # Stage 1 alone, flown with the same gains, diverges: bang-bang on the stern plane,
+    # the pitch beyond the envelope again.
+    assert r['stage1_only_stern_at_limit_s'] >= 25.0
+    assert r['stage1_only_max_pitch_deg'] > math.degrees(ENVELOPE.max_pitch)
+    # Stage 2 (abort gains) once the abort has sunk escalation_time long; no stage 3.
+    assert r['abort_t'] + ESCALATION_TIME <= r['stage2_t'] <= r['abort_t'] + 2 * ESCALATION_TIME
+    assert 'sink_margin' in r['stage2_reason'] and r['stage3_t'] is None
+    # ... then the abort converges: pitch well within the envelope, the vehicle rising
+    # at about the ramp's 0.17 m/s to the surface.
+    assert r['after_stage2_max_pitch_deg'] <= 15.0
+    assert r['rise_30s_after_stage2_m'] >= 4.0
+    assert r['depth_end_m'] <= 1.0
+    assert r['final_state'] == 'aborted'
+
+
+def test_stuck_stern_plane_escalates_to_safe_actuators_and_slows_the_dive(m):
+    r = m['stern_stuck_down']
+    assert 'beyond max_pitch' in r['abort_reason']
+    assert r['stage2_t'] - r['abort_t'] >= ESCALATION_TIME
+    assert r['stage3_t'] - r['stage2_t'] >= ESCALATION_TIME
+    assert 'sink_margin' in r['stage3_reason']
+    # Stage 3: propeller stopped, stern plane commanded to its safe output (nose up).
+    assert r['shaft_after_stage3'] < 1.0
+    assert r['stern_cmd_stage3_deg'] == pytest.approx(-5.0)
+    # The stuck fin keeps the nose down, so the vehicle cannot rise; without the
+    # propeller the dive slows to a third in 30 s, against stage 1 alone still sinking.
+    assert r['sink_rate_after_stage3'] <= 0.5 * r['sink_rate_before_stage3']
+    assert r['sink_rate_end'] <= 0.5 * r['stage1_only_sink_rate_end']
+    assert r['depth_end_m'] <= r['stage1_only_depth_end_m'] - 2.0

@@ -1,6 +1,6 @@
 """Hostile input (issue 12, items 1, 2 and part of 8).
 
-1. Bounded documents (utm_auv_sim/bounded_yaml.py): every service request and file a
+1. Bounded documents (utm_auv_common/bounded_yaml.py): every service request and file a
    node accepts is refused with one clear error when it is too large, too deep, has too
    many nodes or aliases, or is not a regular file, in bounded time and without ever
    reaching Python's recursion limit; the plant keeps its 10 Hz sensor period while a
@@ -28,8 +28,8 @@ import pytest
 import yaml
 
 from ros_helpers import SCRIPTS, Probe, fresh_domain_id, ros_env, stop_processes
-from utm_auv_sim import bounded_yaml
-from utm_auv_sim.bounded_yaml import FILE_LIMITS, REQUEST_LIMITS, DocumentError
+from utm_auv_common import bounded_yaml
+from utm_auv_common.bounded_yaml import FILE_LIMITS, REQUEST_LIMITS, DocumentError
 
 BOMB = '[' * 1000 + ']' * 1000          # the 2 KB request that killed the plant
 LAUGHS = ('{a: &a [x, x, x, x, x, x, x, x, x], b: &b [*a, *a, *a, *a, *a, *a, *a, *a, *a], '

@@ -1,6 +1,9 @@
-"""Lockstep: the same mission gives bit-identical bags run after run -- also with a
-controller process repeatedly frozen (SIGSTOP/SIGCONT) and with the second core busy --
-and a missing controller makes the plant report timeouts instead of advancing silently."""
+"""Lockstep: the paper mission gives complete, byte-identical bag files run after run --
+also with a controller process repeatedly frozen (SIGSTOP/SIGCONT) and both cores busy
+with other work -- and a missing controller makes the plant report timeouts instead of
+advancing silently."""
+import hashlib
+import json
 import multiprocessing
 import os
 import signal
@@ -10,27 +13,19 @@ import threading
 import time
 from pathlib import Path
 
-import pytest
+import yaml
 from rosbags.highlevel import AnyReader
 
 import mission_report
 from ros_helpers import ProcessGroup, Probe, SCRIPTS, fresh_domain_id, ros_env
 
-MISSION = """\
-name: short
-legs:
-  - name: turn_and_dive
-    speed: {m_s: 1.3}
-    heading: {deg: 20}
-    depth: {m: 14}
-    end: {duration_s: 40}
-"""
 
-
-def fly(out: Path, mission: Path, disturb=None) -> dict:
+def fly(out: Path, mission: Path | None = None, disturb=None) -> str:
+    """One lockstep run of run_mission.py (the paper mission by default); its output."""
     domain = fresh_domain_id()
-    proc = subprocess.Popen([sys.executable, str(SCRIPTS / 'run_mission.py'), '--mission',
-                             str(mission), '--output', str(out), '--no-figures',
+    proc = subprocess.Popen([sys.executable, str(SCRIPTS / 'run_mission.py'),
+                             *(['--mission', str(mission)] if mission else []),
+                             '--output', str(out), '--no-figures',
                              '--domain-id', str(domain), '--progress-every', '100'],
                             env=ros_env(domain), stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True, start_new_session=True)
@@ -40,7 +35,7 @@ def fly(out: Path, mission: Path, disturb=None) -> dict:
         worker = threading.Thread(target=disturb, args=(domain, stop), daemon=True)
         worker.start()
     try:
-        stdout, _ = proc.communicate(timeout=300)
+        stdout, _ = proc.communicate(timeout=600)
     finally:
         stop.set()
         if proc.poll() is None:
@@ -49,16 +44,20 @@ def fly(out: Path, mission: Path, disturb=None) -> dict:
         if worker is not None:
             worker.join(5)
     assert proc.returncode == 0, stdout
-    return messages(out / 'bag')
+    return stdout
 
 
 def messages(bag: Path) -> dict:
-    """topic -> list of serialized messages (CDR bytes), in recorded order."""
+    """topic -> list of (log time, serialized message), in recorded order."""
     out = {}
     with AnyReader([bag], default_typestore=mission_report.typestore()) as reader:
-        for conn, _, data in reader.messages():
-            out.setdefault(conn.topic, []).append(bytes(data))
+        for conn, t, data in reader.messages():
+            out.setdefault(conn.topic, []).append((t, bytes(data)))
     return out
+
+
+def sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def pids_in_domain(script: str, domain: int) -> list:
@@ -94,46 +93,59 @@ def _spin(stop_at):
         pass
 
 
-@pytest.fixture(scope='module')
-def reference(tmp_path_factory):
-    d = tmp_path_factory.mktemp('lockstep')
-    mission = d / 'short.yaml'
-    mission.write_text(MISSION)
-    return d, mission, fly(d / 'run1', mission)
+class BusyCores:
+    """Two processes spinning, so that both cores are busy with other work."""
+
+    def __enter__(self):
+        self.procs = [multiprocessing.Process(target=_spin, args=(time.monotonic() + 600,),
+                                              daemon=True) for _ in range(2)]
+        for p in self.procs:
+            p.start()
+        return self
+
+    def __exit__(self, *exc):
+        for p in self.procs:
+            p.terminate()
+            p.join()
 
 
-# /diagnostics is the one topic left out: its reports carry wall-clock measurements
-# (update times, loop overruns) and are sent on the node clock between instants, by
-# design not reproducible. Every topic of the vehicle's data is compared.
-NOT_COMPARED = ('/diagnostics',)
+# Periodic topics and their periods: a message at every instant of the 350 s mission,
+# t = 0 included. (control/speed/state is not periodic: the speed loop skips its 5 Hz
+# update when the DVL sample is a dropout, which the default sensor errors include.)
+PERIODIC = {t: 100_000_000 for t in (
+    'sensors/compass', 'sensors/gyro', 'sensors/inclinometer', 'sensors/pressure',
+    'sensors/dvl', 'sensors/propeller', 'ground_truth/odometry', 'ground_truth/fins',
+    'cmd/propeller', 'cmd/rudder', 'cmd/stern_plane', 'setpoint/speed', 'setpoint/heading',
+    'setpoint/depth', 'control/heading/state', 'control/depth/state', 'mission/status')}
 
 
-def assert_identical(a: dict, b: dict):
-    a = {k: v for k, v in a.items() if k not in NOT_COMPARED}
-    b = {k: v for k, v in b.items() if k not in NOT_COMPARED}
-    assert sorted(a) == sorted(b)
-    assert len(a) >= 14, sorted(a)
-    for topic in a:
-        assert len(a[topic]) == len(b[topic]), topic
-        assert a[topic] == b[topic], topic
+def assert_complete(bag: Path):
+    """A message at every sample instant on every periodic topic, nothing lost or late
+    by the recorder's own account."""
+    msgs = messages(bag)
+    for topic, period in PERIODIC.items():
+        stamps = sorted({t for t, _ in msgs[f'/auv/{topic}']})
+        assert stamps == list(range(0, 350_000_000_001, period)), topic
+    meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    report = json.loads(meta['custom_data']['utm_auv.recording'])
+    assert report['complete'] and report['canonical'], report
 
 
-def test_two_runs_give_identical_bags(reference):
-    d, mission, first = reference
-    assert len(first['/auv/sensors/compass']) == 401          # 40 s at 10 Hz
-    assert len(first['/auv/cmd/rudder']) == 401
-    assert_identical(first, fly(d / 'run2', mission))
-
-
-def test_frozen_controller_and_busy_core_change_nothing(reference):
-    d, mission, first = reference
-    busy = multiprocessing.Process(target=_spin, args=(time.monotonic() + 120,), daemon=True)
-    busy.start()
-    try:
-        assert_identical(first, fly(d / 'run3', mission, disturb=freeze_heading_controller))
-    finally:
-        busy.terminate()
-        busy.join()
+def test_paper_runs_are_complete_and_byte_identical_with_both_cores_busy(paper_flight,
+                                                                        tmp_path):
+    """Three lockstep runs of the paper mission (the session's ./auv run, then two while
+    two other processes keep both cores busy, one of them with the heading controller
+    frozen for 0.3 s every 0.7 s) give the same bag file, byte for byte."""
+    first = paper_flight[0] / 'bag'
+    assert_complete(first)
+    with BusyCores():
+        fly(tmp_path / 'run2')
+        fly(tmp_path / 'run3', disturb=freeze_heading_controller)
+    for run in ('run2', 'run3'):
+        bag = tmp_path / run / 'bag'
+        assert_complete(bag)
+        for name in ('bag.mcap', 'metadata.yaml'):
+            assert sha256(bag / name) == sha256(first / name), (run, name)
 
 
 def test_missing_controller_is_reported_not_skipped(tmp_path):

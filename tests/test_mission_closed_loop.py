@@ -3,36 +3,19 @@ controllers, mission node and recorder as separate processes, lockstep sim time,
 default sensor errors on), with the manoeuvres' numbers asserted from the recorded bag
 on the ground truth, and the README's paper table compared with this run's."""
 import math
-import os
-import signal
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
 import mission_report
 import readme_tables
-from ros_helpers import SCRIPTS, fresh_domain_id, ros_env
 
 DEG = math.pi / 180
 
 
 @pytest.fixture(scope='module')
-def flown(tmp_path_factory):
-    out = tmp_path_factory.mktemp('paper')
-    domain = fresh_domain_id()
-    proc = subprocess.Popen([sys.executable, str(SCRIPTS / 'run_mission.py'), '--output',
-                             str(out), '--domain-id', str(domain), '--progress-every', '50'],
-                            env=ros_env(domain), stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True, start_new_session=True)
-    try:
-        stdout, _ = proc.communicate(timeout=400)
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
-    assert proc.returncode == 0, stdout
+def flown(paper_flight):
+    out, stdout = paper_flight
     return out, stdout, mission_report.read_bag(out / 'bag')
 
 

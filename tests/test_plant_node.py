@@ -137,3 +137,32 @@ def test_commands_only_from_trusted_publishers_with_plausible_stamps(procs):
     assert '/intruder' in untrusted[0].message and 'not a trusted source' in untrusted[0].message
     refused = [s for s in diags if 'refused' in s.message and 'after the plant clock' in s.message]
     assert refused, [s.message for s in diags]
+
+
+def test_realtime_plant_refuses_zero_and_stale_command_stamps(procs):
+    from diagnostic_msgs.msg import DiagnosticArray
+    from utm_auv_msgs.msg import FinAngles, FinCommand
+    with Probe(procs.domain_id, name='heading_controller') as probe:
+        probe.subscribe(FinAngles, '/auv/ground_truth/fins')
+        probe.subscribe(DiagnosticArray, '/diagnostics')
+        rudder = probe.publisher(FinCommand, '/auv/cmd/rudder')
+        procs.start('plant', 'plant.py', '--ros-args', '-p', 'time_mode:=realtime',
+                    '-p', 'duration:=30.0', '-p', 'environment_file:=ideal',
+                    '-p', 'command_timeout:=0.0',
+                    '-p', 'command_sources:=[cmd/rudder=/heading_controller]')
+        fins = probe.received['/auv/ground_truth/fins']
+        assert probe.spin_for(30.0, until=lambda: len(fins) >= 5), procs.log('plant')
+        for sec in (0, fins[-1].header.stamp.sec - 5, -3):   # 1970, 5 s stale, negative
+            m = FinCommand(angle=math.radians(10.0))
+            m.header.stamp.sec = sec
+            m.header.stamp.nanosec = fins[-1].header.stamp.nanosec
+            rudder.publish(m)
+        probe.spin_for(1.5)
+        assert max(abs(f.rudder) for f in fins) < 1e-9       # none of them was applied
+        ok = FinCommand(angle=math.radians(10.0))
+        ok.header.stamp = fins[-1].header.stamp
+        rudder.publish(ok)
+        assert probe.spin_for(10.0, until=lambda: fins[-1].rudder > math.radians(9.5))
+    refused = [s.message for arr in probe.received['/diagnostics'] for s in arr.status
+               if 'command refused' in s.message]
+    assert refused and 'more than command_max_age 2 s before the plant clock' in refused[0]

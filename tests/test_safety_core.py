@@ -250,3 +250,116 @@ def test_plant_actuator_faults_act_between_command_and_fin():
     for _ in range(500):
         p.step()
     assert abs(p.state[16]) < 1.0            # shaft spun down from ~83 rad/s
+
+
+# ------------------------------------------------------- escalation of the abort
+def aborted_supervisor(**envelope):
+    sup = Supervisor(Envelope(**envelope), sensors=('pressure', 'inclinometer'))
+    sup.begin(0.0)
+    assert sup.watch_abort(0.0, Reading(pitch=40 * DEG)) is None     # not aborted yet
+    change = sup.abort(10.0)
+    assert (change.stage, change.reason) == (1, 'stage 1 (abort)')
+    assert sup.abort(11.0) is None                                    # once
+    return sup
+
+
+def test_attitude_beyond_the_envelope_escalation_time_into_a_stage_escalates():
+    sup = aborted_supervisor()
+    changes = []
+    for k in range(0, 400):
+        t = 10.0 + 0.1 * k
+        sup.feed('pressure', t, (t,))
+        sup.feed('inclinometer', t, (t,))
+        # Beyond 30 deg at the abort, back within, then beyond again at t = 25 s.
+        pitch = (-31 if t < 11 else 10 if t < 25 else 31) * DEG
+        c = sup.watch_abort(t, Reading(depth=20.0 - 0.1 * k, pitch=pitch, roll=0.0))
+        if c is not None:
+            changes.append((round(t, 3), c))
+    # Stage 2 at the first sample beyond the envelope 10 s or more into stage 1 (t = 25),
+    # stage 3 10 s into stage 2 with the pitch still beyond; nothing after stage 3.
+    assert [(t, c.stage) for t, c in changes] == [(25.0, 2), (35.0, 3)]
+    assert changes[0][1].reason == ('stage 2 (abort gains): pitch 31.0 deg beyond max_pitch '
+                                    '30 deg 15.0 s into stage 1 (escalation_time 10 s)')
+    assert changes[1][1].reason.startswith('stage 3 (safe actuators): pitch 31.0 deg')
+    assert sup.stage == 3
+
+
+def test_sinking_for_escalation_time_escalates_a_short_dip_does_not():
+    sup = aborted_supervisor(sink_margin=1.0, escalation_time=10.0)
+    changes = []
+    for k in range(0, 700):
+        t = 10.0 + 0.1 * k
+        sup.feed('pressure', t, (t,))
+        sup.feed('inclinometer', t, (t,))
+        # Rising 0.1 m/s; from t = 20 s a 1.5 m dip for 9.9 s (more than 1 m below the
+        # shallowest for 4.9 s: tolerated); from t = 40 s (17 m) sinking 0.2 m/s, more
+        # than 1 m below the shallowest from t = 45.1 s.
+        z = 20.0 - 0.1 * (t - 10.0)
+        if 20.0 <= t < 29.9:
+            z += 1.5
+        elif t >= 40.0:
+            z = 17.0 + 0.2 * (t - 40.0)
+        c = sup.watch_abort(t, Reading(depth=z, pitch=0.0, roll=0.0))
+        if c is not None:
+            changes.append((round(t, 3), c))
+    assert changes[0][0] == pytest.approx(55.1) and changes[0][1].stage == 2
+    assert 'depth 20.02 m, more than sink_margin 1 m below the shallowest 17.00 m of ' \
+        'stage 1 for 10.0 s' in changes[0][1].reason
+    # In stage 2 the shallowest is the depth at its start (20.02 m): more than 1 m deeper
+    # from t = 60.2 s, 10 s later (at the first sample not before: rounding) stage 3.
+    assert changes[1][0] == pytest.approx(70.25, abs=0.05 + 1e-9) and changes[1][1].stage == 3
+    assert len(changes) == 2
+
+
+def test_stale_readings_do_not_escalate():
+    sup = aborted_supervisor()
+    sup.feed('pressure', 10.0, (1.0,))
+    sup.feed('inclinometer', 10.0, (1.0,))
+    # The last readings were deep and pitched, but 2 s old or more: not counted.
+    for k in range(300):
+        t = 12.1 + 0.1 * k
+        assert sup.watch_abort(t, Reading(depth=50.0 + k, pitch=40 * DEG, roll=0.0)) is None
+    assert sup.stage == 1
+
+
+def test_abort_parameters_and_loop_stage():
+    from utm_auv_control.depth_controller import DepthController
+    from utm_auv_control.heading_controller import HeadingController
+    from utm_auv_control.supervisor import LoopStage, abort_parameters
+    wild = DepthController(kp=10.0, ki=10.0, k_theta=100.0, k_q=1000.0,
+                           max_pitch=45 * DEG, max_stern_plane=10 * DEG)
+    p = abort_parameters(wild.parameters, DepthController.ABORT_GAINS)
+    assert (p['kp'], p['ki'], p['k_theta'], p['k_q']) == (0.1, 0.0, 2.0, 2.0)
+    assert p['max_pitch'] == pytest.approx(15 * DEG)                  # the lower one
+    assert p['max_stern_plane'] == 10 * DEG                           # not an abort gain
+    tight = DepthController(max_pitch=5 * DEG)
+    assert abort_parameters(tight.parameters, DepthController.ABORT_GAINS)['max_pitch'] \
+        == pytest.approx(5 * DEG)
+    stage = LoopStage(wild, -5 * DEG)
+    assert stage.controller is wild and stage.fixed_output is None
+    assert not stage.set_stage(1) and stage.controller is wild
+    assert stage.set_stage(2)
+    abort = stage.controller
+    assert type(abort) is DepthController and abort.parameters == p
+    # The abort controller: 1 m too shallow -> pitch command -0.1 rad, not -45 deg.
+    out = abort.update(0.0, 11.0, 10.0, 0.0, 0.0)
+    assert out.inner_setpoint == pytest.approx(-0.1)
+    assert out.output == pytest.approx(10 * DEG)              # 0.2 rad, clipped to the limit
+    assert not stage.set_stage(3) and stage.controller is abort
+    assert stage.fixed_output == -5 * DEG
+    wild.update(0.0, 20.0, 10.0, 0.0, 0.0)
+    wild.update(0.1, 20.0, 10.0, 0.0, 0.0)
+    assert stage.set_stage(0) and stage.controller is wild and stage.fixed_output is None
+    assert wild.update(0.2, 20.0, 10.0, 0.0, 0.0).integral == 0.0     # reset on return
+    with pytest.raises(ValueError, match='unknown stage'):
+        stage.set_stage(4)
+    with pytest.raises(ValueError, match='stage-3 output'):
+        LoopStage(HeadingController(), math.nan)
+    assert HeadingController.ABORT_GAINS == {'kp': 1.0, 'ki': 0.0, 'kd': 10.0}
+
+
+def test_escalation_envelope_values_are_validated():
+    for field in ('escalation_time', 'sink_margin'):
+        for bad in (0.0, -1.0, math.nan, True):
+            with pytest.raises(ValueError, match=field):
+                Envelope(**{field: bad})

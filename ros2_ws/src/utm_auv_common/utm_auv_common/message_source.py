@@ -216,10 +216,14 @@ class TrustedSubscriber:
     NAME_GRACE_S = 2.0
     MAX_HELD = 50
 
-    def __init__(self, node, policy, on_report):
+    def __init__(self, node, policy, on_report, clock=None):
+        """``clock()``: s on the clock the rates are counted in (default: the node's ROS
+        clock, i.e. sim time in the sim modes: in lockstep a burst of wall time is one
+        instant, and a flood within one instant is still cut to the burst)."""
         import time
         self._node = node
         self._now = time.monotonic
+        self._clock = clock or (lambda: node.get_clock().now().nanoseconds * 1e-9)
         self.policy = policy
         self.registry = SourceRegistry(node, refresh_s=0.05)
         self._on_report = on_report
@@ -232,7 +236,7 @@ class TrustedSubscriber:
             return True
         if name is None:
             name = self.registry.name(topic, source.gid)
-        verdict = self.policy.admit(key, name, gid_text(source.gid), self._now())
+        verdict = self.policy.admit(key, name, gid_text(source.gid), self._clock())
         if verdict.report:
             from .trusted_sources import trusted_for
             untrusted = bool(trusted_for(self.policy.trusted, key)) and \

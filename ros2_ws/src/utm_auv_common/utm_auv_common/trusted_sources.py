@@ -6,7 +6,7 @@ not used, and the first one from each such publisher is reported (an ERROR on
 /diagnostics naming it). A message whose publisher the ROS graph cannot name yet is not
 used either (the node looks it up again; discovery names a new publisher within
 moments). Every trusted publisher is also held to a rate: at most ``max_rate_hz`` on
-average with a burst of ``burst`` messages (a token bucket on the wall clock); what is
+average with a burst of ``burst`` messages (a token bucket on the node's clock); what is
 above it is dropped and reported once per flood (a flood ends after 1 s without a
 drop). An empty trust list takes every
 publisher (a bench set-up without the plant, say): then only the rate limit applies.
@@ -43,7 +43,7 @@ class SourcePolicy:
 
     def admit(self, topic: str, publisher: str | None, gid_text: str, now_s: float) -> Verdict:
         """Use this message? ``publisher`` is the sending node's name (None: unknown yet),
-        ``now_s`` the wall clock in s."""
+        ``now_s`` the clock the rate is counted in, s."""
         allowed = trusted_for(self.trusted, topic)
         who = publisher or f'an unnamed publisher (gid {gid_text})'
         if allowed and publisher not in allowed:

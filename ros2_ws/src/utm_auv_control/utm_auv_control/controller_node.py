@@ -23,6 +23,21 @@ clock, stamped with the clock -- reports it (ControllerState.active = false, an 
 on /diagnostics, a log line) and recovers by itself (controller reset, WARN->OK) as soon
 as every input is fresh again.
 
+Plausibility (``plausibility.py``): every sensor sample is checked against its physical
+range and its largest rate of change. An implausible sample is rejected like a stale one
+(it does not feed the watchdog, the loop keeps its last output for it) and reported once
+per episode (a WARN on /diagnostics via ``Health.reject``, one log line).
+
+Released loop (``Setpoint.enabled`` false): the loop sends ``NEUTRAL_OUTPUT`` (0: rudder
+and stern plane centred, propeller stopped) on every sample, resets its controller and
+publishes ControllerState.active = false; stale inputs still give the safe output.
+
+Safety stage (std_msgs/UInt8 on ``safety/stage``, latched, from the mission node's
+supervisor; ``supervisor.STAGE_NAMES``): from stage 2 the loop flies a controller with
+its module's ``ABORT_GAINS``; in stage 3 it sends a fixed output (propeller 0, rudder
+and stern plane their safe_output), also in place of the safe output. The stage takes
+effect at the first sample after it arrives.
+
 Diagnostics: one diagnostic_msgs/DiagnosticStatus '<node>: <loop> loop' on /diagnostics
 every ``diagnostics_period`` s of node clock and at every watchdog transition (see
 ``health.py`` for the levels).
@@ -37,19 +52,35 @@ from bisect import bisect_right
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
+from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from std_msgs.msg import UInt8
 from utm_auv_msgs.msg import ControllerState, Setpoint
+
+from utm_auv_common.message_source import SourceAwareExecutor, TrustedSubscriber
+from utm_auv_common.trusted_sources import SourcePolicy, trusted_map
 
 from .health import Health
 from .input_sync import StampSync
-from .parameters import ControlOutput, ParamSpec, validate
+from .parameters import (ControlOutput, ParamSpec, declaration_error, fixed_at_start,
+                         safe_output_direction, validate, watchdog_timing)
+from .plausibility import Limits, Plausibility
 from .qos import DIAGNOSTICS_QOS, INPUT_QOS_BEST_EFFORT, SENSOR_QOS, SETPOINT_QOS, STATE_QOS
+from .supervisor import STAGE_NAMES, LoopStage
 from .watchdog import LoopGuard
 
 NODE_PARAMETERS = {
     'topic_namespace': ('', 'prefix for all topics; empty = the node namespace'),
+    'trusted_sources': (['sensors/*=plant', 'setpoint/*=mission'],
+                        "the only publishers whose inputs are used, 'topic=node[|node]' "
+                        "('*' at the end: every topic with that prefix; node names relative "
+                        "to the node's namespace unless they start with '/'; a topic without "
+                        'an entry takes any publisher); others are reported as an ERROR on '
+                        '/diagnostics and ignored'),
 }
+MAX_INPUT_RATE_HZ = 1000.0
+"""Inputs per publisher and topic above this average rate (burst 100) are dropped."""
 SYNC_SLOP = ParamSpec('sync_slop', 0.025, 0.0, 1.0, 's',
                       'largest stamp difference between paired inputs (0 = exact)')
 LOCKSTEP = ParamSpec('lockstep', False, type=bool,
@@ -122,11 +153,16 @@ class ControllerNode(Node):
         self.controller = controller
         self.specs = dict(controller.PARAMETERS)
         self.node_specs = {s.name: s for s in (*COMMON_SPECS, *extra_specs)}
-        for name, spec in {**self.specs, **self.node_specs}.items():
-            self.declare_parameter(name, spec.default, _descriptor(spec))
-        for name, (default, description) in NODE_PARAMETERS.items():
-            self.declare_parameter(name, default,
-                                   ParameterDescriptor(description=description, read_only=True))
+        declared = [(name, spec.default, _descriptor(spec))
+                    for name, spec in {**self.specs, **self.node_specs}.items()]
+        declared += [(name, default, ParameterDescriptor(description=description,
+                                                         read_only=True))
+                     for name, (default, description) in NODE_PARAMETERS.items()]
+        for name, default, descriptor in declared:
+            try:
+                self.declare_parameter(name, default, descriptor)
+            except ParameterException as exc:     # e.g. -p kp:=fast (a string)
+                raise declaration_error(name, exc) from exc
         # Values given with --ros-args / --params-file go through the same checks.
         for name in self.specs:
             value = self.get_parameter(name).value
@@ -137,9 +173,15 @@ class ControllerNode(Node):
             reason = validate(self.node_specs, name, value)
             if reason:
                 raise ValueError(reason)
+        reason = self._cross_check(self.controller.parameters, self.node_values)
+        if reason:
+            raise ValueError(reason)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         ns = self.get_parameter('topic_namespace').value.rstrip('/')
         self.prefix = f'{ns}/' if ns else ''
+        self.trusted = TrustedSubscriber(self, SourcePolicy(
+            trusted_map(self.get_parameter('trusted_sources').value, self.get_namespace()),
+            max_rate_hz=MAX_INPUT_RATE_HZ, burst=100.0), self._on_source_report)
         self.setpoints = SetpointHistory()
         self.last_update_ns = None
         self.last_output = None
@@ -161,12 +203,19 @@ class ControllerNode(Node):
         self.guard = LoopGuard((primary_name, *secondary_names),
                                self.node_values['input_timeout'],
                                self.node_values['safe_output'], limit,
-                               self.node_values['frozen_timeout'])
+                               self.node_values['frozen_timeout'],
+                               Plausibility(self.plausibility_limits()))
+        self.implausible_msgs = {}          # id -> rejected message (held: ids stay unique)
+        self.released = False
+        self.loop_stage = LoopStage(self.controller, self.stage3_output())
         # Across a lossy link (best_effort_inputs) the setpoints too: the mission sends one
         # per sample, so the next comes within 0.1 s instead of after a repair.
-        self.create_subscription(Setpoint, self.prefix + setpoint_topic, self._on_setpoint,
-                                 INPUT_QOS_BEST_EFFORT if self.node_values['best_effort_inputs']
-                                 else SETPOINT_QOS)
+        self.trusted.subscribe(Setpoint, setpoint_topic, self.prefix + setpoint_topic,
+                               self._on_setpoint,
+                               INPUT_QOS_BEST_EFFORT if self.node_values['best_effort_inputs']
+                               else SETPOINT_QOS)
+        self.trusted.subscribe(UInt8, 'safety/stage', self.prefix + 'safety/stage',
+                               self._on_stage, SETPOINT_QOS)
         self.state_pub = self.create_publisher(
             ControllerState, self.prefix + f'control/{self.loop_name}/state', STATE_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', DIAGNOSTICS_QOS)
@@ -177,7 +226,25 @@ class ControllerNode(Node):
         raise NotImplementedError
 
     SETPOINT_RANGE = (-math.inf, math.inf)
-    """Setpoints outside this range (the loop's unit) are rejected; see the subclasses."""
+    """Setpoints outside this range (the loop's unit) are rejected; see the subclasses
+    (and ``setpoint_range``)."""
+    NEUTRAL_OUTPUT = 0.0
+    """The command of a released loop (Setpoint.enabled false): rudder and stern plane
+    centred, propeller stopped."""
+    IMPLAUSIBLE_HELD = 512
+    """Rejected messages remembered (more than the pairing buffers hold)."""
+
+    def setpoint_range(self) -> tuple:
+        """(low, high) of the accepted setpoints, in the loop's unit."""
+        return self.SETPOINT_RANGE
+
+    def plausibility_limits(self) -> Limits:
+        """The plausibility limits of this loop's inputs (see plausibility.py)."""
+        return Limits()
+
+    def stage3_output(self) -> float:
+        """The fixed command of safety stage 3 (the speed loop: 0, propeller stopped)."""
+        return float(self.node_values['safe_output'])
     MAX_FUTURE_S = 1.0
     """A sample stamped more than this ahead of the node clock is rejected."""
 
@@ -189,7 +256,9 @@ class ControllerNode(Node):
             now_ns = self.get_clock().now().nanoseconds
             value = self.input_value(name, msg)
             if value is not None:
-                self.guard.feed(name, now_ns * 1e-9, value)
+                verdict = self.guard.feed(name, now_ns * 1e-9, value, stamp=t_ns * 1e-9)
+                if not verdict.ok:
+                    self._note_implausible(msg, verdict)
             if primary:
                 self.last_primary_ns = now_ns
                 self.process(self.sync.add_primary(t_ns, msg))
@@ -198,36 +267,86 @@ class ControllerNode(Node):
         return self.sensor_subscription(msg_type, topic, callback)
 
     def input_value(self, name: str, msg):
-        """The feedback a sample carries (a float or tuple, compared for the frozen
-        check), or None when it is not usable (not finite, DVL without bottom lock);
-        see the subclasses."""
+        """The feedback a sample carries (a float or tuple in the form plausibility.py
+        checks, compared for the frozen check), or None when it is not usable (not
+        finite, DVL without bottom lock); see the subclasses."""
         raise NotImplementedError
+
+    def _note_implausible(self, msg, verdict):
+        """Remember a rejected sample (so the update does not use it); report the first
+        of an episode."""
+        self.implausible_msgs[id(msg)] = msg
+        while len(self.implausible_msgs) > self.IMPLAUSIBLE_HELD:
+            del self.implausible_msgs[next(iter(self.implausible_msgs))]
+        if verdict.first:
+            reason = (f'{self.loop_name} loop: {verdict.reason} '
+                      f'(stamp {stamp_ns(msg) * 1e-9:.3f} s)')
+            self.health.reject(reason)
+            self.get_logger().warning(reason + ': rejected until plausible again')
+
+    def implausible(self, sample) -> bool:
+        """True when a sensor sample of the synced sample was rejected as implausible."""
+        return any(self.implausible_msgs.get(id(m)) is m
+                   for m in (sample.primary, *sample.secondary.values()) if m is not None)
 
     def topic(self, name: str) -> str:
         return self.prefix + name
 
     def sensor_subscription(self, msg_type, name: str, callback):
         qos = INPUT_QOS_BEST_EFFORT if self.node_values['best_effort_inputs'] else SENSOR_QOS
-        return self.create_subscription(msg_type, self.prefix + name, callback, qos)
+        return self.trusted.subscribe(msg_type, name, self.prefix + name, callback, qos)
+
+    def _on_source_report(self, untrusted: bool, text: str):
+        """An untrusted publisher (ERROR) or a flood (WARN) on an input, once each."""
+        if untrusted:
+            self.health.intrusion(text)
+            self.get_logger().error(text)
+        else:
+            self.health.reject(text)
+            self.get_logger().warning(text)
+        now = self.get_clock().now().nanoseconds
+        if now > 0 and not self.lockstep:
+            self.publish_diagnostics(now)
 
     # ------------------------------------------------------------ parameters
+    def _cross_check(self, controller_values: dict, node_values: dict) -> str | None:
+        """Why a whole set of values is refused although each is in range, or None:
+        the safe output pointing the wrong way (parameters.safe_output_direction), a
+        control period too long for the input timeout (parameters.watchdog_timing)."""
+        return (safe_output_direction(self.loop_name, node_values['safe_output'])
+                or watchdog_timing(controller_values['control_period'],
+                                   node_values['input_timeout']))
+
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        """Run-time sets, all or nothing. Refused with the reason: a value of the wrong
+        type, NaN/inf or out of range (parameters.validate); any change of a parameter
+        read only at start (parameters.FIXED_AT_START: rclpy's use_sim_time, lockstep,
+        best_effort_inputs); a combination that would blind the watchdog or misdirect
+        the safe output (_cross_check, the safe output within the output limit)."""
         for p in params:
             if p.name in self.specs or p.name in self.node_specs:
                 specs = self.specs if p.name in self.specs else self.node_specs
                 reason = validate(specs, p.name, p.value)
                 if reason:
                     return SetParametersResult(successful=False, reason=reason)
+            if self.has_parameter(p.name):
+                reason = fixed_at_start(p.name, p.value, self.get_parameter(p.name).value)
+                if reason:
+                    return SetParametersResult(successful=False, reason=reason)
         # The safe output must stay within the output limit, whichever of them changes.
         prospective = dict(self.controller.parameters)
         prospective.update({p.name: p.value for p in params if p.name in self.specs})
-        safe = next((p.value for p in params if p.name == 'safe_output'),
-                    self.node_values['safe_output'])
+        node_prospective = dict(self.node_values)
+        node_prospective.update({p.name: p.value for p in params if p.name in self.node_specs})
+        safe = node_prospective['safe_output']
         limit = self.output_limit(prospective)
         if abs(safe) > limit:
             return SetParametersResult(successful=False, reason=(
                 f'{", ".join(p.name for p in params)}: safe_output {safe!r} would be '
                 f'beyond the output limit +-{limit:g} (lower safe_output first)'))
+        reason = self._cross_check(prospective, node_prospective)
+        if reason:
+            return SetParametersResult(successful=False, reason=reason)
         for p in params:
             if p.name in self.specs:
                 self.controller.set_parameter(p.name, p.value)
@@ -241,6 +360,8 @@ class ControllerNode(Node):
                     self.guard.safe_output = float(p.value)
                 elif p.name == 'saturation_warn_time':
                     self.health.saturation_warn_time = float(p.value)
+                elif p.name == 'sync_slop' and hasattr(self, 'sync'):
+                    self.sync.slop_ns = int(round(float(p.value) * 1e9))
             else:
                 continue
             self.get_logger().info(f'{p.name} set to {p.value}')
@@ -248,7 +369,7 @@ class ControllerNode(Node):
 
     # -------------------------------------------------------------- inputs
     def _on_setpoint(self, msg: Setpoint):
-        low, high = self.SETPOINT_RANGE
+        low, high = self.setpoint_range()
         if not math.isfinite(msg.value) or not low <= msg.value <= high:
             reason = (f'{self.loop_name} setpoint {msg.value!r} is not finite or outside '
                       f'[{low:g}, {high:g}]: rejected')
@@ -258,6 +379,42 @@ class ControllerNode(Node):
         self.setpoints.add(stamp_ns(msg), msg.value, msg.enabled)
         if self.lockstep:
             self.process(self.sync.add_secondary('setpoint', stamp_ns(msg), msg))
+
+    def _on_stage(self, msg: UInt8):
+        stage = int(msg.data)
+        if stage >= len(STAGE_NAMES):
+            reason = f'{self.loop_name}: safety stage {stage} unknown (0 to ' \
+                     f'{len(STAGE_NAMES) - 1}): rejected'
+            self.health.reject(reason)
+            self.get_logger().warning(reason)
+            return
+        if stage == self.loop_stage.stage:
+            return
+        self.loop_stage.stage3_output = self.stage3_output()
+        changed = self.loop_stage.set_stage(stage)
+        if changed and self.loop_stage.controller is self.loop_stage.normal:
+            # Back to the own gains: as the parameters are now (a set made in stage 2
+            # acted on the abort controller).
+            for name in self.specs:
+                value = self.get_parameter(name).value
+                if value != self.loop_stage.normal.parameters[name]:
+                    self.loop_stage.normal.set_parameter(name, value)
+        self.controller = self.loop_stage.controller
+        fixed = self.loop_stage.fixed_output
+        self.guard.safe_output = self.node_values['safe_output'] if fixed is None else fixed
+        if fixed is not None:
+            self.last_output = fixed
+            what = f'fixed output {fixed:g}'
+        elif self.controller is not self.loop_stage.normal:
+            what = 'abort gains ' + ', '.join(
+                f'{k} {v:g}' for k, v in self.controller.parameters.items()
+                if k in type(self.controller).ABORT_GAINS)
+        else:
+            what = 'own gains'
+        if changed:
+            self.last_update_ns = None
+        self.get_logger().warning(f'{self.loop_name} loop: safety stage {stage} '
+                                  f'({STAGE_NAMES[stage]}): {what}')
 
     def process(self, samples):
         """Publish one command per released input sample (a SyncedSample), stamped with
@@ -395,7 +552,19 @@ class ControllerNode(Node):
         for this sample (the new output, the last one, or None before the first)."""
         t_ns = sample.stamp_ns
         sp = self.setpoint_for(sample)
-        if sp is None or not sp[1] or not self.due(t_ns):
+        if self.loop_stage.fixed_output is not None:
+            self.publish_passive_state(t_ns, math.nan if sp is None else sp[0],
+                                       self.loop_stage.fixed_output)
+            return self.loop_stage.fixed_output
+        if sp is not None and not sp[1]:
+            return self.release(t_ns, sp[0])
+        if self.released:
+            self.released = False
+            self.get_logger().info(f'{self.loop_name} loop enabled again at {t_ns * 1e-9:.3f} s')
+        if self.implausible(sample):
+            self.skipped += 1
+            return self.last_output
+        if sp is None or not self.due(t_ns):
             return self.last_output
         try:
             out: ControlOutput = compute(sp[0])
@@ -411,6 +580,28 @@ class ControllerNode(Node):
         self.health.saturation(t_ns * 1e-9, out.saturated)
         self.publish_state(t_ns, out)
         return out.output
+
+    def release(self, t_ns: int, setpoint: float) -> float:
+        """A released loop (setpoint not enabled): the neutral output, controller reset."""
+        if not self.released:
+            self.released = True
+            self.controller.reset()
+            self.last_update_ns = None
+            self.get_logger().info(f'{self.loop_name} loop released at {t_ns * 1e-9:.3f} s: '
+                                   f'neutral output {self.NEUTRAL_OUTPUT:g}')
+        self.last_output = self.NEUTRAL_OUTPUT
+        self.publish_passive_state(t_ns, setpoint, self.NEUTRAL_OUTPUT)
+        return self.NEUTRAL_OUTPUT
+
+    def publish_passive_state(self, t_ns: int, setpoint: float, output: float):
+        """ControllerState of a sample the controller did not compute (released loop,
+        safety stage 3): active false, the fixed output."""
+        m = ControllerState(controller=self.loop_name, setpoint=setpoint, measurement=math.nan,
+                            error=math.nan, output=output, output_unsaturated=output,
+                            saturated=False, integral=0.0, inner_setpoint=math.nan,
+                            active=False)
+        m.header.stamp.sec, m.header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
+        self.state_pub.publish(m)
 
     def skip(self, sample, what: str) -> float | None:
         """An update impossible for lack of an input: warn, keep the last output."""
@@ -431,16 +622,10 @@ class ControllerNode(Node):
 
 
 def make_executor():
-    """rclpy's EventsExecutor (several times less overhead per message than the
-    SingleThreadedExecutor here), driven by spin_once: in this rclpy its spin() runs no
-    callbacks. UTM_AUV_EXECUTOR=single selects the SingleThreadedExecutor."""
-    import os
-
-    from rclpy.executors import SingleThreadedExecutor
-    if os.environ.get('UTM_AUV_EXECUTOR', 'events') == 'single':
-        return SingleThreadedExecutor()
-    from rclpy.experimental import EventsExecutor
-    return EventsExecutor()
+    """The executor of every onboard node: source-aware (the inputs' publishers are
+    checked, utm_auv_common.message_source), one message per ready subscription and
+    turn, so a flood on one topic does not hold back the others."""
+    return SourceAwareExecutor()
 
 
 def run_node(node_factory, args=None):

@@ -14,6 +14,10 @@ anti-windup by clamping (conditional integration, ``integrate_with_clamping``) a
 the pitch limit; the inner loop is a PD on pitch with the gyro rate, no integrator.
 ``ControlOutput.inner_setpoint`` is theta_cmd; ``saturated`` refers to the stern plane
 (the pitch command is limited when ``|inner_setpoint| == max_pitch``).
+
+``ABORT_GAINS``: the fixed conservative set a diverging abort switches to (supervisor
+stage 2, ``supervisor.LoopStage``): kp 0.1 rad/m, no integrator, k_theta 2, k_q 2 s,
+max_pitch 15 deg (or the configured one if lower).
 """
 
 from __future__ import annotations
@@ -45,12 +49,15 @@ PARAMETERS: dict[str, ParamSpec] = {
         'stern plane command limit (symmetric)'),
     **common_parameters(control_period=0.1, max_dt=1.0),
 }
+ABORT_GAINS = {'kp': 0.1, 'ki': 0.0, 'k_theta': 2.0, 'k_q': 2.0,
+               'max_pitch': math.radians(15.0)}
 
 
 class DepthController(Controller):
     """Cascaded depth/pitch controller; see the module docstring."""
 
     PARAMETERS = PARAMETERS
+    ABORT_GAINS = ABORT_GAINS
 
     def reset(self) -> None:
         """Zero the depth integrator and forget the previous input time."""

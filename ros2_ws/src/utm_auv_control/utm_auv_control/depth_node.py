@@ -4,8 +4,9 @@ stern-plane command (cascade: depth -> pitch command -> stern plane).
 Subscribes sensors/pressure (sensor_msgs/FluidPressure, Pa absolute; depth =
 (p - atmospheric_pressure) / (water_density g), positive down), sensors/inclinometer
 (pitch, nose up +), sensors/gyro (Imu FLU: q = -angular_velocity.y),
-setpoint/depth (Setpoint, m). Publishes cmd/stern_plane (FinCommand, rad) and
-control/depth/state. One update per pressure sample paired by stamp.
+setpoint/depth (Setpoint, m; refused deeper than ``max_depth``, the supervisor's
+envelope). Publishes cmd/stern_plane (FinCommand, rad) and control/depth/state. One
+update per pressure sample paired by stamp.
 """
 import math
 import sys
@@ -16,6 +17,7 @@ from utm_auv_msgs.msg import FinCommand, Inclinometer
 from .controller_node import ControllerNode, run_node
 from .depth_controller import DepthController
 from .parameters import ParamSpec
+from .plausibility import Limits
 from .qos import COMMAND_QOS
 
 DEPTH_SPECS = (
@@ -27,6 +29,9 @@ DEPTH_SPECS = (
     ParamSpec('safe_output', math.radians(-5.0), -math.pi / 2, math.pi / 2, 'rad',
               'stern plane command while pressure, inclinometer or gyro is stale: '
               'negative = nose up, so the vehicle rises (-5 deg); within +-max_stern_plane'),
+    ParamSpec('max_depth', 100.0, 0.0, 1000.0, 'm',
+              'depth setpoints deeper than this are refused (the supervisor envelope: keep '
+              "it equal to the mission node's max_depth)"),
 )
 
 
@@ -42,7 +47,13 @@ class DepthNode(ControllerNode):
         self.input_subscription(Inclinometer, 'inclinometer', 'sensors/inclinometer')
         self.input_subscription(Imu, 'gyro', 'sensors/gyro')
 
-    SETPOINT_RANGE = (0.0, 1000.0)     # m, positive down
+    def setpoint_range(self):
+        return 0.0, float(self.node_values['max_depth'])     # m, positive down
+
+    def plausibility_limits(self):
+        v = self.node_values
+        return Limits(atmospheric_pressure=v['atmospheric_pressure'],
+                      water_density=v['water_density'], gravity=v['gravity'])
 
     def output_limit(self, params=None):
         return (params or self.controller.parameters)['max_stern_plane']

@@ -17,6 +17,9 @@ the rudder rarely saturates in a turn and clamping alone would let the integral 
 with the whole turn (a tail proportional to the turn size, which a slow ki keeps for
 minutes). Integrating only near the setpoint lets ki be large enough to remove a
 steady yaw disturbance (e.g. a rudder bias) within a minute or two.
+
+``ABORT_GAINS``: the fixed conservative set a diverging abort switches to (supervisor
+stage 2, ``supervisor.LoopStage``): kp 1, kd 10 s, no integrator.
 """
 
 from __future__ import annotations
@@ -45,6 +48,7 @@ PARAMETERS: dict[str, ParamSpec] = {
         'rudder command limit (symmetric)'),
     **common_parameters(control_period=0.1, max_dt=1.0),
 }
+ABORT_GAINS = {'kp': 1.0, 'ki': 0.0, 'kd': 10.0}
 
 
 def wrap_angle(angle: float) -> float:
@@ -57,6 +61,7 @@ class HeadingController(Controller):
     """PID heading controller with gyro-rate damping; see the module docstring."""
 
     PARAMETERS = PARAMETERS
+    ABORT_GAINS = ABORT_GAINS
 
     def reset(self) -> None:
         """Zero the integrator and forget the previous input time."""

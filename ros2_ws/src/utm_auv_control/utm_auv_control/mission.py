@@ -43,6 +43,12 @@ whose message names the file, the leg and the field, e.g.
 ``paper.yaml: leg 2 ('dive'): depth: must be >= 0 m, got -5``. Legs are numbered from 1
 in messages, as a person counts them in the file; ``leg_index`` fields are 0-based.
 Only the first problem found is reported.
+
+The vehicle's envelope is narrower than these ranges: ``check_depth_limits`` refuses a
+mission whose depth setpoints leave [min_depth, max_depth] (the mission node checks the
+file against its supervisor's max_depth and its min_depth before it publishes), e.g.
+``deep.yaml: leg 3 ('dive'): depth: 120 m is deeper than max_depth 100 m (the
+supervisor's envelope)``.
 """
 
 from __future__ import annotations
@@ -55,7 +61,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import yaml
+from utm_auv_common import bounded_yaml
 
 MAX_FILE_BYTES = 1_000_000      # larger mission files are refused before parsing
 MAX_NESTING = 32                # deeper YAML nesting is refused while parsing
@@ -139,74 +145,31 @@ class Mission:
 # --------------------------------------------------------------------------- loading
 
 def load_mission(path: str | Path) -> Mission:
-    """Read, parse and validate a mission YAML file; raise MissionError on any problem."""
+    """Read, parse and validate a mission YAML file; raise MissionError on any problem.
+    The file must be a regular file (a FIFO, device or /proc file is refused without
+    blocking) of at most MAX_FILE_BYTES (utm_auv_common.bounded_yaml)."""
     source = str(path)
     try:
-        with open(path, 'rb') as stream:
-            data = stream.read(MAX_FILE_BYTES + 1)
-    except OSError as exc:
-        raise MissionError(f'{source}: cannot read mission file '
-                           f'({exc.strerror or exc})') from exc
-    if len(data) > MAX_FILE_BYTES:
-        raise MissionError(f'{source}: file is larger than {MAX_FILE_BYTES} bytes; '
-                           'refusing to parse it')
-    try:
-        text = data.decode('utf-8')
-    except UnicodeDecodeError as exc:
-        raise MissionError(f'{source}: not UTF-8 text ({exc.reason} at byte '
-                           f'{exc.start})') from exc
+        text = bounded_yaml.read_text(path, source, 'mission file', _LIMITS)
+    except bounded_yaml.DocumentError as exc:
+        raise MissionError(str(exc)) from exc
     return parse_mission_text(text, source)
 
 
 def parse_mission_text(text: str, source: str = '<string>') -> Mission:
-    """Parse and validate mission YAML text; ``source`` names it in error messages."""
-    size = len(text.encode('utf-8', 'surrogatepass')) if len(text) <= MAX_FILE_BYTES else None
-    if size is None or size > MAX_FILE_BYTES:
-        raise MissionError(f'{source}: text is larger than {MAX_FILE_BYTES} bytes; '
-                           'refusing to parse it')
+    """Parse and validate mission YAML text; ``source`` names it in error messages.
+    At most MAX_FILE_BYTES, MAX_NESTING levels and bounded_yaml.FILE_LIMITS nodes and
+    aliases (checked before and while parsing, never by hitting the recursion limit)."""
     try:
-        loader = _BoundedSafeLoader(text)       # the reader checks the characters here
-        try:
-            doc = loader.get_single_data()
-        finally:
-            loader.dispose()
-    except _TooDeep as exc:
-        raise MissionError(f'{source}: nesting deeper than {MAX_NESTING} levels '
-                           f'(line {exc.line}); refusing to parse it') from exc
-    except yaml.MarkedYAMLError as exc:
-        mark = exc.problem_mark or exc.context_mark
-        where = f' (line {mark.line + 1}, column {mark.column + 1})' if mark else ''
-        what = ', '.join(part for part in (exc.context, exc.problem) if part)
-        raise MissionError(f'{source}: not valid YAML: {what or exc}{where}') from exc
-    except yaml.YAMLError as exc:                 # e.g. a control character
-        raise MissionError(f'{source}: not valid YAML: {" ".join(str(exc).split())}') from exc
-    except (ValueError, OverflowError) as exc:   # e.g. a 5000-digit integer, 2001-02-30
-        raise MissionError(f'{source}: not valid YAML: a value cannot be read ({exc})') from exc
+        doc = bounded_yaml.parse(text, source, _LIMITS)
+    except bounded_yaml.DocumentError as exc:
+        raise MissionError(str(exc)) from exc
     return parse_mission(doc, source)
 
 
-class _TooDeep(Exception):
-    def __init__(self, line: int):
-        super().__init__(line)
-        self.line = line
-
-
-class _BoundedSafeLoader(yaml.SafeLoader):
-    """yaml.SafeLoader that refuses nesting deeper than MAX_NESTING (the composer is
-    recursive; unbounded nesting would exhaust the Python stack)."""
-
-    def __init__(self, stream):
-        super().__init__(stream)
-        self._depth = 0
-
-    def compose_node(self, parent, index):
-        self._depth += 1
-        try:
-            if self._depth > MAX_NESTING:
-                raise _TooDeep(self.peek_event().start_mark.line + 1)
-            return super().compose_node(parent, index)
-        finally:
-            self._depth -= 1
+_LIMITS = bounded_yaml.Limits(size=MAX_FILE_BYTES, depth=MAX_NESTING,
+                              nodes=bounded_yaml.FILE_LIMITS.nodes,
+                              aliases=bounded_yaml.FILE_LIMITS.aliases)
 
 
 def parse_mission(doc: Any, source: str = '<document>') -> Mission:
@@ -321,15 +284,21 @@ def _name(value: Any, where: _Where, field: str) -> str:
     return value
 
 
-_EXPONENT_WITHOUT_DOT = re.compile(r'[-+]?[0-9]+[eE][-+]?[0-9]+')
+# YAML 1.1 (PyYAML) reads a number with an exponent as a float only with a dot in the
+# mantissa and a sign in the exponent (1.0e+3); 1e3, 1e+3 and 1.0e3 are strings.
+_EXPONENT_READ_AS_TEXT = re.compile(r'[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)'
+                                    r'[eE][-+]?[0-9]+')
+_YAML_FLOAT_EXPONENT = re.compile(r'[-+]?[0-9_]*\.[0-9_]*[eE][-+][0-9]+')   # '1.0e+3' quoted
 
 
 def _number(value: Any, where: _Where, field: str) -> float:
     """A finite int or float (not a bool) as float."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         hint = ''
-        if isinstance(value, str) and _EXPONENT_WITHOUT_DOT.fullmatch(value.strip()):
-            hint = ' (a string: YAML reads exponent forms like 1e3 as text; write 1.0e3)'
+        if isinstance(value, str) and _EXPONENT_READ_AS_TEXT.fullmatch(value.strip()) \
+                and not _YAML_FLOAT_EXPONENT.fullmatch(value.strip()):
+            hint = (' (a string: YAML reads a number with an exponent as text unless it '
+                    'has a dot and a signed exponent; write 1.0e+3, not 1e3 or 1.0e3)')
         raise where.error(field, f'must be a number, got {_show(value)}{hint}')
     try:
         number = float(value)
@@ -409,6 +378,28 @@ def _leg(raw: Any, where: _Where, previous: Setpoints | None,
         else:
             resolved[field] = parse(value, where)
     return Leg(name=name, setpoints=Setpoints(**resolved), end=_end(raw['end'], where))
+
+
+def check_depth_limits(mission: Mission, min_depth: float, max_depth: float) -> Mission:
+    """``mission`` if every leg's depth setpoint is within [min_depth, max_depth] m, else
+    MissionError naming the file, the first leg outside (where the value is set: a 'hold'
+    leg inherits an already checked one) and the field."""
+    for value, name in ((min_depth, 'min_depth'), (max_depth, 'max_depth')):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                or not math.isfinite(value) or value < 0.0:
+            raise ValueError(f'{name} must be a finite number >= 0 m, got {value!r}')
+    if min_depth > max_depth:
+        raise ValueError(f'min_depth {min_depth:g} m must not exceed max_depth {max_depth:g} m')
+    for index, leg in enumerate(mission.legs):
+        where = _Where(mission.source, _leg_label(index, {'name': leg.name}))
+        depth = leg.setpoints.depth
+        if depth > max_depth:
+            raise where.error('depth', f'{depth:g} m is deeper than max_depth {max_depth:g} m '
+                                       "(the supervisor's envelope)")
+        if depth < min_depth:
+            raise where.error('depth', f'{depth:g} m is shallower than min_depth '
+                                       f'{min_depth:g} m')
+    return mission
 
 
 def _duration(value: Any, where: _Where, field: str, *, zero_allowed: bool = False) -> float:

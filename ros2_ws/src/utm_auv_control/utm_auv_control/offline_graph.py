@@ -15,7 +15,11 @@ What each part does here, as its node does it:
              control period, the setpoint in force; ``LoopGuard`` on arrival times;
              while the primary is missing, the safe output once per control period
   mission    ``MissionRunner`` on every pressure sample, ``Supervisor`` on every update
-             and every check_period, abort setpoints from ``AbortPlan``
+             and every check_period, abort setpoints from ``AbortPlan``; after the abort
+             ``Supervisor.watch_abort`` and the loops' ``LoopStage`` (abort gains, safe
+             actuators)
+  inputs     every sample through a ``Plausibility`` (one per loop, one for the
+             supervisor): an implausible one feeds no watchdog and is not used
   kills      a ``controller_kill`` fault stops a loop (no commands) and, after
              ``restart_after_s``, starts a fresh controller that takes the current
              setpoint, as a restarted node gets the latched one
@@ -44,8 +48,9 @@ from .heading_controller import HeadingController
 from .health import WARN, Health
 from .mission import Measurement, Mission, MissionRunner
 from .parameters import RPM_TO_RAD_S
+from .plausibility import Limits, Plausibility
 from .speed_controller import SpeedController
-from .supervisor import AbortPlan, Envelope, Reading, Supervisor
+from .supervisor import AbortPlan, Envelope, LoopStage, Reading, Supervisor
 from .watchdog import LoopGuard
 
 STEP_NS = 10_000_000            # 100 Hz integration
@@ -112,7 +117,10 @@ class _Loop:
         limit = (p['max_rpm'] * RPM_TO_RAD_S if name == 'speed' else
                  p['max_rudder'] if name == 'heading' else p['max_stern_plane'])
         self.guard = LoopGuard(LOOP_INPUTS[name], input_timeout, safe_output, limit,
-                               frozen_timeout)
+                               frozen_timeout, Plausibility(Limits(atmospheric_pressure=P_ATM)))
+        self.safe_output = safe_output
+        self.stage = LoopStage(self.controller, 0.0 if name == 'speed' else safe_output)
+        self.implausible = set()            # inputs rejected at the current instant
         self.last_output = None
         self.last_update_ns = None
         self.last_primary = None
@@ -121,7 +129,18 @@ class _Loop:
         self.saturation_reported = False
 
     def restart(self, input_timeout, safe_output, frozen_timeout):
+        stage = self.stage.stage
         self.__init__(self.name, self.params, input_timeout, safe_output, frozen_timeout)
+        self.set_stage(stage)           # as a restarted node gets the latched stage
+
+    def set_stage(self, stage: int):
+        """As ControllerNode._apply_stage."""
+        self.stage.set_stage(stage)
+        self.controller = self.stage.controller
+        fixed = self.stage.fixed_output
+        self.guard.safe_output = self.safe_output if fixed is None else fixed
+        if fixed is not None:
+            self.last_output = fixed
 
     def due(self, t_ns):
         if self.last_update_ns is None:
@@ -154,7 +173,8 @@ class OfflineGraph:
         self.mission = mission
         self.runner = MissionRunner(mission)
         self.supervisor_on = supervisor
-        self.supervisor = Supervisor(envelope)
+        self.supervisor = Supervisor(envelope,
+                                     plausibility=Plausibility(Limits(atmospheric_pressure=P_ATM)))
         self.abort_plan = abort_plan
         self.input_timeout = input_timeout
         self.safe_outputs = dict(SAFE_OUTPUTS, **(safe_outputs or {}))
@@ -244,13 +264,23 @@ class OfflineGraph:
                 if v is None and name != 'dvl':
                     continue            # dropped: nothing is published
                 out[name] = v           # DVL: None = published without bottom lock
+        t = t_ns * 1e-9
+        for loop in self.loops.values():
+            loop.implausible = set()
         for name, v in out.items():
             if v is not None:
-                self.last_valid[name] = v
-                self.supervisor.feed(name, t_ns * 1e-9, v)
+                verdict = self.supervisor.feed(name, t, v)
+                if verdict.ok:
+                    self.last_valid[name] = v
+                elif verdict.first:
+                    self.events.append((t, 'supervisor', 'rejected: ' + verdict.reason))
                 for loop in self.loops.values():
                     if name in loop.guard.watchdog.timeouts:
-                        loop.guard.feed(name, t_ns * 1e-9, v)
+                        verdict = loop.guard.feed(name, t, v)
+                        if not verdict.ok:
+                            loop.implausible.add(name)
+                            if verdict.first:
+                                self.events.append((t, loop.name, 'rejected: ' + verdict.reason))
         return out
 
     def _kills(self, t_ns: int):
@@ -295,6 +325,7 @@ class OfflineGraph:
     def _supervise(self, t_ns: int):
         if not self.supervisor_on or self.runner.state.state != 'running':
             if self.abort_t is not None:
+                self._stage(t_ns, self.supervisor.watch_abort(t_ns * 1e-9, self._reading(t_ns)))
                 self._publish_setpoints(t_ns)
             return
         v = self.supervisor.check(t_ns * 1e-9, self._reading(t_ns))
@@ -307,7 +338,17 @@ class OfflineGraph:
                 max(0.0, min(measured, before.setpoints.depth))
             self.abort_heading = before.setpoints.heading
             self.events.append((t_ns * 1e-9, 'supervisor', f'abort: {v.reason}'))
+            self.supervisor.abort(t_ns * 1e-9)
         self._publish_setpoints(t_ns)
+
+    def _stage(self, t_ns: int, change):
+        """A stage change of the supervisor reaches every loop (the node graph: the
+        safety/stage topic)."""
+        if change is None:
+            return
+        self.events.append((t_ns * 1e-9, 'supervisor', change.reason))
+        for loop in self.loops.values():
+            loop.set_stage(change.stage)
 
     def _publish_setpoints(self, t_ns: int):
         sp = self.runner.state.setpoints
@@ -331,6 +372,10 @@ class OfflineGraph:
         loop.last_primary = t
         if self._guarded(loop, t):
             return loop.guard.safe_output
+        if loop.stage.fixed_output is not None:
+            return loop.stage.fixed_output
+        if loop.implausible & set(LOOP_INPUTS[loop.name]):
+            return loop.last_output
         sp_speed, sp_heading, sp_depth = self.current_setpoints
         if not loop.due(t_ns):
             return loop.last_output

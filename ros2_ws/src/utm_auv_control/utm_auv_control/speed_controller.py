@@ -9,6 +9,9 @@ state of the NPS AUV II, u = 0.012 m/rad * n, so in a straight run the PI part o
 has to shape the transient; the integrator takes up the extra drag of turns and dives.
 Anti-windup: clamping (conditional integration, ``integrate_with_clamping``), applied
 to the whole command including the feed-forward.
+
+``ABORT_GAINS``: the fixed conservative set a diverging abort switches to (supervisor
+stage 2, ``supervisor.LoopStage``): feed-forward on, kp 200 (rad/s)/(m/s), no integrator.
 """
 
 from __future__ import annotations
@@ -37,12 +40,14 @@ PARAMETERS: dict[str, ParamSpec] = {
         'shaft speed command limit (symmetric); the command itself is in rad/s'),
     **common_parameters(control_period=0.2, max_dt=1.0),
 }
+ABORT_GAINS = {'kp': 200.0, 'ki': 0.0, 'feedforward': True}
 
 
 class SpeedController(Controller):
     """PI surge speed controller with feed-forward; see the module docstring."""
 
     PARAMETERS = PARAMETERS
+    ABORT_GAINS = ABORT_GAINS
 
     def reset(self) -> None:
         """Zero the integrator and forget the previous input time."""

@@ -34,6 +34,9 @@ class SpeedNode(ControllerNode):
 
     SETPOINT_RANGE = (-3.0, 3.0)       # m/s: the vehicle's speed range
 
+    def stage3_output(self):
+        return 0.0                     # safety stage 3: propeller stopped
+
     def output_limit(self, params=None):
         return (params or self.controller.parameters)['max_rpm'] * RPM_TO_RAD_S
 

@@ -19,6 +19,14 @@ The envelope (SI units, marine conventions: depth positive DOWN, pitch nose-up p
                           ``propeller_tolerance`` * |command| + 5 rad/s; a larger
                           difference for longer than ``propeller_time`` s is a lost
                           propeller (0 = off)
+  escalation_time   s     during an abort: how long a stage has to bring the attitude
+                          back, and how long it may sink (see Escalation below)
+  sink_margin       m     during an abort: deeper than the shallowest depth of the
+                          stage by more than this is sinking
+
+Sensor feed: ``feed`` takes each valid sample; with a ``Plausibility``
+(``plausibility.py``) an implausible one is rejected (it does not count as fresh, and the
+caller must not use its value) and the verdict is returned for the caller to report.
 
 ``Supervisor.check(t, reading)`` returns the first violation (a ``Violation`` with a
 reason naming the limit and the value) or None. Checks take the readings the mission
@@ -34,7 +42,25 @@ to 0 at the climb rate of a vehicle at ``abort_speed`` flying at ``abort_pitch``
 bounds the climb). With the depth sensor lost the depth loop flies its own safe output
 (a nose-up stern plane), which also makes the vehicle rise.
 
-No rclpy here.
+Escalation: the supervisor keeps watching after the abort (``abort`` starts stage 1,
+``watch_abort`` at every update and check_period). The stages (``STAGE_NAMES``):
+
+  0 mission         no abort
+  1 abort           the abort setpoints above; the loops fly with their own gains
+  2 abort gains     the loops switch to the fixed conservative gains ``ABORT_GAINS`` of
+                    their controller module (``LoopStage``; limits: the lower of the
+                    configured and the abort value)
+  3 safe actuators  propeller stopped (0), rudder and stern plane at their safe outputs
+                    (rudder 0, stern plane -5 deg: nose up), whatever the inputs
+
+Stage 1 goes to 2, and 2 to 3, when during that stage either
+  - |pitch| or |roll| is beyond max_pitch / max_roll ``escalation_time`` s or more after
+    the stage began (still, or again: the stage has that long to bring the attitude
+    back, so the attitude that caused the abort does not count), or
+  - the depth stays more than ``sink_margin`` below the shallowest depth of the stage for
+    ``escalation_time`` s (the abort is not rising).
+Only fresh values count (inclinometer and pressure within max_sensor_age). Each change
+is a ``StageChange`` with a reason naming the stage, the quantity and the limit.
 """
 
 from __future__ import annotations
@@ -42,10 +68,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
+from .plausibility import ACCEPTED, SENSORS as PLAUSIBILITY_SENSORS, Plausibility, Verdict
 from .watchdog import InputWatchdog
 
 SUPERVISED_SENSORS = ('pressure', 'compass', 'gyro', 'inclinometer', 'dvl')
 ABORT_ACTIONS = ('surface', 'surface_now')
+STAGE_MISSION, STAGE_ABORT, STAGE_ABORT_GAINS, STAGE_SAFE_ACTUATORS = 0, 1, 2, 3
+STAGE_NAMES = ('mission', 'abort', 'abort gains', 'safe actuators')
 
 
 @dataclass(frozen=True)
@@ -61,6 +90,8 @@ class Envelope:
     min_speed_time: float = 5.0
     propeller_tolerance: float = 0.3
     propeller_time: float = 3.0
+    escalation_time: float = 10.0
+    sink_margin: float = 1.0
 
     def __post_init__(self):
         for f in fields(self):
@@ -96,10 +127,17 @@ class Violation:
     reason: str
 
 
+@dataclass(frozen=True)
+class StageChange:
+    stage: int          # the new stage, an index of STAGE_NAMES
+    reason: str         # e.g. 'stage 2 (abort gains): pitch 31.2 deg beyond max_pitch ...'
+
+
 class Supervisor:
     """Envelope checks; feed valid sensor samples, call ``check`` at every update."""
 
-    def __init__(self, envelope: Envelope = Envelope(), sensors=SUPERVISED_SENSORS):
+    def __init__(self, envelope: Envelope = Envelope(), sensors=SUPERVISED_SENSORS,
+                 plausibility: Plausibility | None = None):
         unknown = set(sensors) - set(SUPERVISED_SENSORS)
         if unknown:
             raise ValueError(f'supervised sensors: unknown {sorted(unknown)} (known: '
@@ -110,15 +148,28 @@ class Supervisor:
                                       envelope.frozen_timeout)
         self.slow_since = None
         self.mismatch_since = None
+        self.plausibility = plausibility
+        self.stage = STAGE_MISSION
+        self.stage_since = None
+        self._shallowest = None         # m, the shallowest fresh depth of the stage
+        self._sinking_since = None
 
     @property
     def last_valid(self) -> dict:
         return self.watchdog.last
 
-    def feed(self, sensor: str, t: float, value=None) -> None:
-        """A valid sample of ``sensor`` (value: for the frozen check) arrived at t."""
+    def feed(self, sensor: str, t: float, value=None, stamp: float | None = None) -> Verdict:
+        """A valid sample of ``sensor`` (value: for the plausibility and frozen checks)
+        stamped ``stamp`` (s, default t) arrived at t. An implausible one (with a
+        Plausibility) is not fresh; the verdict says so."""
+        if self.plausibility is not None and value is not None \
+                and sensor in PLAUSIBILITY_SENSORS:
+            verdict = self.plausibility.check(sensor, t if stamp is None else stamp, value)
+            if not verdict.ok:
+                return verdict
         if sensor in self.watchdog.last:
             self.watchdog.feed(sensor, t, value)
+        return ACCEPTED
 
     def begin(self, t: float) -> None:
         """Start supervising at t (the mission start): a sensor never heard from is as
@@ -184,6 +235,58 @@ class Supervisor:
                         f'for {t - self.mismatch_since:.1f} s (propeller lost)'))
         return None
 
+    # ------------------------------------------------------------------ escalation
+    def abort(self, t: float) -> StageChange | None:
+        """The mission was aborted at t (by the envelope or on request): stage 1, from
+        which ``watch_abort`` escalates. None when already aborted."""
+        if self.stage != STAGE_MISSION:
+            return None
+        self._begin_stage(STAGE_ABORT, t)
+        return StageChange(STAGE_ABORT, f'stage 1 ({STAGE_NAMES[1]})')
+
+    def _begin_stage(self, stage: int, t: float) -> None:
+        self.stage, self.stage_since = stage, t
+        self._shallowest = None
+        self._sinking_since = None
+
+    def _fresh(self, sensor: str, t: float) -> bool:
+        ages = self.sensor_ages(t)
+        return sensor not in ages or ages[sensor] <= self.envelope.max_sensor_age
+
+    def watch_abort(self, t: float, reading: Reading) -> StageChange | None:
+        """During an abort (stages 1 and 2), the next stage when the abort diverges at
+        t (see the module docstring), else None."""
+        if self.stage not in (STAGE_ABORT, STAGE_ABORT_GAINS):
+            return None
+        e = self.envelope
+        why = None
+        if t - self.stage_since >= e.escalation_time and self._fresh('inclinometer', t):
+            for name, value, limit in (('max_pitch', reading.pitch, e.max_pitch),
+                                       ('max_roll', reading.roll, e.max_roll)):
+                if _known(value) and abs(value) > limit:
+                    why = (f'{name[4:]} {math.degrees(value):.1f} deg beyond {name} '
+                           f'{math.degrees(limit):g} deg {t - self.stage_since:.1f} s into '
+                           f'stage {self.stage} (escalation_time {e.escalation_time:g} s)')
+                    break
+        d = reading.depth
+        if why is None and self._fresh('pressure', t) and _known(d):
+            if self._shallowest is None or d < self._shallowest:
+                self._shallowest = d
+            if d > self._shallowest + e.sink_margin:
+                if self._sinking_since is None:
+                    self._sinking_since = t
+                if t - self._sinking_since >= e.escalation_time:
+                    why = (f'depth {d:.2f} m, more than sink_margin {e.sink_margin:g} m below '
+                           f'the shallowest {self._shallowest:.2f} m of stage {self.stage} for '
+                           f'{t - self._sinking_since:.1f} s (escalation_time '
+                           f'{e.escalation_time:g} s)')
+            else:
+                self._sinking_since = None
+        if why is None:
+            return None
+        self._begin_stage(self.stage + 1, t)
+        return StageChange(self.stage, f'stage {self.stage} ({STAGE_NAMES[self.stage]}): {why}')
+
 
 def _known(value) -> bool:
     return value is not None and math.isfinite(value)
@@ -218,3 +321,45 @@ class AbortPlan:
         else:
             depth = max(0.0, depth_at_abort - self.climb_rate * max(0.0, t - t_abort))
         return self.abort_speed, heading_setpoint, depth
+
+
+def abort_parameters(parameters: dict, abort_gains: dict) -> dict:
+    """A loop's controller parameters in stage 2: ``parameters`` with the gains replaced
+    by ``abort_gains``; a limit (a ``max_*`` name) is the lower of the two."""
+    out = dict(parameters)
+    for name, value in abort_gains.items():
+        out[name] = min(value, parameters[name]) if name.startswith('max_') else value
+    return out
+
+
+class LoopStage:
+    """What one loop flies at each stage: ``controller`` is the controller to use (the
+    given one; in stages 2 and 3 a fresh one of its class with ``abort_parameters``),
+    ``fixed_output`` the output of stage 3 (else None). Returning below stage 2 gives
+    the original controller back, reset."""
+
+    def __init__(self, controller, stage3_output: float):
+        if not math.isfinite(stage3_output):
+            raise ValueError(f'stage-3 output must be finite, got {stage3_output!r}')
+        self.normal = self.controller = controller
+        self.stage3_output = float(stage3_output)
+        self.stage = STAGE_MISSION
+
+    def set_stage(self, stage: int) -> bool:
+        """Go to ``stage`` (an index of STAGE_NAMES); True when the controller changed."""
+        if stage not in range(len(STAGE_NAMES)):
+            raise ValueError(f'unknown stage {stage!r} (0 to {len(STAGE_NAMES) - 1})')
+        self.stage = stage
+        if stage >= STAGE_ABORT_GAINS and self.controller is self.normal:
+            cls = type(self.normal)
+            self.controller = cls(**abort_parameters(self.normal.parameters, cls.ABORT_GAINS))
+            return True
+        if stage < STAGE_ABORT_GAINS and self.controller is not self.normal:
+            self.controller = self.normal
+            self.normal.reset()
+            return True
+        return False
+
+    @property
+    def fixed_output(self) -> float | None:
+        return self.stage3_output if self.stage >= STAGE_SAFE_ACTUATORS else None

@@ -17,6 +17,9 @@ must fly its safe output, which inputs are stale, and whether that changed at t
 ('tripped' or 'recovered'). After 'recovered' the caller resets the controller so no
 integrator state from before the outage is used. A safe output is a value in the
 loop's output unit (propeller rad/s, fins rad); it is validated when the guard is built.
+With a ``Plausibility`` (``plausibility.py``) the guard also checks each sample's value
+before it counts: an implausible sample does not feed the watchdog (it is as if it had
+not arrived), and ``feed`` returns the verdict so that the caller can report it.
 
 No rclpy here.
 """
@@ -26,6 +29,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from typing import Iterable, Mapping
+
+from .plausibility import ACCEPTED, Plausibility, Verdict
 
 
 @dataclass(frozen=True)
@@ -100,7 +105,8 @@ class LoopGuard:
     """Watchdog plus safe-output state machine of one control loop."""
 
     def __init__(self, inputs: Iterable[str], timeout: float, safe_output: float,
-                 output_limit: float = math.inf, frozen_timeout: float = 0.0):
+                 output_limit: float = math.inf, frozen_timeout: float = 0.0,
+                 plausibility: Plausibility | None = None):
         inputs = tuple(inputs)
         if not inputs:
             raise ValueError('a loop guard needs at least one input')
@@ -110,6 +116,7 @@ class LoopGuard:
                              f'got {safe_output!r}')
         self.watchdog = InputWatchdog({name: timeout for name in inputs}, frozen_timeout)
         self.safe_output = float(safe_output)
+        self.plausibility = plausibility
         self.safe = False
         self.trips = 0
         self.last_t = -math.inf
@@ -119,8 +126,17 @@ class LoopGuard:
         InputWatchdog({'timeout': timeout})            # the same validation
         self.watchdog.timeouts = {name: timeout for name in self.watchdog.timeouts}
 
-    def feed(self, name: str, t: float, value=None) -> None:
+    def feed(self, name: str, t: float, value=None, stamp: float | None = None) -> Verdict:
+        """A sample of ``name`` with ``value`` arrived at t (s); ``stamp`` (s, default t)
+        is its measurement time, for the plausibility rate checks. Only a plausible
+        sample (every sample without a Plausibility, or with value None) feeds the
+        watchdog; the verdict says which."""
+        if self.plausibility is not None and value is not None:
+            verdict = self.plausibility.check(name, t if stamp is None else stamp, value)
+            if not verdict.ok:
+                return verdict
         self.watchdog.feed(name, t, value)
+        return ACCEPTED
 
     def evaluate(self, t: float) -> GuardDecision:
         """The decision at t; t never goes back (an older t is taken as the latest), so

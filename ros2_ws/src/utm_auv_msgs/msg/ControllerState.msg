@@ -15,4 +15,6 @@ float64 output_unsaturated    # command before saturation
 bool saturated                # true when output != output_unsaturated
 float64 integral              # integrator state (unit of output)
 float64 inner_setpoint        # depth loop: commanded pitch (rad); NaN for the other loops
-bool active                   # false when the loop is released or its inputs are missing/stale
+bool active                   # false when the loop is released (output 0), its inputs are
+                              # missing/stale (the safe output) or in safety stage 3 (its
+                              # fixed output)

@@ -16,3 +16,4 @@ string leg_name
 float64 time_in_leg           # s
 float64 mission_time          # s since the mission started
 string message                # human-readable detail (e.g. the abort reason)
+string run_id                 # the run this mission belongs to (run_mission.py sets it; a status of another run is not ours)

@@ -34,10 +34,9 @@ import sys
 import time
 from pathlib import Path
 
-import yaml
-
 import rclpy
 from rclpy.executors import ExternalShutdownException
+from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rcl_interfaces.msg import ParameterDescriptor
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -56,9 +55,9 @@ from .plant import InitialConditions, Plant
 from .qos import ACK_QOS, COMMAND_QOS, COMMAND_QOS_BEST_EFFORT, SENSOR_QOS, CLOCK_QOS
 from .vehicle_model import DEFAULT_VEHICLE_FILE, NpsAuv2Model, VehicleFileError, load_vehicle
 from .faults import FaultError, FaultInjector, describe, parse_fault, parse_faults
-from utm_auv_common.message_source import (SourceAwareExecutor, SourceRegistry, gid_text,
-                                           subscribe_with_source)
-from utm_auv_common.trusted_sources import SourcePolicy, trusted_for, trusted_map
+from utm_auv_common import bounded_yaml
+from utm_auv_common.message_source import SourceAwareExecutor, TrustedSubscriber
+from utm_auv_common.trusted_sources import SourcePolicy, trusted_map
 
 SENSOR_NAMES = ('compass', 'gyro', 'inclinometer', 'pressure', 'dvl', 'propeller',
                 'ground_truth')
@@ -110,10 +109,13 @@ PARAMETERS = {
                         "with '/'; a topic without an entry takes any publisher); others are "
                         'reported as an ERROR on /diagnostics and ignored'),
     'max_command_rate_hz': (50.0, 'commands per publisher and channel beyond this average '
-                                  'rate (burst 20) are dropped and reported, Hz'),
-    'command_max_age': (1.0, 'commands stamped more than this before the plant clock, or '
-                             'more than one integration step after it (lockstep: this after '
-                             'the instant being computed), are refused, s'),
+                                  'rate on the plant clock (burst 100: a lagging '
+                                  'controller catching up) are dropped and reported, Hz'),
+    'command_max_age': (2.0, "time_mode 'realtime': commands stamped more than this before "
+                             'the plant clock are refused; in every mode a command stamped '
+                             'after the plant clock (lockstep: more than this after the '
+                             "instant being computed) is refused ('sim' only warns about "
+                             'lagging commands: its lag is the machine falling behind), s'),
     'best_effort_commands': (False, 'subscribe the commands BEST_EFFORT (controllers across '
                                     'a lossy link; not with lockstep)'),
     'initial_speed': (1.0, 'initial surge speed, m/s (> 0)'),
@@ -139,13 +141,11 @@ CONFIG_DIR = Path(__file__).resolve().parent / 'config'
 
 
 def _read_yaml(path: Path, parameter: str):
-    """A YAML document named by a parameter; errors name the parameter and the file."""
-    try:
-        return yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise ValueError(f'{parameter} {path}: cannot read ({exc.strerror})') from exc
-    except yaml.YAMLError as exc:
-        raise ValueError(f'{parameter} {path}: not valid YAML ({exc})') from exc
+    """A YAML document named by a parameter, within bounded_yaml.FILE_LIMITS (a regular
+    file of at most 1 MB, nesting, nodes and aliases bounded; a FIFO or device is refused
+    without blocking); errors (ValueError) name the parameter and the file."""
+    return bounded_yaml.load_file(path, f'{parameter} {path}',
+                                  what=parameter.replace('_', ' '))
 
 
 def load_environment(name: str) -> dict:
@@ -189,8 +189,13 @@ class PlantNode(Node):
     def __init__(self, **kwargs):
         super().__init__('plant', **kwargs)
         for name, (default, description) in PARAMETERS.items():
-            self.declare_parameter(name, default, ParameterDescriptor(
-                description=description, read_only=True))
+            try:
+                self.declare_parameter(name, default, ParameterDescriptor(
+                    description=description, read_only=True))
+            except ParameterException as exc:   # e.g. -p seed:=abc (wrong type)
+                raise ValueError(f'parameter {name}: {exc}') from exc
+        # Every parameter is read-only but rclpy's use_sim_time: refuse changing it too.
+        self.add_on_set_parameters_callback(self._on_set_parameters)
         g = self.get_parameter
         mode = g('time_mode').value
         if mode not in ('realtime', 'sim', 'lockstep'):
@@ -277,22 +282,23 @@ class PlantNode(Node):
             raise ValueError('best_effort_commands cannot be used with time_mode lockstep '
                              '(the lockstep barrier needs every command)')
         cmd_qos = COMMAND_QOS_BEST_EFFORT if best_effort else COMMAND_QOS
-        self.cmd_prefix = prefix
-        self.sources = SourceRegistry(self)
         self.source_policy = SourcePolicy(
             trusted_map(g('command_sources').value, self.get_namespace()),
-            max_rate_hz=float(g('max_command_rate_hz').value))
+            max_rate_hz=float(g('max_command_rate_hz').value), burst=100.0)
         if not self.source_policy.max_rate_hz > 0:
             raise ValueError('max_command_rate_hz must be > 0')
-        self.command_max_age_ns = int(float(g('command_max_age').value) * 1e9)
-        if not self.command_max_age_ns > 0:
-            raise ValueError('command_max_age must be > 0 s')
+        self.trusted = TrustedSubscriber(self, self.source_policy, self._on_source_report,
+                                         clock=lambda: self.plant.time_ns * 1e-9)
+        max_age = float(g('command_max_age').value)
+        if not (math.isfinite(max_age) and 0 < max_age <= 3600):
+            raise ValueError(f'command_max_age must be in (0, 3600] s, got {max_age}')
+        self.command_max_age_ns = int(max_age * 1e9)
         self.refused_stamps = 0
         for channel, msg_type in (('propeller', PropellerCommand), ('rudder', FinCommand),
                                   ('stern_plane', FinCommand), ('bow_planes', FinCommand)):
-            self.cmd_subs[channel] = subscribe_with_source(
-                self, msg_type, prefix + 'cmd/' + channel,
-                lambda m, src, c=channel: self._on_command_from(c, m, src), cmd_qos)
+            self.cmd_subs[channel] = self.trusted.subscribe(
+                msg_type, 'cmd/' + channel, prefix + 'cmd/' + channel,
+                lambda m, c=channel: self._on_trusted_command(c, m), cmd_qos)
 
         from std_srvs.srv import Trigger
         from utm_auv_msgs.srv import InjectFault
@@ -318,6 +324,8 @@ class PlantNode(Node):
         if ack_topic and not 0 < self.recorder_lag_ns <= 60_000_000_000:
             raise ValueError('recorder_max_lag must be in (0, 60] s')
         self.recorder_acked_ns = -1 if ack_topic else None
+        self.barrier_lost = set()        # lockstep channels whose publisher has gone
+        self.cmd_publisher_seen = set()  # channels that have had a publisher
         self.recorder_wait_started = None
         self.recorder_waits = 0
         if ack_topic:
@@ -362,6 +370,7 @@ class PlantNode(Node):
         if self.publishers_seen is None:
             if all(self.cmd_subs[c].get_publisher_count() > 0 for c in channels):
                 self.publishers_seen = now
+                self.cmd_publisher_seen.update(channels)
             else:
                 if self.publishers_wait_start is None:
                     self.publishers_wait_start = now
@@ -375,22 +384,17 @@ class PlantNode(Node):
         return now - self.publishers_seen >= 0.5
 
     # ------------------------------------------------------------ commands
-    def _on_command_from(self, channel: str, msg, source):
-        """A command with its publisher (source None: a direct call in this process):
-        used only from a trusted publisher, within its rate, with a plausible stamp."""
-        topic = 'cmd/' + channel
-        if source is not None:
-            name = self.sources.name(self.cmd_prefix + topic, source.gid)
-            verdict = self.source_policy.admit(topic, name, gid_text(source.gid),
-                                               time.monotonic())
-            if verdict.report:
-                level = DiagnosticStatus.WARN if verdict.accepted or name in \
-                    trusted_for(self.source_policy.trusted, topic) else DiagnosticStatus.ERROR
-                self.get_logger().error(verdict.report) if level == DiagnosticStatus.ERROR \
-                    else self.get_logger().warning(verdict.report)
-                self.diagnose(level, 'command sources', verdict.report, self._source_counts())
-            if not verdict.accepted:
-                return
+    def _on_source_report(self, untrusted: bool, text: str):
+        if untrusted:
+            self.get_logger().error(text)
+        else:
+            self.get_logger().warning(text)
+        self.diagnose(DiagnosticStatus.ERROR if untrusted else DiagnosticStatus.WARN,
+                      'command sources', text, self._source_counts())
+
+    def _on_trusted_command(self, channel: str, msg):
+        """A command from a trusted publisher within its rate: used when its stamp is
+        plausible."""
         reason = self._implausible_stamp(msg)
         if reason:
             self.refused_stamps += 1
@@ -429,7 +433,7 @@ class PlantNode(Node):
         if t_ns > now + self.plant.step_ns:
             return (f'stamped {t_ns * 1e-9:.3f} s, after the plant clock ({now * 1e-9:.3f} s): '
                     'no sample of that time exists yet')
-        if t_ns < now - self.command_max_age_ns:
+        if not self.sim_mode and t_ns < now - self.command_max_age_ns:
             return (f'stamped {t_ns * 1e-9:.3f} s, more than command_max_age '
                     f'{self.command_max_age_ns * 1e-9:g} s before the plant clock '
                     f'({now * 1e-9:.3f} s)')
@@ -484,6 +488,24 @@ class PlantNode(Node):
             if self.wall_start is not None and self.recorder_wait_started is not None:
                 self._advance_lockstep()
 
+    def _publishers_gone(self, channels) -> bool:
+        """True when every one of these lockstep channels had a publisher and has none
+        any more (its controller died): lockstep goes on without them, and the command
+        watchdog drives them to their safe values, as in the other time modes. A channel
+        that never had one is waited for (lockstep timeouts, counted)."""
+        counts = {c: self.cmd_subs[c].get_publisher_count() for c in channels}
+        self.cmd_publisher_seen.update(c for c, n in counts.items() if n > 0)
+        if any(n > 0 or c not in self.cmd_publisher_seen for c, n in counts.items()):
+            return False
+        for c in channels:
+            if c not in self.barrier_lost:
+                self.barrier_lost.add(c)
+                text = (f'lockstep: no {c} publisher any more: going on without its commands '
+                        '(command watchdog)')
+                self.get_logger().error(text)
+                self.diagnose(DiagnosticStatus.ERROR, 'lockstep', text, {})
+        return True
+
     def _recorder_behind(self, t_ns: int) -> bool:
         """True (and the wait timed) while the recorder has not acknowledged the instant
         recorder_max_lag before t_ns."""
@@ -505,7 +527,10 @@ class PlantNode(Node):
                 if b.waiting_for_ns != t_ns:    # commands stamped before t_ns are stale now
                     b.waiting_for_ns = t_ns
                     self.wait_started = time.monotonic()
-                if b.missing(due, t_ns) or self._recorder_behind(t_ns):
+                missing = b.missing(due, t_ns)
+                if missing and not self._publishers_gone(missing):
+                    return
+                if self._recorder_behind(t_ns):
                     return
                 for channel, value in b.take(due, t_ns).items():
                     self._apply(channel, value)
@@ -646,8 +671,11 @@ class PlantNode(Node):
                       {'active_faults': len(active)})
 
     def _on_inject_fault(self, request, response):
+        """One fault entry (YAML text, at most bounded_yaml.REQUEST_LIMITS: 4096 bytes,
+        8 levels, 64 nodes, 8 aliases), so a hostile request costs milliseconds at
+        most: every refusal is success=false with one line saying why."""
         try:
-            entry = yaml.safe_load(request.fault)
+            entry = bounded_yaml.parse_request(request.fault, '~/inject_fault')
             if isinstance(entry, dict) and 'at_s' not in entry:
                 entry = {**entry, 'at_s': self.plant.time_ns * 1e-9}
             fault = parse_fault(entry, '~/inject_fault')
@@ -656,13 +684,28 @@ class PlantNode(Node):
                                  'processes: call /auv/run_mission/inject_fault (run_mission.py)'
                                  ' or stop the process yourself')
             self.plant.faults.add(fault)
-        except (yaml.YAMLError, FaultError, ValueError) as exc:
+        except ValueError as exc:           # DocumentError, FaultError
             response.success, response.message = False, ' '.join(str(exc).split())
-            self.get_logger().warning(f'inject_fault refused: {response.message}')
+            self.get_logger().warning(f'inject_fault refused: {response.message}',
+                                      throttle_duration_sec=1.0)
             return response
         response.success, response.message = True, describe(fault)
         self.get_logger().info(f'fault injected: {response.message}')
         return response
+
+    def _on_set_parameters(self, params):
+        """Run-time parameter sets: the plant's are read-only (rclpy refuses them before
+        this); use_sim_time, rclpy's own, may not change either: the plant's clock and
+        stamps follow time_mode, chosen at start."""
+        from rcl_interfaces.msg import SetParametersResult
+        for p in params:
+            if p.name == 'use_sim_time' and self.has_parameter(p.name) \
+                    and p.value != self.get_parameter(p.name).value:
+                return SetParametersResult(successful=False, reason=(
+                    f'use_sim_time cannot change at run time (it is '
+                    f'{self.get_parameter(p.name).value}; the plant clock follows '
+                    'time_mode, set at start)'))
+        return SetParametersResult(successful=True)
 
     def _on_clear_faults(self, request, response):
         n = self.plant.faults.clear(t_ns=self.plant.time_ns)

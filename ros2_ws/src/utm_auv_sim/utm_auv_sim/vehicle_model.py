@@ -138,18 +138,12 @@ def load_vehicle(path: str | Path = DEFAULT_VEHICLE_FILE, **variant_overrides) -
     """Load and validate a vehicle YAML file; ``variant_overrides`` replace keys of
     its ``variant`` section (``mss_head_signs``, ``crossflow_heave_sign``) or
     ``actuator_time_constant``."""
+    from utm_auv_common.bounded_yaml import DocumentError, load_file
     path = Path(path)
-    try:
-        text = path.read_text(encoding='utf-8')
-    except OSError as exc:
-        raise VehicleFileError(f'{path}: cannot read vehicle file ({exc.strerror})') from exc
-    except UnicodeDecodeError as exc:
-        raise VehicleFileError(f'{path}: not UTF-8 text ({exc.reason} at byte '
-                               f'{exc.start})') from exc
-    try:
-        doc = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise VehicleFileError(f'{path}: not valid YAML ({exc})') from exc
+    try:     # a regular file within the file limits (size, nesting, nodes), not blocking
+        doc = load_file(path, str(path), 'vehicle file')
+    except DocumentError as exc:
+        raise VehicleFileError(str(exc)) from exc
     if not isinstance(doc, dict):
         raise VehicleFileError(f'{path}: top level must be a mapping')
     c = _section(doc, 'constants', path)

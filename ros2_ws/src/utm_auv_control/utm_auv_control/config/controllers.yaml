@@ -62,3 +62,4 @@
     atmospheric_pressure: 101325.0            # atmospheric pressure at the surface Pa [80000, 110000]
     gravity: 9.81                             # local gravity m/s^2 [9.7, 9.9]
     safe_output: -0.08726646259971647         # stern plane command while pressure, inclinometer or gyro is stale: negative = nose up, so the vehicle rises (-5 deg); within +-max_stern_plane rad [-1.5708, 1.5708]
+    max_depth: 100.0                          # depth setpoints deeper than this are refused (the supervisor envelope: keep it equal to the mission node's max_depth) m [0, 1000]

@@ -29,8 +29,8 @@
     faults_file: ""                             # YAML with a 'faults' list (e.g. the mission file); '' = none
     wait_for_commands: 0.0                      # realtime/sim: before the clock starts, wait up to this many wall seconds until every controlled channel has a matched command publisher (lockstep always waits, lockstep_timeout)
     command_sources: ["cmd/propeller=speed_controller", "cmd/rudder=heading_controller", "cmd/stern_plane=depth_controller", "cmd/bow_planes=depth_controller"]  # the only publishers whose commands are used, 'topic=node[|node]'; others are reported (ERROR on /diagnostics) and ignored
-    max_command_rate_hz: 50.0                   # commands per publisher and channel beyond this average rate (burst 20) are dropped and reported, Hz
-    command_max_age: 1.0                        # commands stamped more than this before the plant clock, or after it, are refused, s
+    max_command_rate_hz: 50.0                   # commands per publisher and channel beyond this average rate on the plant clock (burst 100) are dropped and reported, Hz
+    command_max_age: 2.0                        # realtime: commands stamped more than this before the plant clock are refused; in every mode one stamped after it (lockstep: more than this after the instant) is refused, s
     best_effort_commands: false                 # subscribe the commands BEST_EFFORT (controllers across a lossy link; not with lockstep)
     initial_speed: 1.0                          # initial surge speed, m/s (> 0)
     initial_depth: 10.0                         # initial depth, m, positive down

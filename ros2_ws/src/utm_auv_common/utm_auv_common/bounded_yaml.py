@@ -6,8 +6,7 @@ Python SafeLoader rules.
 Used for service requests (the plant's ``~/inject_fault``, ``run_mission.py``'s
 ``/auv/run_mission/inject_fault``) and for files named by parameters or on the command
 line (mission files, the plant's ``environment_file`` and ``faults_file``). It lives in
-utm_auv_sim because utm_auv_control already depends on utm_auv_sim (package.xml), not
-the other way round, so both packages can import it.
+utm_auv_common, which the simulator and the onboard packages both depend on.
 
 Limits (``Limits``; a refusal names the limit):
 

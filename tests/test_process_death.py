@@ -1,0 +1,211 @@
+"""Process death handled as on a vehicle, and one graph per domain (issue 12, items 6-7):
+a dead controller does not end the run (the plant's command watchdog takes its channel),
+run_mission.py's children die with it, and a second graph on the same domain is refused."""
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from ros_helpers import SCRIPTS, Probe, fresh_domain_id, ros_env
+from test_lockstep_determinism import pids_in_domain
+
+MISSION = """\
+name: short
+legs:
+  - name: hold
+    speed: {m_s: 1.5}
+    heading: {deg: 20}
+    depth: {m: 12}
+    end: {duration_s: 40}
+"""
+
+
+def start_run(tmp_path: Path, domain: int, *args: str, name='run') -> subprocess.Popen:
+    mission = tmp_path / 'short.yaml'
+    mission.write_text(MISSION)
+    return subprocess.Popen([sys.executable, str(SCRIPTS / 'run_mission.py'), '--mission',
+                             str(mission), '--output', str(tmp_path / name), '--no-figures',
+                             '--domain-id', str(domain), '--progress-every', '100', *args],
+                            env=ros_env(domain), stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, start_new_session=True)
+
+
+def finish(proc: subprocess.Popen, timeout: float) -> str:
+    try:
+        out, _ = proc.communicate(timeout=timeout)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    return out
+
+
+def wait_for(condition, timeout: float, step: float = 0.1) -> bool:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if condition():
+            return True
+        time.sleep(step)
+    return condition()
+
+
+def kill_when_running(domain: int, script: str, after_s: float, stop: threading.Event,
+                      killed: list):
+    """SIGKILL ``script`` of this domain once the mission has run ``after_s`` s."""
+    from utm_auv_msgs.msg import MissionStatus
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    with Probe(domain, name='killer') as probe:
+        probe.subscribe(MissionStatus, '/auv/mission/status', QoSProfile(
+            depth=10, reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        status = probe.received['/auv/mission/status']
+        while not stop.is_set():
+            probe.spin_for(0.1)
+            if status and status[-1].state_name == 'running' \
+                    and status[-1].mission_time >= after_s:
+                for pid in pids_in_domain(script, domain):
+                    os.kill(pid, signal.SIGKILL)
+                    killed.append(status[-1].mission_time)
+                return
+
+
+@pytest.mark.parametrize('mode', [['--free-run', '--factor', '2'], []],
+                         ids=['free_run', 'lockstep'])
+def test_dead_controller_graph_flies_on_and_exit_code_says_so(tmp_path, mode):
+    domain = fresh_domain_id()
+    stop, killed = threading.Event(), []
+    killer = threading.Thread(target=kill_when_running,
+                              args=(domain, 'heading_controller.py', 10.0, stop, killed),
+                              daemon=True)
+    killer.start()
+    proc = start_run(tmp_path, domain, *mode)
+    try:
+        out = finish(proc, 400)
+    finally:
+        stop.set()
+        killer.join(10)
+    assert killed, out
+    assert proc.returncode == 4, out                   # completed, but a process died
+    assert 'the heading controller died (exit code -9)' in out
+    assert "plant's command watchdog" in out and 'all 1 legs completed' in out
+    assert 'died during the run: heading controller (exit code -9)' in out
+    plant_log = (tmp_path / 'run' / 'logs' / 'plant.log').read_text()
+    # The rudder went to its safe value for lack of commands (and in lockstep the
+    # barrier went on without the dead channel).
+    assert 'no rudder command for 2 s: rudder set to its safe value 0' in plant_log
+    if not mode:
+        assert 'lockstep: no rudder publisher any more' in plant_log
+
+
+def running_status(probe):
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from utm_auv_msgs.msg import MissionStatus
+    probe.subscribe(MissionStatus, '/auv/mission/status', QoSProfile(
+        depth=10, reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    status = probe.received['/auv/mission/status']
+    return lambda t: bool(status) and status[-1].state_name == 'running' \
+        and status[-1].mission_time >= t
+
+
+def test_killed_run_mission_leaves_no_orphans_and_a_readable_bag(tmp_path):
+    from rosbags.highlevel import AnyReader
+    domain = fresh_domain_id()
+    proc = start_run(tmp_path, domain, '--free-run', '--factor', '2')
+    bag = tmp_path / 'run' / 'bag'
+    try:
+        with Probe(domain, name='watcher') as probe:
+            flown = running_status(probe)
+            assert probe.spin_for(90, until=lambda: flown(5.0))
+        children = [p for s in ('plant.py', 'heading_controller.py', 'mission.py',
+                                'record_bag.py') for p in pids_in_domain(s, domain)]
+        assert len(children) >= 4
+        os.kill(proc.pid, signal.SIGKILL)               # no cleanup by run_mission itself
+        proc.wait()
+        gone = wait_for(lambda: not any(os.path.exists(f'/proc/{p}') and
+                                        b'State:\tZ' not in open(f'/proc/{p}/status', 'rb').read()
+                                        for p in children), 30)
+        assert gone, [p for p in children if os.path.exists(f'/proc/{p}')]
+    finally:
+        for p in pids_in_domain('.py', domain):
+            os.kill(p, signal.SIGKILL)
+    # The recorder closed the bag on its SIGTERM: readable as it is.
+    assert (bag / 'metadata.yaml').exists()
+    with AnyReader([bag]) as reader:
+        assert reader.message_count > 8 * 50     # 8 topics at 10 Hz for 5 s at least
+
+
+def test_second_graph_on_the_domain_is_refused(tmp_path, procs):
+    # An orphan plant of an earlier run on the domain.
+    procs.start('plant', 'plant.py', '--ros-args', '-p', 'time_mode:=sim')
+    with Probe(procs.domain_id) as probe:
+        assert probe.spin_for(30, until=lambda: '/auv/plant' in [
+            f"{ns.rstrip('/')}/{n}" for n, ns in probe.node.get_node_names_and_namespaces()])
+    started = time.monotonic()
+    proc = start_run(tmp_path, procs.domain_id)
+    out = finish(proc, 60)
+    assert proc.returncode == 2, out
+    assert 'another graph is on ROS_DOMAIN_ID' in out and '/auv/plant' in out
+    assert time.monotonic() - started < 30
+    assert not (tmp_path / 'run' / 'bag').exists()
+
+
+def test_two_runs_on_one_domain_the_second_is_refused(tmp_path):
+    domain = fresh_domain_id()
+    first = start_run(tmp_path, domain, '--free-run', '--factor', '2', name='first')
+    try:
+        assert wait_for(lambda: len(pids_in_domain('mission.py', domain)) == 1, 60)
+        time.sleep(1.0)
+        second = start_run(tmp_path, domain, name='second')
+        out = finish(second, 60)
+        assert second.returncode == 2, out
+        assert 'another graph is on ROS_DOMAIN_ID' in out and '/auv/mission' in out
+    finally:
+        first.send_signal(signal.SIGINT)
+        finish(first, 60)
+    assert not (tmp_path / 'second' / 'bag').exists()
+
+
+def test_status_of_another_run_is_ignored(tmp_path):
+    """A latched MissionStatus 'completed' of another run (e.g. an orphan's) does not end
+    this run: the run id does not match."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from utm_auv_msgs.msg import MissionStatus
+    domain = fresh_domain_id()
+    with Probe(domain, name='impostor') as probe:
+        pub = probe.publisher(MissionStatus, '/auv/mission/status', QoSProfile(
+            depth=10, reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        pub.publish(MissionStatus(state=2, state_name='completed', leg_count=2,
+                                  message='all 2 legs completed', run_id='someone-else'))
+        # The impostor is in the root namespace: not a graph in /auv, so the run starts.
+        proc = start_run(tmp_path, domain, '--free-run', '--factor', '2')
+        done = probe.spin_for(300, until=lambda: proc.poll() is not None)
+    out = finish(proc, 60)
+    assert done and proc.returncode == 0, out
+    assert 'all 1 legs completed' in out and 'all 2 legs' not in out
+    assert yaml.safe_load((tmp_path / 'run' / 'bag' / 'metadata.yaml').read_text())
+
+
+def test_sighup_stops_a_run_like_ctrl_c(tmp_path):
+    """The terminal closed: run_mission.py stops its graph, closes the bag and says so."""
+    from rosbags.highlevel import AnyReader
+    domain = fresh_domain_id()
+    proc = start_run(tmp_path, domain, '--free-run', '--factor', '2')
+    with Probe(domain, name='watcher') as probe:
+        flown = running_status(probe)
+        assert probe.spin_for(90, until=lambda: flown(3.0))
+    proc.send_signal(signal.SIGHUP)
+    out = finish(proc, 60)
+    assert proc.returncode == 1, out
+    assert 'interrupted; all processes stopped' in out
+    assert wait_for(lambda: not pids_in_domain('.py', domain), 20)
+    bag = tmp_path / 'run' / 'bag'
+    with AnyReader([bag]) as reader:
+        assert reader.message_count > 8 * 30

@@ -174,7 +174,7 @@ def _imu(t, x=0.0, y=0.0, z=0.0):
 def _heading_inputs(t, k, bad):
     from utm_auv_msgs.msg import CompassHeading
     heading = 7.0 if bad == 'compass' else 0.001 * (k % 7)
-    return [('/auv/sensors/gyro', _imu(t, z=10.0 if bad == 'gyro' else 0.0001 * k)),
+    return [('/auv/sensors/gyro', _imu(t, z=10.0 if bad == 'gyro' else 0.0001 * (k % 7))),
             ('/auv/sensors/compass', _stamp(CompassHeading(heading=heading), t))]
 
 
@@ -188,7 +188,7 @@ def _speed_inputs(t, k, bad):
 def _depth_inputs(t, k, bad):
     from sensor_msgs.msg import FluidPressure
     from utm_auv_msgs.msg import Inclinometer
-    return [('/auv/sensors/gyro', _imu(t, y=10.0 if bad == 'gyro' else 0.0001 * k)),
+    return [('/auv/sensors/gyro', _imu(t, y=10.0 if bad == 'gyro' else 0.0001 * (k % 7))),
             ('/auv/sensors/inclinometer', _stamp(Inclinometer(pitch=0.0001 * (k % 7)), t)),
             ('/auv/sensors/pressure', _stamp(FluidPressure(
                 fluid_pressure=depth_pa(9.0) + (k % 7)), t))]

@@ -316,11 +316,11 @@ def test_mission_node_publishes_the_stage_and_the_escalation_reason(node_of):
     assert node.runner.state.state == 'running' and node.supervisor.stage == 0
     assert node._on_abort_request(Trigger.Request(), Trigger.Response()).success
     assert [m.data for kind, m in log if kind == 'stage'] == [1]
-    # The abort sinks (0.5 m per 0.1 s sample): stage 2 once it has been more than
-    # sink_margin 1 m below its shallowest for escalation_time.
+    # The abort sinks (0.5 m per 0.1 s sample, to 20 m): stage 2 once it has been more
+    # than sink_margin 1 m below its shallowest for escalation_time.
     k, deadline = 3, time.monotonic() + 20.0
     while node.supervisor.stage < 2 and time.monotonic() < deadline:
-        mission_instant(cbs, 0.1 * k, 10.0 + 0.5 * (k - 3), k)
+        mission_instant(cbs, 0.1 * k, min(20.0, 10.0 + 0.5 * (k - 3)), k)
         k += 1
     assert [m.data for kind, m in log if kind == 'stage'] == [1, 2]
     status = [m for kind, m in log if kind == 'status'][-1]

@@ -206,9 +206,9 @@ class Monitor:
     def foreign_nodes(self, ours) -> list:
         """Nodes of another graph now on the domain, once ours run: a node in this
         namespace that is not one of ``ours`` (names), or one of ours twice, or a second
-        recorder or run_mission monitor."""
+        run_mission monitor (a station's recorder, say, is no graph of ours)."""
         names = [f"{ns.rstrip('/')}/{n}" for n, ns in self.node.get_node_names_and_namespaces()]
-        ours = set(ours) | {'/bag_recorder', '/run_mission_monitor'}
+        ours = set(ours) | {'/run_mission_monitor'}
         return sorted({n for n in names
                        if (n.startswith(NAMESPACE + '/') and n not in ours)
                        or (n in ours and names.count(n) > 1)})
@@ -224,8 +224,7 @@ class Monitor:
             self.spin(min(0.1, max(0.0, end - time.monotonic())))
             for name, ns in self.node.get_node_names_and_namespaces():
                 full = f"{ns.rstrip('/')}/{name}"
-                ours = ns.rstrip('/') == NAMESPACE or name in ('run_mission_monitor',
-                                                               'bag_recorder')
+                ours = ns.rstrip('/') == NAMESPACE or name == 'run_mission_monitor'
                 if ours and full not in allowed and full != me:
                     found.add(full)
         return sorted(found)
@@ -307,9 +306,9 @@ def parse_args(argv):
                     help='restart a controller that dies unexpectedly after 1 s (like ros2 '
                          "launch's respawn); without it the loop stays lost and the plant's "
                          'command watchdog holds that channel at its safe value')
-    ap.add_argument('--discovery-wait', type=float, default=1.5, metavar='S',
+    ap.add_argument('--discovery-wait', type=float, default=2.0, metavar='S',
                     help='look for another graph on the domain for S s before starting, and '
-                         'once more before the clock starts (default 1.5; 0 = do not look)')
+                         'once more before the clock starts (default 2; 0 = do not look)')
     ap.add_argument('--plant-arg', action='append', default=[], metavar='NAME:=VALUE',
                     help='extra plant parameter (repeatable)')
     ap.add_argument('--controller-arg', action='append', default=[], metavar='NODE:NAME:=VALUE',

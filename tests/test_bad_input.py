@@ -667,11 +667,14 @@ def test_plant_rejects_non_finite_and_clips_huge_commands(make_node):
                 else FinCommand(angle=v)
             msg.header.stamp.sec, msg.header.stamp.nanosec = Feeder({}).stamp(spec)
             before = plant.command[channel]
+            refused = node._implausible_stamp(msg)    # stamped after the plant clock
             cbs[f'cmd/{channel}'](msg)
             lim = plant.limit(channel)
             after = plant.command[channel]
             assert math.isfinite(after) and abs(after) <= lim
-            if not math.isfinite(v):
+            if refused:
+                assert after == before and 'after the plant clock' in refused
+            elif not math.isfinite(v):
                 expected['rejected'][channel] += 1
                 assert after == before          # the last valid command is kept
             elif abs(v) > lim:

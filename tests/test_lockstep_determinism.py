@@ -133,14 +133,30 @@ def assert_complete(bag: Path):
 
 def test_paper_runs_are_complete_and_byte_identical_with_both_cores_busy(paper_flight,
                                                                         tmp_path):
-    """Three lockstep runs of the paper mission (the session's ./auv run, then two while
-    two other processes keep both cores busy, one of them with the heading controller
-    frozen for 0.3 s every 0.7 s) give the same bag file, byte for byte."""
+    """Three lockstep runs of the paper mission (the session's ./auv run, then two at
+    once while two other processes keep both cores busy, one of them with the heading
+    controller frozen for 0.3 s every 0.7 s) give the same bag file, byte for byte."""
     first = paper_flight[0] / 'bag'
     assert_complete(first)
+    # The two runs fly at the same time (each on its own domain), so each is also the
+    # other's load, on top of the two busy processes.
+    errors = []
+
+    def flight(*args, **kwargs):
+        try:
+            fly(*args, **kwargs)
+        except BaseException as exc:        # re-raised below, in the test's thread
+            errors.append(exc)
     with BusyCores():
-        fly(tmp_path / 'run2')
-        fly(tmp_path / 'run3', disturb=freeze_heading_controller)
+        runs = [threading.Thread(target=flight, args=(tmp_path / 'run2',)),
+                threading.Thread(target=flight, args=(tmp_path / 'run3',),
+                                 kwargs={'disturb': freeze_heading_controller})]
+        for t in runs:
+            t.start()
+        for t in runs:
+            t.join()
+    if errors:
+        raise errors[0]
     for run in ('run2', 'run3'):
         bag = tmp_path / run / 'bag'
         assert_complete(bag)

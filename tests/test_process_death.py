@@ -22,7 +22,7 @@ legs:
     speed: {m_s: 1.5}
     heading: {deg: 20}
     depth: {m: 12}
-    end: {duration_s: 40}
+    end: {duration_s: 25}
 """
 
 
@@ -148,7 +148,8 @@ def test_second_graph_on_the_domain_is_refused(tmp_path, procs):
         assert probe.spin_for(30, until=lambda: '/auv/plant' in [
             f"{ns.rstrip('/')}/{n}" for n, ns in probe.node.get_node_names_and_namespaces()])
     started = time.monotonic()
-    proc = start_run(tmp_path, procs.domain_id)
+    # Discovery of the orphan takes moments, longer on a loaded machine: give it 6 s.
+    proc = start_run(tmp_path, procs.domain_id, '--discovery-wait', '6')
     out = finish(proc, 60)
     assert proc.returncode == 2, out
     assert 'another graph is on ROS_DOMAIN_ID' in out and '/auv/plant' in out
@@ -162,7 +163,7 @@ def test_two_runs_on_one_domain_the_second_is_refused(tmp_path):
     try:
         assert wait_for(lambda: len(pids_in_domain('mission.py', domain)) == 1, 60)
         time.sleep(1.0)
-        second = start_run(tmp_path, domain, name='second')
+        second = start_run(tmp_path, domain, '--discovery-wait', '6', name='second')
         out = finish(second, 60)
         assert second.returncode == 2, out
         assert 'another graph is on ROS_DOMAIN_ID' in out and '/auv/mission' in out

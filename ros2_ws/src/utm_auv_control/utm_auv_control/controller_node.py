@@ -72,7 +72,7 @@ from .watchdog import LoopGuard
 
 NODE_PARAMETERS = {
     'topic_namespace': ('', 'prefix for all topics; empty = the node namespace'),
-    'trusted_sources': (['sensors/*=plant', 'setpoint/*=mission'],
+    'trusted_sources': (['sensors/*=plant', 'setpoint/*=mission', 'safety/stage=mission'],
                         "the only publishers whose inputs are used, 'topic=node[|node]' "
                         "('*' at the end: every topic with that prefix; node names relative "
                         "to the node's namespace unless they start with '/'; a topic without "

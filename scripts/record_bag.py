@@ -162,6 +162,7 @@ def make_node(writer, account, args):
     from rclpy.clock import Clock, ClockType
     from rclpy.node import Node
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from utm_auv_common.message_source import subscribe_with_source
 
     class BagRecorder(Node):
         def __init__(self):
@@ -252,8 +253,14 @@ def make_node(writer, account, args):
                                           else ReliabilityPolicy.BEST_EFFORT),
                              durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
                                          else DurabilityPolicy.VOLATILE))
-            self.subs.append(self.create_subscription(
-                cls, topic, self.callback(topic, recorded), qos, raw=True))
+            # Source-aware (utm_auv_common.message_source): each message with its
+            # publisher's GID and sequence number, so losses are counted per publisher
+            # also on topics with several (e.g. /diagnostics).
+            on_message = self.callback(topic, recorded)
+            self.subs.append(subscribe_with_source(
+                self, cls, topic, lambda data, src: on_message(data, {
+                    'publisher_gid': src.gid,
+                    'publication_sequence_number': src.sequence}), qos, raw=True))
             if recorded:
                 print(f'record_bag: recording {topic} [{type_name}]', flush=True)
 
@@ -378,7 +385,7 @@ def main(argv=None):
         return usage_error(f'{output}: cannot create the bag directory: {exc.strerror}')
 
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
+    from utm_auv_common.message_source import SourceAwareExecutor
     from rclpy.signals import SignalHandlerOptions
     if args.use_sim_time:
         ros_args = (ros_args or ['--ros-args']) + ['-p', 'use_sim_time:=true']
@@ -399,7 +406,7 @@ def main(argv=None):
         t_end = time.monotonic() + args.duration if args.duration > 0 else None
         # Not the EventsExecutor: it does not serve subscriptions created after add_node,
         # and the recorder subscribes as topics appear.
-        executor = SingleThreadedExecutor()
+        executor = SourceAwareExecutor()
         executor.add_node(node)
         while not stop['flag'] and rclpy.ok() and writer.error is None:
             executor.spin_once(timeout_sec=0.05)

@@ -210,3 +210,30 @@ def test_sighup_stops_a_run_like_ctrl_c(tmp_path):
     bag = tmp_path / 'run' / 'bag'
     with AnyReader([bag]) as reader:
         assert reader.message_count > 8 * 30
+
+
+def test_lost_recorder_is_no_reason_to_stop_the_vehicle(tmp_path):
+    """kill -9 of the recorder mid-run: the mission flies on to its end, the run says the
+    recording is incomplete (exit 3) and repairs the bag, which then reads."""
+    from rosbags.highlevel import AnyReader
+    domain = fresh_domain_id()
+    stop, killed = threading.Event(), []
+    killer = threading.Thread(target=kill_when_running,
+                              args=(domain, 'record_bag.py', 8.0, stop, killed), daemon=True)
+    killer.start()
+    proc = start_run(tmp_path, domain, '--free-run', '--factor', '2')
+    try:
+        out = finish(proc, 300)
+    finally:
+        stop.set()
+        killer.join(10)
+    assert killed, out
+    assert proc.returncode == 3, out
+    assert 'the recorder exited with code -9' in out and 'all 1 legs completed' in out
+    assert 'repairing' in out
+    bag = tmp_path / 'run' / 'bag'
+    with AnyReader([bag]) as reader:
+        status = [c for c in reader.connections if c.topic == '/auv/mission/status']
+        times = [t for _, t, _ in reader.messages(connections=status)]
+    # Everything up to about a second before the kill is in the repaired bag.
+    assert times and max(times) * 1e-9 >= killed[0] - 1.5, (max(times) * 1e-9, killed)

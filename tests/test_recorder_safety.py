@@ -258,15 +258,15 @@ def test_losses_are_counted_per_publisher_and_reported(procs, tmp_path):
                                              'lost': lost, 'late': 0, 'publishers': 1}
     assert rec['topics']['/probe/quiet'] == {'received': 10, 'expected': 10, 'lost': 0,
                                              'late': 0, 'publishers': 1}
-    assert rec['topics']['/probe/twins'] == {'received': 20, 'expected': None, 'lost': 0,
-                                             'late': 0, 'publishers': 2,
-                                             'note': 'expected unknown (2 publishers)'}
+    # Two publishers on one topic: counted per publisher (the GID comes with each
+    # message from the source-aware executor), 10 each.
+    assert rec['topics']['/probe/twins'] == {'received': 20, 'expected': 20, 'lost': 0,
+                                             'late': 0, 'publishers': 2}
     assert rec['totals'] == {'received': len(index) + 30, 'lost': lost, 'late': 0,
-                             'unknown': 1}
+                             'unknown': 0}
     last = out.strip().splitlines()[-1]
     assert last == (f'record_bag: wrote {len(index) + 30} messages on 3 topics to {bag}; '
-                    f'/probe/flood: lost {lost} of {expected} expected (received {len(index)}); '
-                    f'expected unknown on /probe/twins (2 publishers)')
+                    f'/probe/flood: lost {lost} of {expected} expected (received {len(index)})')
 
 
 def test_a_replaced_publisher_is_not_a_loss(procs, tmp_path):

@@ -322,8 +322,13 @@ def test_plant_refuses_hostile_fault_requests_and_keeps_its_10_hz_sensor_period(
         assert probe.spin_for(30.0, until=lambda: len(sent) >= 5), 'no compass samples'
 
         def gaps(t0, t1):
-            times = [t for t in sent if t0 <= t <= t1]
-            return len(times), max(b - a for a, b in zip(times, times[1:]))
+            """Samples in [t0, t1] and the largest gap covering that window (the
+            samples just before and after it included: a short window may hold one)."""
+            ordered = sorted(sent)
+            inside = [t for t in ordered if t0 <= t <= t1]
+            times = [t for t in ordered if t < t0][-1:] + inside + \
+                [t for t in ordered if t > t1][:1]
+            return len(inside), max(b - a for a, b in zip(times, times[1:]))
 
         t0 = time.time()
         probe.spin_for(3.0)

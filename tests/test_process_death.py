@@ -10,7 +10,6 @@ import time
 from pathlib import Path
 
 import pytest
-import yaml
 
 from ros_helpers import SCRIPTS, Probe, fresh_domain_id, ros_env
 from test_lockstep_determinism import pids_in_domain
@@ -173,27 +172,6 @@ def test_two_runs_on_one_domain_the_second_is_refused(tmp_path):
     assert not (tmp_path / 'second' / 'bag').exists()
 
 
-def test_status_of_another_run_is_ignored(tmp_path):
-    """A latched MissionStatus 'completed' of another run (e.g. an orphan's) does not end
-    this run: the run id does not match."""
-    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-    from utm_auv_msgs.msg import MissionStatus
-    domain = fresh_domain_id()
-    with Probe(domain, name='impostor') as probe:
-        pub = probe.publisher(MissionStatus, '/auv/mission/status', QoSProfile(
-            depth=10, reliability=ReliabilityPolicy.RELIABLE,
-            durability=DurabilityPolicy.TRANSIENT_LOCAL))
-        pub.publish(MissionStatus(state=2, state_name='completed', leg_count=2,
-                                  message='all 2 legs completed', run_id='someone-else'))
-        # The impostor is in the root namespace: not a graph in /auv, so the run starts.
-        proc = start_run(tmp_path, domain, '--free-run', '--factor', '2')
-        done = probe.spin_for(300, until=lambda: proc.poll() is not None)
-    out = finish(proc, 60)
-    assert done and proc.returncode == 0, out
-    assert 'all 1 legs completed' in out and 'all 2 legs' not in out
-    assert yaml.safe_load((tmp_path / 'run' / 'bag' / 'metadata.yaml').read_text())
-
-
 def test_sighup_stops_a_run_like_ctrl_c(tmp_path):
     """The terminal closed: run_mission.py stops its graph, closes the bag and says so."""
     from rosbags.highlevel import AnyReader
@@ -214,22 +192,35 @@ def test_sighup_stops_a_run_like_ctrl_c(tmp_path):
 
 def test_lost_recorder_is_no_reason_to_stop_the_vehicle(tmp_path):
     """kill -9 of the recorder mid-run: the mission flies on to its end, the run says the
-    recording is incomplete (exit 3) and repairs the bag, which then reads."""
+    recording is incomplete (exit 3) and repairs the bag, which then reads. A latched
+    MissionStatus 'completed' of another run (an orphan's, say) on the domain all along
+    does not end this run: its run id is not ours."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from rosbags.highlevel import AnyReader
+    from utm_auv_msgs.msg import MissionStatus
     domain = fresh_domain_id()
     stop, killed = threading.Event(), []
     killer = threading.Thread(target=kill_when_running,
                               args=(domain, 'record_bag.py', 8.0, stop, killed), daemon=True)
     killer.start()
-    proc = start_run(tmp_path, domain, '--free-run', '--factor', '2')
-    try:
-        out = finish(proc, 300)
-    finally:
-        stop.set()
-        killer.join(10)
+    with Probe(domain, name='impostor') as impostor:
+        pub = impostor.publisher(MissionStatus, '/auv/mission/status', QoSProfile(
+            depth=10, reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        pub.publish(MissionStatus(state=2, state_name='completed', leg_count=2,
+                                  message='all 2 legs completed', run_id='someone-else'))
+        # The impostor is in the root namespace: no graph in /auv, so the run starts.
+        proc = start_run(tmp_path, domain, '--free-run', '--factor', '2')
+        try:
+            impostor.spin_for(300, until=lambda: proc.poll() is not None)
+            out = finish(proc, 60)
+        finally:
+            stop.set()
+            killer.join(10)
     assert killed, out
     assert proc.returncode == 3, out
     assert 'the recorder exited with code -9' in out and 'all 1 legs completed' in out
+    assert 'all 2 legs' not in out
     assert 'repairing' in out
     bag = tmp_path / 'run' / 'bag'
     with AnyReader([bag]) as reader:
@@ -237,3 +228,51 @@ def test_lost_recorder_is_no_reason_to_stop_the_vehicle(tmp_path):
         times = [t for _, t, _ in reader.messages(connections=status)]
     # Everything up to about a second before the kill is in the repaired bag.
     assert times and max(times) * 1e-9 >= killed[0] - 1.5, (max(times) * 1e-9, killed)
+
+
+def test_rogue_commands_cannot_satisfy_the_lockstep_barrier(tmp_path):
+    """A rogue node publishing rudder commands stamped for the coming instants (the
+    attack that once satisfied the barrier for 472 instants): ignored and named, no
+    lockstep timeout, and the vehicle flies exactly as without it (the same ground truth,
+    byte for byte)."""
+    from utm_auv_msgs.msg import FinCommand
+    clean_domain, domain = fresh_domain_id(), fresh_domain_id()
+    clean = start_run(tmp_path, clean_domain, name='clean')
+    out = finish(clean, 300)
+    assert clean.returncode == 0, out
+    stop = threading.Event()
+
+    def rogue():
+        with Probe(domain, name='rogue') as probe:
+            pub = probe.publisher(FinCommand, '/auv/cmd/rudder')
+            k = 0
+            while not stop.is_set():
+                m = FinCommand(angle=0.35)
+                m.header.stamp.sec, m.header.stamp.nanosec = divmod(k * 100_000_000,
+                                                                    1_000_000_000)
+                pub.publish(m)
+                k = (k + 1) % 260            # every instant of the 25 s mission, again
+                probe.spin_for(0.002)
+    worker = threading.Thread(target=rogue, daemon=True)
+    worker.start()
+    try:
+        attacked = start_run(tmp_path, domain, name='attacked')
+        out = finish(attacked, 300)
+    finally:
+        stop.set()
+        worker.join(10)
+    # The mission completes; the rogue's messages are in the bag, and those stamped for
+    # instants already written make it non-canonical: said, with exit code 3.
+    assert attacked.returncode == 3, out
+    assert 'all 1 legs completed' in out
+    recorder_line = [ln for ln in out.splitlines() if ln.startswith('record_bag: wrote')][-1]
+    assert recorder_line.split('; ', 1)[1].startswith('/auv/cmd/rudder: ') \
+        and 'late' in recorder_line and ';' not in recorder_line.split('; ', 1)[1], \
+        recorder_line
+    plant_log = (tmp_path / 'attacked' / 'logs' / 'plant.log').read_text()
+    assert 'cmd/rudder: messages from /rogue ignored: not a trusted source' in plant_log
+    assert "lockstep timeouts {'propeller': 0, 'rudder': 0, 'stern_plane': 0}" in plant_log
+    from test_lockstep_determinism import messages
+    truth = [messages(tmp_path / run / 'bag')['/auv/ground_truth/odometry']
+             for run in ('clean', 'attacked')]
+    assert len(truth[0]) == 251 and truth[0] == truth[1]

@@ -89,7 +89,8 @@ def pressure_loss(tmp_path_factory):
     from utm_auv_msgs.srv import InjectFault
     tmp = tmp_path_factory.mktemp('pressure_loss')
     domain = fresh_domain_id()
-    proc = start(tmp, MISSION, domain, '--after-abort', '20')
+    # x2: at x4 a loaded machine makes the free-running graph lag behind its pace.
+    proc = start(tmp, MISSION, domain, '--after-abort', '20', factor='2')
     try:
         with Probe(domain) as probe:
             probe.subscribe(MissionStatus, '/auv/mission/status', latched())

@@ -135,7 +135,7 @@ def test_commands_only_from_trusted_publishers_with_plausible_stamps(procs):
     untrusted = [s for s in diags if s.name == 'plant: command sources']
     assert untrusted and untrusted[0].level == b'\x02'
     # Named, or -- when its node's discovery information has not arrived within the 2 s
-    # grace on a loaded machine -- by its GID; ignored either way.
+    # grace (5 s) on a loaded machine -- by its GID; ignored either way.
     assert ('/intruder' in untrusted[0].message or 'unnamed publisher (gid ' in
             untrusted[0].message) and 'not a trusted source' in untrusted[0].message
     refused = [s for s in diags if 'refused' in s.message and 'after the plant clock' in s.message]

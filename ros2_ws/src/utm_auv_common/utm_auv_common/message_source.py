@@ -213,7 +213,7 @@ class TrustedSubscriber:
     is known (looked up again whenever a message arrives); past that it counts as an
     unnamed, untrusted publisher."""
 
-    NAME_GRACE_S = 2.0
+    NAME_GRACE_S = 5.0
     MAX_HELD = 50
 
     def __init__(self, node, policy, on_report, clock=None):

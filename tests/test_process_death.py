@@ -165,7 +165,8 @@ def test_two_runs_on_one_domain_the_second_is_refused(tmp_path):
         second = start_run(tmp_path, domain, '--discovery-wait', '6', name='second')
         out = finish(second, 60)
         assert second.returncode == 2, out
-        assert 'another graph is on ROS_DOMAIN_ID' in out and '/auv/mission' in out
+        # Refused, naming the first graph's nodes discovered so far (any of them).
+        assert 'another graph is on ROS_DOMAIN_ID' in out and ': /auv/' in out
     finally:
         first.send_signal(signal.SIGINT)
         finish(first, 60)

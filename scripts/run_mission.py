@@ -172,6 +172,18 @@ class Monitor:
             self.node.create_subscription(
                 ControllerState, f'{NAMESPACE}/control/{loop}/state',
                 lambda m, lp=loop: self.states.__setitem__(lp, m), 10)
+        # The plant's lockstep ERRORs: an instant flown without one of its commands (the
+        # run is then not the deterministic one, and the summary says so).
+        from diagnostic_msgs.msg import DiagnosticArray
+        from utm_auv_common.qos import DIAGNOSTICS_QOS
+        self.lockstep_errors = []
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics,
+                                      DIAGNOSTICS_QOS)
+
+    def _on_diagnostics(self, msg):
+        for st in msg.status:
+            if st.name == 'plant: lockstep' and st.level == 2:       # ERROR
+                self.lockstep_errors.append(st.message)
 
     def _on_status(self, msg):
         if msg.run_id != self.run_id:
@@ -571,8 +583,12 @@ def main(argv=None) -> int:
                     break
     finally:
         wall = time.monotonic() - t_wall0
-        # Stop the producers first, then the recorder, so the bag has everything.
-        graph.stop([n for n in graph.procs if n != 'recorder'])
+        # The plant first (sensors end, and in the sim modes the clock stops, so no loop
+        # sees its inputs go stale on the way down), then the controllers and the mission,
+        # then the recorder: the bag has everything and no shutdown artefacts. Each node
+        # delivers its last messages before it exits (utm_auv_common.node_runtime).
+        graph.stop(['plant'])
+        graph.stop([n for n in graph.procs if n not in ('plant', 'recorder')])
         graph.stop(['recorder'])
         monitor.close()
         signal.signal(signal.SIGINT, old)
@@ -597,6 +613,10 @@ def main(argv=None) -> int:
                   'kept: scripts/mission_report.py reads it', file=sys.stderr)
     if deaths:
         print('run_mission: died during the run: ' + '; '.join(deaths), file=sys.stderr)
+    if monitor.lockstep_errors:
+        print(f'run_mission: WARNING: {len(monitor.lockstep_errors)} lockstep timeout '
+              'reports: instants were flown without their commands, so this run is not '
+              f'the deterministic one (last: {monitor.lockstep_errors[-1]})', file=sys.stderr)
     if finished == 'refused':
         return 2
     if finished != 'completed':

@@ -349,7 +349,7 @@ def test_plant_refuses_hostile_fault_requests_and_keeps_its_10_hz_sensor_period(
         t3 = time.time()
         probe.spin_for(0.5)
         ok = call(probe, client, InjectFault.Request(fault=FAULT))
-    (quiet_n, quiet), (each_n, each), (hammer_n, hammer) = gaps(t0, t1), gaps(t1, t2), \
+    (quiet_n, quiet), (_, each), (hammer_n, hammer) = gaps(t0, t1), gaps(t1, t2), \
         gaps(t2, t3)
     print(f'\ncompass max gap: idle {quiet * 1e3:.0f} ms ({quiet_n} samples); each hostile '
           f'request once {each * 1e3:.0f} ms (10 MB answered in '

@@ -126,6 +126,14 @@ def assert_complete(bag: Path):
     for topic, period in PERIODIC.items():
         stamps = sorted({t for t, _ in msgs[f'/auv/{topic}']})
         assert stamps == list(range(0, 350_000_000_001, period)), topic
+    # No instant flown without its commands (a lockstep timeout: the plant went on with
+    # the last command, so the run is no longer the deterministic one).
+    store = mission_report.typestore()
+    lockstep_errors = [st.message for _, raw in msgs['/diagnostics']
+                       for st in store.deserialize_cdr(
+                           raw, 'diagnostic_msgs/msg/DiagnosticArray').status
+                       if st.name == 'plant: lockstep' and st.level == 2]
+    assert lockstep_errors == [], lockstep_errors[:3]
     meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     report = json.loads(meta['custom_data']['utm_auv.recording'])
     assert report['complete'] and report['canonical'], report
@@ -161,7 +169,12 @@ def test_paper_runs_are_complete_and_byte_identical_with_both_cores_busy(paper_f
         bag = tmp_path / run / 'bag'
         assert_complete(bag)
         for name in ('bag.mcap', 'metadata.yaml'):
-            assert sha256(bag / name) == sha256(first / name), (run, name)
+            if sha256(bag / name) != sha256(first / name):
+                ours, theirs = messages(bag), messages(first)
+                differ = sorted(t for t in set(ours) | set(theirs)
+                                if ours.get(t) != theirs.get(t))
+                raise AssertionError(f'{run}/{name} differs from the first run; topics '
+                                     f'that differ: {differ}')
 
 
 def test_missing_controller_is_reported_not_skipped(tmp_path):

@@ -236,6 +236,7 @@ def test_rogue_commands_cannot_satisfy_the_lockstep_barrier(tmp_path):
     attack that once satisfied the barrier for 472 instants): ignored and named, no
     lockstep timeout, and the vehicle flies exactly as without it (the same ground truth,
     byte for byte)."""
+    from utm_auv_common.qos import COMMAND_QOS
     from utm_auv_msgs.msg import FinCommand
     clean_domain, domain = fresh_domain_id(), fresh_domain_id()
     clean = start_run(tmp_path, clean_domain, name='clean')
@@ -245,7 +246,8 @@ def test_rogue_commands_cannot_satisfy_the_lockstep_barrier(tmp_path):
 
     def rogue():
         with Probe(domain, name='rogue') as probe:
-            pub = probe.publisher(FinCommand, '/auv/cmd/rudder')
+            # With the controllers' QoS (transient local, as the lockstep plant reads).
+            pub = probe.publisher(FinCommand, '/auv/cmd/rudder', COMMAND_QOS)
             k = 0
             while not stop.is_set():
                 m = FinCommand(angle=0.35)

@@ -58,7 +58,8 @@ from rclpy.parameter import Parameter
 from std_msgs.msg import UInt8
 from utm_auv_msgs.msg import ControllerState, Setpoint
 
-from utm_auv_common.message_source import SourceAwareExecutor, TrustedSubscriber
+from utm_auv_common.message_source import TrustedSubscriber
+from utm_auv_common.node_runtime import run_node  # noqa: F401 (the nodes' main)
 from utm_auv_common.trusted_sources import SourcePolicy, trusted_map
 
 from .health import Health
@@ -66,7 +67,8 @@ from .input_sync import StampSync
 from .parameters import (ControlOutput, ParamSpec, declaration_error, fixed_at_start,
                          safe_output_direction, validate, watchdog_timing)
 from .plausibility import Limits, Plausibility
-from .qos import DIAGNOSTICS_QOS, INPUT_QOS_BEST_EFFORT, SENSOR_QOS, SETPOINT_QOS, STATE_QOS
+from utm_auv_common.qos import (DIAGNOSTICS_QOS, INPUT_QOS_BEST_EFFORT, SENSOR_QOS,
+                                SETPOINT_QOS, STATE_QOS)
 from .supervisor import STAGE_NAMES, LoopStage
 from .watchdog import LoopGuard
 
@@ -619,44 +621,3 @@ class ControllerNode(Node):
                             inner_setpoint=out.inner_setpoint, active=True)
         m.header.stamp.sec, m.header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
         self.state_pub.publish(m)
-
-
-def make_executor():
-    """The executor of every onboard node: source-aware (the inputs' publishers are
-    checked, utm_auv_common.message_source), one message per ready subscription and
-    turn, so a flood on one topic does not hold back the others."""
-    return SourceAwareExecutor()
-
-
-def run_node(node_factory, args=None):
-    """Spin a node until Ctrl-C / SIGTERM; configuration errors exit with code 2."""
-    import sys
-
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
-    rclpy.init(args=args)
-    node = None
-    code = 0
-    try:
-        node = node_factory()
-        executor = make_executor()
-        executor.add_node(node)
-        on_loop = getattr(node, 'on_loop', None)
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.02)
-            if on_loop is not None:
-                on_loop()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ValueError as exc:
-        print(f'error: {exc}', file=sys.stderr)
-        code = 2
-    except Exception:
-        if rclpy.ok():
-            raise
-        # Ctrl-C / SIGTERM arrived while the node was being built: a clean stop.
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code

@@ -18,7 +18,7 @@ from .controller_node import ControllerNode, run_node
 from .depth_controller import DepthController
 from .parameters import ParamSpec
 from .plausibility import Limits
-from .qos import COMMAND_QOS
+from utm_auv_common.qos import COMMAND_QOS
 
 DEPTH_SPECS = (
     ParamSpec('water_density', 1025.0, 990.0, 1050.0, 'kg/m^3',

@@ -26,6 +26,8 @@ from __future__ import annotations
 
 import math
 
+from utm_auv_common.units import wrap_pi
+
 from utm_auv_control.parameters import (
     ControlOutput, Controller, ParamSpec, clamp, common_parameters,
     integrate_with_clamping, require_finite)
@@ -51,10 +53,7 @@ PARAMETERS: dict[str, ParamSpec] = {
 ABORT_GAINS = {'kp': 1.0, 'ki': 0.0, 'kd': 10.0}
 
 
-def wrap_angle(angle: float) -> float:
-    """``angle`` (rad) wrapped to (-pi, pi]."""
-    wrapped = math.remainder(angle, 2.0 * math.pi)
-    return math.pi if wrapped == -math.pi else wrapped
+wrap_angle = wrap_pi        # (-pi, pi], utm_auv_common.units
 
 
 class HeadingController(Controller):

@@ -15,7 +15,7 @@ from utm_auv_msgs.msg import CompassHeading, FinCommand
 from .controller_node import ControllerNode, run_node
 from .heading_controller import HeadingController
 from .parameters import ParamSpec
-from .qos import COMMAND_QOS
+from utm_auv_common.qos import COMMAND_QOS
 
 SAFE_OUTPUT = ParamSpec('safe_output', 0.0, -math.pi / 2, math.pi / 2, 'rad',
                         'rudder command while the compass or gyro is stale (0 = neutral); '

@@ -58,7 +58,7 @@ from .parameters import check_number, declaration_error, fixed_at_start
 from .input_sync import StampSync
 from .mission import STATE_NAMES, Measurement, MissionRunner, check_depth_limits, load_mission
 from .plausibility import Limits, Plausibility
-from .qos import DIAGNOSTICS_QOS, SENSOR_QOS, SETPOINT_QOS
+from utm_auv_common.qos import DIAGNOSTICS_QOS, SENSOR_QOS, SETPOINT_QOS
 from .supervisor import STAGE_MISSION, AbortPlan, Envelope, Reading, Supervisor
 
 DEFAULT_MISSION = Path(__file__).resolve().parent / 'missions' / 'paper.yaml'

@@ -22,7 +22,7 @@ import math
 from dataclasses import dataclass
 from typing import Mapping
 
-RPM_TO_RAD_S = 2.0 * math.pi / 60.0
+from utm_auv_common.units import RPM_TO_RAD_S  # noqa: E402,F401
 
 
 @dataclass(frozen=True)

@@ -39,6 +39,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
+from utm_auv_common.units import wrap_pi
+
 SENSORS = ('compass', 'gyro', 'inclinometer', 'pressure', 'dvl', 'propeller')
 _LENGTHS = {'compass': (1,), 'gyro': (3,), 'inclinometer': (2,), 'pressure': (1,),
             'dvl': (3, 4), 'propeller': (1,)}
@@ -99,9 +101,7 @@ class Verdict:
 ACCEPTED = Verdict(True)
 
 
-def _wrap(angle: float) -> float:
-    wrapped = math.remainder(angle, 2.0 * math.pi)
-    return math.pi if wrapped == -math.pi else wrapped
+_wrap = wrap_pi
 
 
 class Plausibility:

@@ -12,7 +12,7 @@ from utm_auv_msgs.msg import DvlVelocity, PropellerCommand
 
 from .controller_node import ControllerNode, run_node
 from .parameters import RPM_TO_RAD_S, ParamSpec
-from .qos import COMMAND_QOS
+from utm_auv_common.qos import COMMAND_QOS
 from .speed_controller import SpeedController
 
 SAFE_OUTPUT = ParamSpec('safe_output', 1000.0 * RPM_TO_RAD_S, -3000.0 * RPM_TO_RAD_S,

@@ -67,6 +67,8 @@ from dataclasses import dataclass
 from numbers import Integral, Real
 from typing import Any
 
+from utm_auv_common.units import GRAVITY, SEA_WATER_DENSITY, wrap_2pi, wrap_pi
+
 FAULT_KINDS = ('sensor_dropout', 'sensor_frozen', 'sensor_bias', 'fin_stuck', 'fin_slow',
                'propeller_loss', 'current_step', 'controller_kill')
 SENSORS = ('compass', 'gyro', 'inclinometer', 'pressure', 'dvl', 'propeller')
@@ -76,7 +78,7 @@ CHANNELS = FINS + ('propeller',)   # actuator channels of ``FaultInjector.actuat
 
 MAX_FAULTS = 1000               # entries in one list / faults held by one injector
 MAX_TIME_S = 1.0e6              # latest start, longest duration and restart delay
-RHO_G = 1025.0 * 9.81           # Pa per m of sea water
+RHO_G = SEA_WATER_DENSITY * GRAVITY   # Pa per m of sea water
 MAX_FIN_ANGLE = math.pi / 2     # rad (90 deg), fin_stuck angle
 MAX_FIN_RATE = math.radians(1000.0)   # rad/s, fin_slow rate
 MAX_CURRENT_STEP = 5.0          # m/s per NED component
@@ -542,18 +544,7 @@ def _add_bias(name: str, value, bias):
     return _wrap_2pi(out) if name == 'compass' else out
 
 
-def _wrap_2pi(angle: float) -> float:
-    a = math.fmod(angle, math.tau) + 0.0
-    if a < 0.0:
-        a += math.tau
-    return 0.0 if a >= math.tau else a
-
-
-def _wrap_pi(angle: float) -> float:
-    a = math.fmod(angle + math.pi, math.tau)
-    if a <= 0.0:
-        a += math.tau
-    return a - math.pi
+_wrap_2pi, _wrap_pi = wrap_2pi, wrap_pi
 
 
 # --------------------------------------------------------------------------- validation

@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import math
 
+from utm_auv_common.units import wrap_2pi, wrap_pi  # noqa: F401 (used via frames)
+
 
 def ned_to_enu(x: float, y: float, z: float) -> tuple:
     return (y, x, -z)
@@ -71,19 +73,3 @@ def euler_ned_frd_from_enu_flu(q: tuple) -> tuple:
     pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
     yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
     return roll, pitch, yaw
-
-
-def wrap_2pi(angle: float) -> float:
-    """Angle in [0, 2 pi)."""
-    a = math.fmod(angle, 2 * math.pi) + 0.0      # + 0.0: no -0.0
-    if a < 0.0:
-        a += 2 * math.pi
-    return 0.0 if a >= 2 * math.pi else a
-
-
-def wrap_pi(angle: float) -> float:
-    """Angle in (-pi, pi]."""
-    a = math.fmod(angle + math.pi, 2 * math.pi)
-    if a <= 0.0:
-        a += 2 * math.pi
-    return a - math.pi

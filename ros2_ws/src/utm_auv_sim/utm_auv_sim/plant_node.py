@@ -34,8 +34,6 @@ import sys
 import time
 from pathlib import Path
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rcl_interfaces.msg import ParameterDescriptor
@@ -52,11 +50,13 @@ from .lockstep import CommandBarrier, parse_channels
 from .ocean_current import OceanCurrent
 from .sensor_errors import build_error_models
 from .plant import InitialConditions, Plant
-from .qos import ACK_QOS, COMMAND_QOS, COMMAND_QOS_BEST_EFFORT, SENSOR_QOS, CLOCK_QOS
+from utm_auv_common.qos import (ACK_QOS, CLOCK_QOS, COMMAND_QOS, COMMAND_QOS_BEST_EFFORT,
+                                COMMAND_QOS_VOLATILE, SENSOR_QOS)
 from .vehicle_model import DEFAULT_VEHICLE_FILE, NpsAuv2Model, VehicleFileError, load_vehicle
 from .faults import FaultError, FaultInjector, describe, parse_fault, parse_faults
 from utm_auv_common import bounded_yaml
-from utm_auv_common.message_source import SourceAwareExecutor, TrustedSubscriber
+from utm_auv_common.message_source import TrustedSubscriber
+from utm_auv_common.node_runtime import run_node
 from utm_auv_common.trusted_sources import SourcePolicy, trusted_map
 
 SENSOR_NAMES = ('compass', 'gyro', 'inclinometer', 'pressure', 'dvl', 'propeller',
@@ -281,7 +281,10 @@ class PlantNode(Node):
         if best_effort and self.lockstep:
             raise ValueError('best_effort_commands cannot be used with time_mode lockstep '
                              '(the lockstep barrier needs every command)')
-        cmd_qos = COMMAND_QOS_BEST_EFFORT if best_effort else COMMAND_QOS
+        # Lockstep: transient-local, so a command written before the match completed on
+        # the controller's side still arrives (utm_auv_common.qos).
+        cmd_qos = (COMMAND_QOS_BEST_EFFORT if best_effort
+                   else COMMAND_QOS if self.lockstep else COMMAND_QOS_VOLATILE)
         self.source_policy = SourcePolicy(
             trusted_map(g('command_sources').value, self.get_namespace()),
             max_rate_hz=float(g('max_command_rate_hz').value), burst=100.0)
@@ -836,11 +839,14 @@ class PlantNode(Node):
         std = noise.std if isinstance(noise.std, (int, float)) else max(noise.std)
         return float(std) ** 2
 
-    def flush(self, timeout_s: float = 2.0):
-        """Wait until reliable subscribers have acknowledged everything published."""
-        from rclpy.duration import Duration
-        for pub in self.pubs.values():
-            pub.wait_for_all_acked(Duration(seconds=timeout_s))
+    def tick(self):
+        """node_runtime.run_node calls this at next_tick_time() (wall clock)."""
+        self._on_tick()
+
+    def finish(self, signal_name: str | None):
+        """Stopped before the end of the run (a signal): say where."""
+        if not self.done:
+            print(f'plant: stopped: {self.summary()}', flush=True)
 
     def _publish_ground_truth(self, st: Time):
         x = self.plant.state
@@ -867,43 +873,7 @@ class PlantNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    code = 0
-    try:
-        node = PlantNode()
-        # One persistent executor that serves every ready callback in turn (rclpy.spin_once
-        # on a fresh executor each call would serve the always-ready timer first every
-        # time and starve the command subscriptions); source-aware, for the commands'
-        # publishers. It takes one message per ready subscription and turn, so a flood on
-        # one channel does not hold back the others.
-        executor = SourceAwareExecutor()
-        executor.add_node(node)
-        next_tick = time.monotonic()
-        while rclpy.ok() and not node.done:
-            now = time.monotonic()
-            if now >= next_tick:
-                node._on_tick()
-                next_tick = node.next_tick_time(time.monotonic())
-            executor.spin_once(timeout_sec=max(0.0, next_tick - time.monotonic()))
-        if node.done:
-            node.flush()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (VehicleFileError, ValueError) as exc:
-        print(f'plant: error: {exc}', file=sys.stderr)
-        code = 2
-    except Exception:
-        if rclpy.ok():
-            raise
-        # Ctrl-C / SIGTERM arrived while the node was being built: a clean stop.
-    finally:
-        if node is not None and hasattr(node, 'plant'):
-            if not node.done:
-                print(f'plant: stopped: {node.summary()}', flush=True)
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run_node(PlantNode, args, name='plant', error_types=(VehicleFileError,))
 
 
 if __name__ == '__main__':

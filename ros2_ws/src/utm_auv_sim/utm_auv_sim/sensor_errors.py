@@ -61,12 +61,11 @@ No rclpy here.
 from __future__ import annotations
 
 import math
-import zlib
 from collections import deque
 from dataclasses import dataclass, field
 from numbers import Integral, Real
 
-import numpy as np
+from utm_auv_common.random_streams import check_seed, make_rng, stable_hash  # noqa: F401
 
 from .frames import wrap_2pi, wrap_pi
 
@@ -478,21 +477,8 @@ def _parse_term(term: str, spec, where: str, size: int, rate_hz):
 
 
 # ------------------------------------------------------------------ random streams
-def stable_hash(name: str) -> int:
-    """A hash of ``name`` that is the same in every process (zlib.crc32)."""
-    return zlib.crc32(name.encode('utf-8'))
-
-
-def check_seed(seed) -> int:
-    if not isinstance(seed, Integral) or isinstance(seed, bool) or seed < 0:
-        raise ValueError(f'seed must be an integer >= 0, got {seed!r}')
-    return int(seed)
-
-
-def make_rng(seed: int, *names: str) -> np.random.Generator:
-    """The random stream of (seed, names...): independent of every other name path."""
-    ss = np.random.SeedSequence(check_seed(seed), spawn_key=tuple(stable_hash(n) for n in names))
-    return np.random.Generator(np.random.PCG64(ss))
+# (check_seed, make_rng, stable_hash: utm_auv_common.random_streams, the one scheme
+# for every seeded stream of the project.)
 
 
 # --------------------------------------------------------------------- delay line

@@ -36,7 +36,6 @@ from pathlib import Path
 from typing import Sequence
 
 import numpy as np
-import yaml
 
 # State indices.
 U, V, W, P, Q, R, X, Y, Z, PHI, THETA, PSI, DR, DS, DBP, DBS, N = range(17)
@@ -44,7 +43,7 @@ STATE_SIZE = 17
 COMMAND_SIZE = 5
 ACTUATOR_SLICE = slice(12, 17)
 
-RPM_TO_RAD_S = 2.0 * math.pi / 60.0
+from utm_auv_common.units import RPM_TO_RAD_S  # noqa: E402,F401
 DEFAULT_VEHICLE_FILE = Path(__file__).resolve().parent / 'config' / 'nps_auv2.yaml'
 
 _HYDRO_NAMES = (

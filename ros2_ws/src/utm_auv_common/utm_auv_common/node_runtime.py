@@ -1,0 +1,108 @@
+"""One way to run a node of this project: the plant, the three controllers and the
+mission node all go through :func:`run_node`.
+
+- Executor: :class:`~utm_auv_common.message_source.SourceAwareExecutor` (rclpy's
+  SingleThreadedExecutor that also hands each trusted subscription its publisher's GID;
+  one message per ready subscription and turn, so a flood on one topic does not hold back
+  the others). Not the EventsExecutor: its ``spin()`` is broken in this rclpy wheel and it
+  does not serve entities created after ``add_node``.
+- Periodic work: a node may define ``on_loop()``, called between executor turns (the
+  controllers' and the mission node's work on the node clock), and ``tick()`` with
+  ``next_tick_time(now)`` (wall clock, ``time.monotonic``: the plant's model steps, which
+  pace the sim clock itself). A node that sets ``done = True`` stops the loop.
+- Stop: SIGINT, SIGTERM and SIGHUP (a closed terminal) all mean "stop now". They are
+  handled here, not by rclpy (whose handler shuts the context down at once), so that the
+  node can still deliver what it has published: before the node is destroyed every
+  reliable publisher waits, at most ``FLUSH_S`` in all, until its matched readers have
+  acknowledged everything (``wait_for_all_acked``); a message written just before the
+  stop reaches the recorder and the plant instead of dying with the writer.
+- Exit codes: 0 stopped, 2 configuration error (``ValueError`` or one of
+  ``error_types``, printed as ``<name>: error: ...``, never a traceback).
+"""
+from __future__ import annotations
+
+import signal
+import sys
+import time
+
+FLUSH_S = 1.0
+
+
+def flush_publishers(node, timeout_s: float = FLUSH_S) -> bool:
+    """Wait until every matched reader of the node's publishers has acknowledged all
+    that was published, at most ``timeout_s`` in all; True when all were."""
+    from rclpy.duration import Duration
+    deadline = time.monotonic() + timeout_s
+    done = True
+    for pub in list(node.publishers):
+        left = deadline - time.monotonic()
+        if left <= 0:
+            return False
+        try:
+            done = pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))) and done
+        except Exception:                # a best-effort publisher, or already destroyed
+            continue
+    return done
+
+
+class StopSignals:
+    """SIGINT/SIGTERM/SIGHUP set ``requested``; the previous handlers are restored by
+    :meth:`restore`."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+    def __init__(self):
+        self.requested = None
+        self._old = {s: signal.signal(s, self._on_signal) for s in self.SIGNALS}
+
+    def _on_signal(self, signum, _frame):
+        self.requested = signal.Signals(signum).name
+
+    def restore(self):
+        for s, handler in self._old.items():
+            signal.signal(s, handler)
+
+
+def run_node(node_factory, args=None, *, name: str = '', error_types: tuple = ()) -> int:
+    """Build the node with ``node_factory()``, spin it until a stop signal or
+    ``node.done``, deliver its last messages, destroy it. Returns the exit code."""
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+    from .message_source import SourceAwareExecutor
+
+    stop = StopSignals()
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    node = None
+    code = 0
+    try:
+        node = node_factory()
+        executor = SourceAwareExecutor()
+        executor.add_node(node)
+        on_loop = getattr(node, 'on_loop', None)
+        tick = getattr(node, 'tick', None)
+        next_tick = time.monotonic()
+        while rclpy.ok() and stop.requested is None and not getattr(node, 'done', False):
+            timeout = 0.02
+            if tick is not None:
+                now = time.monotonic()
+                if now >= next_tick:
+                    tick()
+                    next_tick = node.next_tick_time(time.monotonic())
+                timeout = max(0.0, min(timeout, next_tick - time.monotonic()))
+            executor.spin_once(timeout_sec=timeout)
+            if on_loop is not None:
+                on_loop()
+    except (ValueError, *error_types) as exc:
+        print(f'{name or "node"}: error: {exc}', file=sys.stderr)
+        code = 2
+    finally:
+        stop.restore()
+        if node is not None:
+            finish = getattr(node, 'finish', None)
+            if finish is not None and rclpy.ok():
+                finish(stop.requested)
+            if rclpy.ok():
+                flush_publishers(node)
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code

@@ -401,6 +401,8 @@ def main(argv=None):
     try:
         # Our handlers, not rclpy's: its SIGINT handler shuts the context down, and the
         # recorder must still drain its queues after a signal.
+        from utm_auv_common.dds import apply_profile
+        apply_profile()
         rclpy.init(args=ros_args, signal_handler_options=SignalHandlerOptions.NO)
         node = make_node(writer, account, args)
         t_end = time.monotonic() + args.duration if args.duration > 0 else None

@@ -111,6 +111,8 @@ class Station:
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
         from sensor_msgs.msg import FluidPressure
         from utm_auv_msgs.msg import ControllerState, FinCommand, MissionStatus, PropellerCommand
+        from utm_auv_common.dds import apply_profile
+        apply_profile()
         rclpy.init()
         self.rclpy = rclpy
         self.ns = namespace.rstrip('/')

@@ -4,10 +4,16 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-for sub in ('ros2_ws/src/utm_auv_common', 'ros2_ws/src/utm_auv_sim', 'ros2_ws/src/utm_auv_control', 'scripts', 'tests'):
+for sub in ('ros2_ws/src/utm_auv_common', 'ros2_ws/src/utm_auv_sim', 'ros2_ws/src/utm_auv_control',
+            'ros2_ws/src/utm_auv_bringup', 'scripts', 'tests'):
     path = str(ROOT / sub)
     if path not in sys.path:
         sys.path.insert(0, path)
+
+# The project's Fast DDS profile (utm_auv_common.dds), as ./auv sets it, also when pytest
+# runs without it.
+from utm_auv_common.dds import apply_profile  # noqa: E402
+apply_profile()
 
 # Every test process talks DDS only on this machine.
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
@@ -30,20 +36,9 @@ def paper_flight(tmp_path_factory):
     """The design study's mission flown once per session by run_mission.py, as
     `./auv run` flies it (lockstep, default sensor errors, bag and figures):
     (output folder, what it printed). Exit code 0 asserted."""
-    import signal
-    import subprocess
-    from ros_helpers import SCRIPTS, fresh_domain_id, ros_env
+    from ros_helpers import MissionRun, fresh_domain_id
     out = tmp_path_factory.mktemp('paper')
-    domain = fresh_domain_id()
-    proc = subprocess.Popen([sys.executable, str(SCRIPTS / 'run_mission.py'), '--output',
-                             str(out), '--domain-id', str(domain), '--progress-every', '50'],
-                            env=ros_env(domain), stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True, start_new_session=True)
-    try:
-        stdout, _ = proc.communicate(timeout=600)
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
+    proc = MissionRun(out, fresh_domain_id(), '--progress-every', '50')
+    stdout = proc.finish(600)
     assert proc.returncode == 0, stdout
     return out, stdout

@@ -16,6 +16,7 @@ mission node all go through :func:`run_node`.
   reliable publisher waits, at most ``FLUSH_S`` in all, until its matched readers have
   acknowledged everything (``wait_for_all_acked``); a message written just before the
   stop reaches the recorder and the plant instead of dying with the writer.
+- Middleware: the project's Fast DDS profile (utm_auv_common.dds) unless one is set.
 - Exit codes: 0 stopped, 2 configuration error (``ValueError`` or one of
   ``error_types``, printed as ``<name>: error: ...``, never a traceback).
 """
@@ -68,8 +69,10 @@ def run_node(node_factory, args=None, *, name: str = '', error_types: tuple = ()
     ``node.done``, deliver its last messages, destroy it. Returns the exit code."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
+    from .dds import apply_profile
     from .message_source import SourceAwareExecutor
 
+    apply_profile()
     stop = StopSignals()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None

@@ -1,0 +1,22 @@
+from glob import glob
+
+from setuptools import setup
+
+package_name = 'utm_auv_bringup'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=[package_name],
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='UTM-AUV maintainers',
+    maintainer_email='maintainers@utm-auv.example.org',
+    description='Launch files and the offline graph of the UTM-AUV stack',
+    license='Apache-2.0',
+)

@@ -1,0 +1,1 @@
+"""Bring-up and study of the UTM-AUV graphs: launch files and the offline graph."""

@@ -35,7 +35,6 @@ import re
 import shutil
 import signal
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
@@ -47,6 +46,7 @@ sys.path.insert(0, str(SCRIPTS))
 
 import _auv_env  # noqa: E402
 from _machine import CLK_TCK, free_domain, machine_ticks, read, wait_quiet  # noqa: E402
+from process_group import ProcessGroup  # noqa: E402
 
 _auv_env.ensure()
 
@@ -101,23 +101,6 @@ def ros_env(domain: int) -> dict:
                PYTHONUNBUFFERED='1')
     env.pop('ROS_STATIC_PEERS', None)
     return env
-
-
-def stop_group(proc: subprocess.Popen, grace: float = 15.0):
-    """SIGINT the process group of proc, SIGKILL it after ``grace`` seconds."""
-    if proc.poll() is None:
-        try:
-            os.killpg(proc.pid, signal.SIGINT)
-        except ProcessLookupError:
-            pass
-        try:
-            proc.wait(timeout=grace)
-        except subprocess.TimeoutExpired:
-            try:
-                os.killpg(proc.pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
-            proc.wait()
 
 
 def kill_leftovers(domain: int):
@@ -275,11 +258,11 @@ def fly(out: Path, domain: int, *extra: str, bag: bool = True, timeout: float = 
             first['rudder'] = time.monotonic()
 
     subscribed = False
-    stdout = open(out / 'run_mission.out', 'w')
+    # run_mission in its own session, SIGINT then SIGKILL after 15 s when stopped early.
+    group = ProcessGroup(out, ros_env(domain), stop_timeout=15.0)
     t_launch_wall = time.time()
     t_launch = time.monotonic()
-    proc = subprocess.Popen(cmd, env=ros_env(domain), stdout=stdout, stderr=subprocess.STDOUT,
-                            stdin=subprocess.DEVNULL, start_new_session=True)
+    proc = group.spawn('run_mission', cmd, log=out / 'run_mission.out')
     leftovers = []
     aborted = False
     plant_log_path = out / 'run' / 'logs' / 'plant.log'
@@ -309,15 +292,15 @@ def fly(out: Path, domain: int, *extra: str, bag: bool = True, timeout: float = 
             probe.spin_once(0.02)
         sampler.sample(time.monotonic())
     finally:
-        stop_group(proc)
+        group.stop()
         leftovers = kill_leftovers(domain)
         probe.close()
-        stdout.close()
     logs = out / 'run' / 'logs'
     plant_log = read(logs / 'plant.log').decode(errors='replace')
-    text = (out / 'run_mission.out').read_text(errors='replace')
+    text = group.log('run_mission')
+    summary = run_summary(out / 'run')
     result = {'returncode': proc.returncode, 'leftover_processes': leftovers,
-              'completed': 'mission completed' in text and not aborted,
+              'completed': summary.get('result') == 'completed' and not aborted,
               'aborted_falling_behind': aborted}
     speeds = SPEED_RE.findall(plant_log)
     if speeds:
@@ -332,8 +315,7 @@ def fly(out: Path, domain: int, *extra: str, bag: bool = True, timeout: float = 
         m = regex.search(plant_log)     # log stamps are wall clock: relative to the launch
         result[key] = float(m.group(1)) - t_launch_wall if m else None
     result['first_rudder_s'] = first['rudder'] - t_launch if 'rudder' in first else None
-    m = re.search(r'mission \S+ after ([\d.]+) s wall time', text)
-    result['run_mission_wall_s'] = float(m.group(1)) if m else None
+    result['run_mission_wall_s'] = summary.get('wall_time_s')
     plant_alive = sampler.alive_until('plant')
     result['plant_alive_until_s'] = plant_alive - t_launch if plant_alive else None
     # CPU window: first command to the plant's last instant (lockstep: 'duration
@@ -355,6 +337,15 @@ def fly(out: Path, domain: int, *extra: str, bag: bool = True, timeout: float = 
     if not aborted and (proc.returncode != 0 or not result['completed']):
         result['error'] = text[-2000:]
     return result
+
+
+def run_summary(run: Path) -> dict:
+    """run_mission's <output>/run.json once it has finished ({} otherwise)."""
+    try:
+        doc = json.loads((run / 'run.json').read_text())
+    except (OSError, ValueError):
+        return {}
+    return doc if doc.get('state') == 'finished' else {}
 
 
 def command_lags_from_bag(bag: Path) -> dict:

@@ -43,7 +43,6 @@ import os
 import platform
 import re
 import signal
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -54,6 +53,7 @@ sys.path.insert(0, str(SCRIPTS))
 
 import _auv_env  # noqa: E402
 from _machine import CLK_TCK, free_domain, machine_ticks, read, wait_quiet  # noqa: E402
+from process_group import ProcessGroup  # noqa: E402
 
 _auv_env.ensure()
 
@@ -133,53 +133,23 @@ def timer_pub(node, rate_hz: float = 50.0):
 
 # ----------------------------------------------------------------- processes
 
-class Processes:
-    """Child processes of one phase, each in its own process group, on one domain."""
+class Processes(ProcessGroup):
+    """Child processes of one phase on one domain (scripts/process_group.py: each in its
+    own session with its log, SIGINT then SIGKILL after 10 s on stop)."""
 
     def __init__(self, domain: int, log_dir: Path):
-        self.env = dict(os.environ, ROS_DOMAIN_ID=str(domain), PYTHONUNBUFFERED='1',
-                        ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
-        self.log_dir = log_dir
-        log_dir.mkdir(parents=True, exist_ok=True)
-        self.procs: dict[str, subprocess.Popen] = {}
-
-    def start(self, name: str, argv: list):
-        with open(self.log_dir / f'{name}.log', 'wb') as log:
-            self.procs[name] = subprocess.Popen(
-                [sys.executable, *argv], env=self.env, stdout=log, stderr=subprocess.STDOUT,
-                stdin=subprocess.DEVNULL, start_new_session=True)
+        super().__init__(log_dir, dict(os.environ, ROS_DOMAIN_ID=str(domain),
+                                       PYTHONUNBUFFERED='1',
+                                       ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST'))
 
     def script(self, name: str, script: str, *args: str):
-        self.start(name, [str(SCRIPTS / script), '--ros-args', '-r', f'__ns:={NS}', *args])
+        self.start(name, script, '--ros-args', '-r', f'__ns:={NS}', *args)
 
     def role(self, name: str, role: str, *args: str):
-        self.start(name, [str(Path(__file__).resolve()), '--role', role, *args])
-
-    def log(self, name: str) -> str:
-        return read(self.log_dir / f'{name}.log').decode(errors='replace')
+        self.spawn(name, [sys.executable, Path(__file__).resolve(), '--role', role, *args])
 
     def dead(self) -> dict:
-        return {n: p.returncode for n, p in self.procs.items() if p.poll() is not None}
-
-    def stop(self, grace: float = 10.0):
-        for p in self.procs.values():
-            if p.poll() is None:
-                try:
-                    os.killpg(p.pid, signal.SIGINT)
-                except ProcessLookupError:
-                    pass
-        deadline = time.monotonic() + grace
-        for p in self.procs.values():
-            try:
-                p.wait(timeout=max(0.1, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                try:
-                    os.killpg(p.pid, signal.SIGKILL)
-                except ProcessLookupError:
-                    pass
-                p.wait()
-
-
+        return self.exited()
 
 
 def _ticks(pid) -> int | None:
@@ -348,10 +318,10 @@ def phase_graph(domain, work, seconds, warmup, sensor_probe=True):
         if not ready or procs.dead():
             raise RuntimeError(f'controllers did not come up: {procs.dead()}')
         probe.spin(1.0)       # let the command subscriptions match
-        wait_for = ','.join(f'{t}={n}' for t, n in consumers.items())
+        wait_for = [a for t, n in consumers.items()
+                    for a in ('-p', f'wait_for_subscribers.{t.replace("/", ".")}:={n}')]
         procs.script('plant', 'plant.py', '-p', 'time_mode:=realtime',
-                     '-p', f'duration:={warmup + seconds + 0.5}',
-                     '-p', f'wait_for_subscribers:=[{wait_for}]')
+                     '-p', f'duration:={warmup + seconds + 0.5}', *wait_for)
         if not probe.spin(60.0, lambda: procs.dead() or any(got.values())):
             raise RuntimeError('no command within 60 s of starting the plant:\n'
                                + procs.log('plant')[-1000:])
@@ -424,7 +394,7 @@ def phase_plant_jitter(domain, work, seconds, warmup, rate_hz):
                      '-p', f'compass_rate_hz:={float(rate_hz)!r}',
                      '-p', f'gyro_rate_hz:={float(rate_hz)!r}',
                      '-p', f'duration:={float(warmup + seconds + 2)!r}',
-                     '-p', 'wait_for_subscribers:=[sensors/compass=1]')
+                     '-p', 'wait_for_subscribers.sensors.compass:=1')
         recv, usage = _measure_arrivals(probe, f'{NS}/sensors/compass', CompassHeading,
                                         warmup + seconds, procs, 'plant')
     finally:

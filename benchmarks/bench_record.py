@@ -24,7 +24,6 @@ import os
 import platform
 import re
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
@@ -32,7 +31,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(ROOT / 'scripts'))
 from _machine import free_domain  # noqa: E402
+from process_group import ProcessGroup  # noqa: E402
 
 MISSION_S = 350.0
 
@@ -44,16 +45,23 @@ def _spin(stop_at):
 
 def fly(out: Path, domain: int, bag: bool) -> dict:
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    out.mkdir(parents=True, exist_ok=True)
+    group = ProcessGroup(out, env)
     t0 = time.monotonic()
-    proc = subprocess.run([sys.executable, str(ROOT / 'scripts/run_mission.py'), '--output',
-                           str(out), '--no-figures', '--domain-id', str(domain),
-                           '--progress-every', '1000', *([] if bag else ['--no-bag'])],
-                          env=env, capture_output=True, text=True, timeout=900)
+    try:
+        group.start('run_mission', 'run_mission.py', '--output', str(out), '--no-figures',
+                    '--domain-id', str(domain), '--progress-every', '1000',
+                    *([] if bag else ['--no-bag']), log=out / 'run_mission.out')
+        code = group.wait('run_mission', timeout=900)
+    finally:
+        group.stop()
     wall = time.monotonic() - t0
-    if proc.returncode != 0:
-        raise SystemExit(f'run_mission failed ({proc.returncode}):\n{proc.stdout[-2000:]}'
-                         f'\n{proc.stderr[-2000:]}')
-    result = {'wall_s': wall, 'rtf': MISSION_S / wall}
+    run = json.loads((out / 'run.json').read_text()) if (out / 'run.json').exists() else {}
+    if code != 0 or run.get('result') != 'completed':
+        raise SystemExit(f"run_mission failed ({code}, {run.get('result')}):\n"
+                         + group.tail('run_mission', 40))
+    result = {'wall_s': wall, 'rtf': MISSION_S / wall,
+              'lockstep_timeout_reports': run['lockstep_timeout_reports']}
     plant_log = (out / 'logs' / 'plant.log').read_text()
     m = re.search(r'waited for the recorder (\d+) times', plant_log)
     result['recorder_waits'] = int(m.group(1)) if m else 0

@@ -14,6 +14,9 @@ Tables:
                 mission_report from the bag of such a run, plus one sentence on the
                 fin, pitch and speed envelope of the same run. Without --bag this flies
                 the mission (scripts/run_mission.py into a temporary folder, ~40 s).
+  perf-table    the Performance table: every metric of the committed benchmark results
+                (benchmarks/results/<name>.json, as benchmarks/run_all.py summarises
+                them), with the command that measured it and the date of the run.
   sensor-table  the sensor error terms of the plant's default environment file
                 (utm_auv_sim/config/environment.yaml over the built-in defaults of
                 sensor_errors.py, exactly as the plant merges them, at the plant's
@@ -46,7 +49,17 @@ README = ROOT / 'README.md'
 SIM_CONFIG = ROOT / 'ros2_ws/src/utm_auv_sim/utm_auv_sim/config'
 ENVIRONMENT = SIM_CONFIG / 'environment.yaml'
 PLANT_DEFAULTS = SIM_CONFIG / 'plant.yaml'
-TABLES = ('paper-table', 'sensor-table')
+TABLES = ('paper-table', 'sensor-table', 'perf-table')
+RESULTS = ROOT / 'benchmarks' / 'results'
+# Result file name -> the command that writes it (the Performance table's rows).
+PERF_BENCHMARKS = (
+    ('model', './auv exec python benchmarks/bench_model.py'),
+    ('batch', './auv exec python benchmarks/bench_batch.py --quick'),
+    ('record', './auv exec python benchmarks/bench_record.py'),
+    ('graph', './auv exec python benchmarks/bench_graph.py'),
+    ('realtime', './auv exec python benchmarks/bench_realtime.py'),
+    ('link', 'sudo ./auv exec python benchmarks/bench_link.py'),
+)
 DEG = 180.0 / math.pi
 RPM = 60.0 / (2.0 * math.pi)
 
@@ -264,9 +277,49 @@ def sensor_block() -> str:
     return sensor_table() + SENSOR_CAPTION
 
 
+# --------------------------------------------------------------- performance
+def perf_table(results: Path = RESULTS) -> str:
+    """The Performance table from the committed result files (benchmarks/run_all.py's
+    summary rows: metric, median, spread, target, met), one block per benchmark with
+    its command and the date it was measured; benchmarks without a committed result
+    are named below the table."""
+    import json
+    sys.path.insert(0, str(ROOT / 'benchmarks'))
+    import run_all
+    lines = ['| benchmark | metric | median | spread | target | met |',
+             '|---|---|---|---|---|---|']
+    missing = []
+    for name, command in PERF_BENCHMARKS:
+        path = results / f'{name}.json'
+        if not path.exists():
+            missing.append(f'`{command}`')
+            continue
+        data = json.loads(path.read_text())
+        when = data.get('measured_utc', 'date not recorded')
+        head = f'`{command}` ({when[:10]})'
+        for i, r in enumerate(run_all.rows_of(name, data)):
+            sp = r['spread']
+            spread = f'{run_all.fmt(sp[0])}–{run_all.fmt(sp[1])}' if sp and sp[0] != sp[1] \
+                else '–'
+            met = '–' if r['met'] is None else ('yes' if r['met'] else 'no')
+            unit = f" {r['unit']}" if r.get('unit') else ''
+            lines.append(f"| {head if i == 0 else ''} | {r['metric']} | "
+                         f"{run_all.fmt(r['median'])}{unit} | {spread} | "
+                         f"{r['target'] or '–'} | {met} |")
+    text = '\n'.join(lines) + '\n'
+    if any(str(ln).split('|')[5].strip().endswith('*') for ln in lines[2:]):
+        text += '\n\\* the result gives a bare number as its target: read as an upper bound.\n'
+    if missing:
+        text += ('\nNot measured since the last change of the graph (no committed result): '
+                 + ', '.join(missing) + '.\n')
+    return text
+
+
 # ---------------------------------------------------------------------- main
 def render(names, bag: Path | None = None) -> dict:
     out = {}
+    if 'perf-table' in names:
+        out['perf-table'] = perf_table()
     if 'sensor-table' in names:
         out['sensor-table'] = sensor_block()
     if 'paper-table' in names:

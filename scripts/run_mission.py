@@ -10,7 +10,7 @@ Starts the plant, the speed, heading and depth controllers, the mission node and
 the bag recorder as separate processes, watches them, prints progress, stops them
 all when the mission ends (or on Ctrl-C), then prints the step-response metrics of
 every manoeuvre and writes the design study's figures. Everything goes to the output
-folder: bag/, figures/*.png, logs/*.log.
+folder: bag/, figures/*.png, logs/*.log, run.json.
 
 Exit codes: 0 the mission completed and the bag is complete; 1 the mission did not
 complete (aborted, failed, a process died, interrupted); 2 bad arguments or mission file
@@ -31,11 +31,40 @@ command_timeout, and the loop stays lost; with --respawn the controller is resta
 1 s, as ros2 launch's respawn does); the recorder's death is reported and the mission flies
 on (exit 3); the plant's or the mission node's death ends the run (no vehicle, or no
 supervisor: exit 1).
+
+<output>/run.json, for programs (tests, benchmarks, a station): what the run is doing
+and, at the end, what it gave; always replaced atomically (written aside, renamed), so
+a reader sees a whole document. Written once the output folder exists (a run refused
+before that, exit 2, writes none), then on every change of `state`, of
+`mission_state`, and with the mission time at most once per second:
+
+    schema "utm_auv.run", schema_version 1
+    state            "starting" (processes starting) | "ready" (graph up, mission status
+                     received: waiting or running) | "stopping" | "finished"
+    pid, run_id, mission (name), mission_file, legs, max_duration_s,
+    time_mode        "lockstep" | "sim" | "realtime"; real_time_factor (s per wall s)
+    started_at       wall clock, ISO 8601; ready_after_s: wall s from the start to "ready"
+    mission_state    last MissionStatus state ("waiting", "running", "completed",
+                     "aborted", "failed") or null; mission_message; mission_time_s
+    events           [{"event": "killed" | "restarted" | "died" | "recorder_exited",
+                       "process", "mission_time_s", "exit_code"?, "restart_after_s"?}]
+    deaths           [{"process", "exit_code", "mission_time_s"}]: died during the run
+    lockstep_timeout_reports: count of the plant's lockstep ERRORs; last_lockstep_timeout
+    paths            {"output", "logs", "run_json", "bag" (null: none kept), "figures": []}
+  null until "finished":
+    result           "completed" | "aborted" | "failed" | "error" | "plant stopped" |
+                     "refused" | "not finished"; interrupted (a signal stopped it)
+    exit_code        as the table above; wall_time_s
+    recorder         null with --no-bag, else {"exit_code", "bag_complete", "repaired",
+                     "report": the recorder's own account from metadata.yaml (complete,
+                     canonical, totals, incomplete_topics {topic: {lost, late, ...}}) or null}
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
 import hashlib
+import json
 import math
 import os
 import signal
@@ -43,6 +72,7 @@ import subprocess
 import sys
 import time
 import uuid
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import _auv_env
@@ -57,6 +87,7 @@ from utm_auv_control.mission_node import DEFAULT_MISSION  # noqa: E402
 from utm_auv_msgs.msg import ControllerState, MissionStatus  # noqa: E402
 
 import mission_report  # noqa: E402
+from process_group import ProcessGroup  # noqa: E402
 
 SCRIPTS = Path(__file__).resolve().parent
 ROOT = SCRIPTS.parent
@@ -67,6 +98,9 @@ RECORDER_ACK = '/bag_recorder/ack'  # lockstep: the recorder acknowledges each i
 EXIT_RECORDING_INCOMPLETE = 3
 EXIT_PROCESS_DIED = 4
 CONTROLLERS = ('speed', 'heading', 'depth')
+RUN_SCHEMA = 'utm_auv.run'
+RUN_SCHEMA_VERSION = 1
+STATE_PERIOD = 1.0                  # s of wall time between mission-time updates of run.json
 
 # Who subscribes to which plant topic (the plant starts its clock only when all have).
 CONSUMERS = {
@@ -81,69 +115,15 @@ CONSUMERS = {
 }
 
 
-def _die_with_parent():
-    """In the child before exec: SIGTERM when this script dies, even by SIGKILL (Linux
-    PR_SET_PDEATHSIG), so that no orphan keeps flying or recording."""
-    import ctypes
-    libc = ctypes.CDLL(None, use_errno=True)
-    libc.prctl(1, signal.SIGTERM)       # PR_SET_PDEATHSIG = 1
-    if os.getppid() == 1:               # the parent is already gone
-        os._exit(1)
-
-
-class Graph:
-    """The child processes of one run."""
-
-    def __init__(self, log_dir: Path, env: dict):
-        self.log_dir = log_dir
-        self.env = env
-        self.procs: dict[str, subprocess.Popen] = {}
-
-    def start(self, name: str, script: str, *args: str):
-        self.commands = getattr(self, 'commands', {})
-        first = name not in self.commands
-        self.commands[name] = (script, args)
-        log = open(self.log_dir / f'{name}.log', 'wb' if first else 'ab')
-        self.procs[name] = subprocess.Popen(
-            [sys.executable, str(SCRIPTS / script), *args], env=self.env, stdout=log,
-            stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True,
-            preexec_fn=_die_with_parent)
-
-    def kill(self, name: str):
-        """SIGKILL a child (a fault: the process dies without cleaning up)."""
-        p = self.procs.get(name)
-        if p is not None and p.poll() is None:
-            os.killpg(p.pid, signal.SIGKILL)
-            p.wait()
-
-    def restart(self, name: str):
-        script, args = self.commands[name]
-        self.start(name, script, *args)
-
-    def exited(self):
-        """Names and codes of children that have ended."""
-        return {n: p.returncode for n, p in self.procs.items() if p.poll() is not None}
-
-    def stop(self, names=None, timeout=10.0):
-        names = list(self.procs) if names is None else names
-        for n in names:
-            p = self.procs.get(n)
-            if p is not None and p.poll() is None:
-                os.killpg(p.pid, signal.SIGINT)
-        deadline = time.monotonic() + timeout
-        for n in names:
-            p = self.procs.get(n)
-            if p is None:
-                continue
-            try:
-                p.wait(timeout=max(0.1, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                os.killpg(p.pid, signal.SIGKILL)
-                p.wait()
-
-    def tail(self, name: str, lines: int = 15) -> str:
-        text = (self.log_dir / f'{name}.log').read_text(errors='replace').splitlines()
-        return '\n'.join(text[-lines:])
+def write_json_atomically(path: Path, doc: dict):
+    """``doc`` as ``path``: written next to it, then renamed over it."""
+    tmp = path.with_name(f'.{path.name}.{os.getpid()}.tmp')
+    try:
+        tmp.write_text(json.dumps(doc, indent=2) + '\n')
+        os.replace(tmp, path)
+    except OSError:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 class Monitor:
@@ -328,8 +308,33 @@ def parse_args(argv):
     return ap.parse_args(argv)
 
 
-def main(argv=None) -> int:
-    args = parse_args(argv)
+@dataclass
+class Plan:
+    """What a run will fly and how, decided before any process starts."""
+    args: argparse.Namespace
+    mission: object                  # utm_auv_control.mission.Mission
+    max_duration: float              # s, every leg at its duration or timeout
+    kills: list                      # controller_kill faults of the mission file
+    sim: bool
+    lockstep: bool
+    factor: float
+    out: Path
+    env: dict
+    run_id: str
+    external: set = field(default_factory=set)
+
+    @property
+    def time_mode(self) -> str:
+        return 'lockstep' if self.lockstep else 'sim' if self.sim else 'realtime'
+
+    @property
+    def clock_text(self) -> str:
+        return ('lockstep sim time' if self.lockstep else
+                'sim time x%g' % self.factor if self.sim else 'real time')
+
+
+def make_plan(args) -> Plan | int:
+    """The plan of the run, or exit code 2 (said why) when there is nothing to fly."""
     # Before any process starts: load_mission refuses a FIFO, device or /proc file without
     # blocking; the mission node and the plant read the file again, so it must be a
     # regular file (a process substitution such as <(cat f) is a pipe, read only once).
@@ -342,7 +347,8 @@ def main(argv=None) -> int:
         return 2
     max_duration = sum(leg.end.timeout if isinstance(leg.end, ReachedEnd) else leg.end.duration
                        for leg in mission.legs)
-    unknown = {e for e in args.external.split(',') if e} - {'speed', 'heading', 'depth'}
+    external = {e for e in args.external.split(',') if e}
+    unknown = external - set(CONTROLLERS)
     if unknown:
         print(f'run_mission: --external: unknown loops {sorted(unknown)}', file=sys.stderr)
         return 2
@@ -373,283 +379,515 @@ def main(argv=None) -> int:
         env['ROS_DOMAIN_ID'] = str(args.domain_id)
         os.environ['ROS_DOMAIN_ID'] = str(args.domain_id)
     # Lockstep runs are reproducible to the byte, their run id too: it names what was
-    # flown (mission file and extra parameters); other runs get a random one.
+    # flown (mission file and extra parameters); other runs get a random one. Never
+    # digits alone (nor 1e5): as a ROS parameter that would be a number, not a string.
     run_id = ('ls-' + hashlib.sha256(repr((args.mission.read_bytes(), args.plant_arg,
                                            args.controller_arg)).encode()).hexdigest()[:12]
-              if lockstep else uuid.uuid4().hex[:12])
-    monitor = Monitor(sim, run_id)
-    external = {e for e in args.external.split(',') if e}
-    if args.discovery_wait > 0:
-        others = monitor.other_graph(args.discovery_wait,
-                                     allowed={f'{NAMESPACE}/{e}_controller' for e in external})
+              if lockstep else 'run-' + uuid.uuid4().hex[:12])
+    return Plan(args, mission, max_duration, kills, sim, lockstep, factor, out, env, run_id,
+                external)
+
+
+def another_graph_text(others, doing: str) -> str:
+    return (f"run_mission: another graph is on ROS_DOMAIN_ID "
+            f"{os.environ.get('ROS_DOMAIN_ID', '0')} in {NAMESPACE}: "
+            f"{', '.join(others)}; {doing} (stop it, or use another --domain-id)")
+
+
+class Run:
+    """One run of the plan: its processes, its monitor node, what happened, run.json.
+    The phases, in order: ``domain_is_free``, ``begin``, ``start``, ``wait_until_ready``,
+    ``supervise``, ``stop``, ``report``."""
+
+    def __init__(self, plan: Plan):
+        self.plan = plan
+        self.args = plan.args
+        self.out = plan.out
+        self.monitor = Monitor(plan.sim, plan.run_id)
+        self.group: ProcessGroup | None = None
+        self.state = 'starting'
+        self.finished = None             # how the mission ended: see run.json 'result'
+        self.interrupted = False         # SIGINT, SIGTERM or SIGHUP
+        self.stop_requested = False      # by a signal, or by this script (start-up failed)
+        self.deaths = []                 # processes that died during the mission
+        self.events = []                 # faults executed, deaths, restarts
+        self.recorder_lost = None        # the recorder's exit code, once it has exited
+        self.recorder = None             # run.json 'recorder'
+        self.figures = []
+        self.wall = 0.0
+        self.t_wall0 = time.monotonic()
+        self.t_ready = None
+        self.started_at = time.strftime('%Y-%m-%dT%H:%M:%S%z')
+        self._written = (None, -math.inf)     # (mission state, monotonic time) last written
+        self._write_failed = False
+        # Supervision state.
+        self.kills = list(plan.kills)    # controller_kill faults still to execute
+        self.restarts = []               # (mission time, loop name)
+        self.killed = set()              # controllers stopped on purpose (faults, respawn)
+        self.lost = set()                # controllers that died by themselves
+        self.abort_clock = None
+        self.clock_offset = None
+
+    # ------------------------------------------------------------------ plan -> start
+    def domain_is_free(self) -> bool:
+        """Nobody else's graph in our namespace (looked for --discovery-wait s)."""
+        if self.args.discovery_wait <= 0:
+            return True
+        others = self.monitor.other_graph(
+            self.args.discovery_wait,
+            allowed={f'{NAMESPACE}/{e}_controller' for e in self.plan.external})
         if others:
-            monitor.close()
-            print(f"run_mission: another graph is on ROS_DOMAIN_ID "
-                  f"{os.environ.get('ROS_DOMAIN_ID', '0')} in {NAMESPACE}: "
-                  f"{', '.join(others)}; not starting (stop it, or use another --domain-id)",
-                  file=sys.stderr)
-            return 2
-    (out / 'logs').mkdir(parents=True, exist_ok=True)
+            self.monitor.close()
+            print(another_graph_text(others, 'not starting'), file=sys.stderr)
+        return not others
 
-    print(f"run_mission: '{mission.name}' ({len(mission.legs)} legs, up to {max_duration:g} s) "
-          f"in {'lockstep sim time' if lockstep else 'sim time x%g' % factor if sim else 'real time'}"
-          f'; output in {out}', flush=True)
-    graph = Graph(out / 'logs', env)
-    t_wall0 = time.monotonic()
-    ros = ['--ros-args', '-r', f'__ns:={NAMESPACE}']
-    sim_arg = ['-p', f'use_sim_time:={str(sim).lower()}']
-    ctl_arg = sim_arg + (['-p', 'lockstep:=true'] if lockstep else [])
-    finished = None
-    interrupted = False
-    recorder_lost = None
-    deaths = []                          # processes that died during the mission
+    def begin(self):
+        """The output folder, the first line, run.json 'starting'."""
+        plan = self.plan
+        (self.out / 'logs').mkdir(parents=True, exist_ok=True)
+        print(f"run_mission: '{plan.mission.name}' ({len(plan.mission.legs)} legs, up to "
+              f'{plan.max_duration:g} s) in {plan.clock_text}; output in {self.out}', flush=True)
+        self.group = ProcessGroup(self.out / 'logs', plan.env)
+        self.t_wall0 = time.monotonic()
+        self.write_state('starting')
 
-    def on_sigint(signum, frame):
-        nonlocal interrupted
-        interrupted = True
+    @contextlib.contextmanager
+    def stop_signals(self):
+        """SIGINT, SIGTERM and SIGHUP (the terminal closed) end the run like Ctrl-C. Once
+        the processes are stopped Ctrl-C interrupts the report again; SIGTERM and SIGHUP
+        stay caught, so that the report and run.json are still written."""
+        def on_signal(signum, frame):
+            self.interrupted = self.stop_requested = True
+        old = signal.signal(signal.SIGINT, on_signal)
+        signal.signal(signal.SIGTERM, on_signal)
+        signal.signal(signal.SIGHUP, on_signal)
+        try:
+            yield
+        finally:
+            signal.signal(signal.SIGINT, old)
 
-    old = signal.signal(signal.SIGINT, on_sigint)
-    signal.signal(signal.SIGTERM, on_sigint)
-    signal.signal(signal.SIGHUP, on_sigint)     # the terminal closed: stop like Ctrl-C
-    try:
+    def start(self):
+        """The recorder, the controllers, the mission node, then the plant (which holds
+        its clock until every consumer is there)."""
+        plan, args, group = self.plan, self.args, self.group
+        ros = ['--ros-args', '-r', f'__ns:={NAMESPACE}']
+        sim_arg = ['-p', f'use_sim_time:={str(plan.sim).lower()}']
+        lockstep_arg = ['-p', 'lockstep:=true'] if plan.lockstep else []
         if not args.no_bag:
-            graph.start('recorder', 'record_bag.py', '-o', str(out / 'bag'), '--prefix', NAMESPACE,
-                        *(['--use-sim-time'] if sim else []),
-                        *(['--canonical', '--ack-topic', RECORDER_ACK] if lockstep else []))
+            group.start('recorder', 'record_bag.py', '-o', str(self.out / 'bag'),
+                        '--prefix', NAMESPACE, *(['--use-sim-time'] if plan.sim else []),
+                        *(['--canonical', '--ack-topic', RECORDER_ACK] if plan.lockstep
+                          else []))
         extra = {}
         for item in args.controller_arg:
             node, _, param = item.partition(':')
             extra.setdefault(node, []).extend(['-p', param])
-        for loop in ('speed', 'heading', 'depth'):
-            if loop not in external:
-                graph.start(loop, f'{loop}_controller.py', *ros, *ctl_arg,
+        for loop in CONTROLLERS:
+            if loop not in plan.external:
+                group.start(loop, f'{loop}_controller.py', *ros, *sim_arg, *lockstep_arg,
                             *extra.get(loop, []))
-        graph.start('mission', 'mission.py', *ros, *sim_arg, '-p', f'run_id:={run_id}',
-                    *(['-p', 'lockstep:=true'] if lockstep else []),
-                    '-p', f'mission_file:={args.mission.resolve()}',
+        group.start('mission', 'mission.py', *ros, *sim_arg, '-p', f'run_id:={plan.run_id}',
+                    *lockstep_arg, '-p', f'mission_file:={args.mission.resolve()}',
                     *(['-p', 'autostart:=false'] if args.wait_for_start else []))
-        # The plant starts now (its start-up overlaps the recorder's) but holds its clock
-        # until every consumer is there, the recorder included, plus this script's "go"
-        # subscription to ground_truth/fins, made once the recorder is ready below.
-        wait_for = [f'{topic}={len(users) + (0 if args.no_bag else 1) + (topic == GO_TOPIC)}'
+        group.start('plant', 'plant.py', *ros, *self.plant_params())
+
+    def plant_params(self) -> list:
+        """The plant starts now (its start-up overlaps the recorder's) but holds its clock
+        until every consumer is there, the recorder included, plus this script's "go"
+        subscription to ground_truth/fins, made once the recorder is ready."""
+        plan, args = self.plan, self.args
+        wait_for = [f'wait_for_subscribers.{topic.replace("/", ".")}:='
+                    f'{len(users) + (0 if args.no_bag else 1) + (topic == GO_TOPIC)}'
                     for topic, users in CONSUMERS.items()]
-        time_mode = 'lockstep' if lockstep else 'sim' if sim else 'realtime'
-        plant_params = ['-p', f'time_mode:={time_mode}',
-                        '-p', f'wait_for_commands:={args.start_timeout}',
-                        '-p', f'real_time_factor:={factor}',
-                        '-p', 'duration:=' + str(
-                            max_duration if lockstep else 0.0 if args.wait_for_start
-                            else max_duration + args.after_abort + 5.0),
-                        '-p', f"wait_for_subscribers:=[{','.join(wait_for)}]"]
-        if mission.faults:
-            plant_params += ['-p', f'faults_file:={args.mission.resolve()}']
-        if lockstep and not args.no_bag:
-            plant_params += ['-p', f'recorder_ack_topic:={RECORDER_ACK}']
+        params = ['-p', f'time_mode:={plan.time_mode}',
+                  '-p', f'wait_for_commands:={args.start_timeout}',
+                  '-p', f'real_time_factor:={plan.factor}',
+                  '-p', 'duration:=' + str(
+                      plan.max_duration if plan.lockstep else 0.0 if args.wait_for_start
+                      else plan.max_duration + args.after_abort + 5.0),
+                  *[a for w in wait_for for a in ('-p', w)]]
+        if plan.mission.faults:
+            params += ['-p', f'faults_file:={args.mission.resolve()}']
+        if plan.lockstep and not args.no_bag:
+            params += ['-p', f'recorder_ack_topic:={RECORDER_ACK}']
         for p in args.plant_arg:
-            plant_params += ['-p', p]
-        graph.start('plant', 'plant.py', *ros, *plant_params)
-        if not args.no_bag:
+            params += ['-p', p]
+        return params
+
+    # ------------------------------------------------------------------ wait until ready
+    def wait_until_ready(self) -> bool:
+        """The recorder subscribed to everything, no other graph: let the plant's clock
+        start. False when the run is to stop instead (a signal, a failure, refused)."""
+        monitor, group = self.monitor, self.group
+        if not self.args.no_bag:
             # The recorder subscribes to each topic once its publisher exists: wait for it
             # on everything the controllers and the mission publish before the clock starts.
             need = [f'cmd/{c}' for c in ('propeller', 'rudder', 'stern_plane')]
-            need += [f'setpoint/{lp}' for lp in ('speed', 'heading', 'depth')]
-            need += [f'control/{lp}/state' for lp in ('speed', 'heading', 'depth')]
+            need += [f'setpoint/{lp}' for lp in CONTROLLERS]
+            need += [f'control/{lp}/state' for lp in CONTROLLERS]
             need.append('mission/status')
-            deadline = time.monotonic() + args.start_timeout
-            while not interrupted and not all(monitor.recorded(t) for t in need):
+            deadline = time.monotonic() + self.args.start_timeout
+            while not self.stop_requested and not all(monitor.recorded(t) for t in need):
                 monitor.spin(0.1)
-                if time.monotonic() > deadline or graph.exited():
+                if time.monotonic() > deadline or group.exited():
                     missing = [t for t in need if not monitor.recorded(t)]
                     print(f'run_mission: the recorder did not subscribe to {missing}; '
-                          f'exited: {graph.exited()}', file=sys.stderr)
-                    finished = 'error'
-                    interrupted = True
+                          f'exited: {group.exited()}', file=sys.stderr)
+                    self.finished = 'error'
+                    self.stop_requested = True
+        if self.stop_requested:
+            return False
         # Discovery goes on while ours start: look once more before the clock starts.
         ours = {f'{NAMESPACE}/{n}' for n in ('plant', 'mission', 'speed_controller',
                                              'heading_controller', 'depth_controller')}
-        others = monitor.foreign_nodes(ours) if args.discovery_wait > 0 else []
-        if others and not interrupted:
-            print(f"run_mission: another graph is on ROS_DOMAIN_ID "
-                  f"{os.environ.get('ROS_DOMAIN_ID', '0')} in {NAMESPACE}: "
-                  f"{', '.join(others)}; stopping (stop it, or use another --domain-id)",
-                  file=sys.stderr)
-            finished = 'refused'
-            interrupted = True
+        others = monitor.foreign_nodes(ours) if self.args.discovery_wait > 0 else []
+        if others:
+            print(another_graph_text(others, 'stopping'), file=sys.stderr)
+            self.finished = 'refused'
+            self.stop_requested = True
+            return False
         monitor.go()
-        next_progress = 0.0
-        t_plant_start = time.monotonic()
-        restarts = []                    # (mission time, loop name)
-        abort_clock = None
-        clock_offset = None
-        killed = set()                   # controllers stopped on purpose (faults, respawn)
-        lost = set()                     # controllers that died by themselves
-        while not interrupted:
-            monitor.spin(0.05)
-            s = monitor.status
-            # Mission time, going on after the mission's end (its status time stops there)
-            # on the monitor's clock, for the faults scheduled on it.
+        return True
+
+    # ------------------------------------------------------------------ supervise
+    def supervise(self):
+        """Until the mission ends, the plant or the mission node dies, the mission has
+        not started --start-timeout s after the plant, or a signal: execute the
+        controller_kill faults, report deaths, print progress, keep run.json current."""
+        self.t_plant_start = time.monotonic()
+        self.next_progress = 0.0
+        while not self.stop_requested:
+            self.monitor.spin(0.05)
+            s = self.monitor.status
+            mt = self.mission_time(s)
+            self.write_state()
+            self.execute_faults(mt)
+            self.check_recorder(mt)
+            self.check_controllers(mt)
+            self.finished = self.essential_died(s, mt) or self.start_timed_out(s)
+            if self.finished:
+                break
+            self.print_progress(s)
+            self.finished = self.mission_ended(s)
+            if self.finished:
+                break
+
+    def mission_time(self, s) -> float:
+        """Mission time, going on after the mission's end (its status time stops there)
+        on the monitor's clock, for the faults scheduled on it; -1 before the start."""
+        if s is not None and s.state_name == 'running':
+            self.clock_offset = self.monitor.now() - s.mission_time
+        return (self.monitor.now() - self.clock_offset if self.clock_offset is not None
+                else s.mission_time if s is not None else -1.0)
+
+    def execute_faults(self, mt: float):
+        """controller_kill faults due (from the mission file or the fault service) and
+        the restarts due."""
+        monitor, group = self.monitor, self.group
+        if monitor.kill_requests:
+            self.kills = sorted(self.kills + monitor.kill_requests, key=lambda f: f.start)
+            monitor.kill_requests.clear()
+        while self.kills and mt >= self.kills[0].start:
+            f = self.kills.pop(0)
+            loop = f.target.replace('_controller', '')
+            group.kill(loop)
+            self.killed.add(loop)
+            self.event('killed', loop, mt, restart_after_s=f.value or None)
+            print(f'run_mission: fault at t = {mt:.1f} s: {loop} controller killed'
+                  + (f', restart after {f.value:g} s' if f.value else ''), flush=True)
+            if f.value:
+                self.restarts.append((f.start + f.value, loop))
+        for when, loop in sorted(self.restarts):
+            if mt >= when:
+                self.restarts.remove((when, loop))
+                group.restart(loop)
+                self.killed.discard(loop)
+                self.lost.discard(loop)
+                self.event('restarted', loop, mt)
+                print(f'run_mission: t = {mt:.1f} s: {loop} controller restarted', flush=True)
+
+    def check_recorder(self, mt: float):
+        """A lost recorder is no reason to stop the vehicle: fly on, report it."""
+        code = self.group.exited().get('recorder')
+        if code is not None and self.recorder_lost is None:
+            self.recorder_lost = code
+            self.event('recorder_exited', 'recorder', mt, exit_code=code)
+            print(f'run_mission: WARNING: the recorder exited with code {code} '
+                  f'at t = {mt:.1f} s; the mission flies on, the bag is incomplete:\n'
+                  + self.group.tail('recorder', 5), file=sys.stderr, flush=True)
+
+    def check_controllers(self, mt: float):
+        """A controller died: the graph flies on (plant command watchdog), or restarts it
+        after 1 s with --respawn."""
+        for n, c in self.group.exited().items():
+            if n in CONTROLLERS and n not in self.killed and n not in self.lost:
+                self.lost.add(n)
+                self.death(n, c, mt, f'{n} controller')
+                self.event('died', n, mt, exit_code=c)
+                if self.args.respawn:
+                    self.restarts.append((mt + 1.0, n))
+                    self.killed.add(n)
+                print(f'run_mission: the {n} controller died (exit code {c}) at '
+                      f't = {mt:.1f} s: ' + (
+                          'restarting it in 1 s' if self.args.respawn else
+                          "the plant's command watchdog sets its channel to the safe "
+                          'value after command_timeout; the mission flies on without '
+                          'the loop') + ':\n' + self.group.tail(n, 5), file=sys.stderr,
+                      flush=True)
+
+    def essential_died(self, s, mt: float):
+        """'error' when the plant failed or the mission node ended: no vehicle, or no
+        supervisor."""
+        dead = {n: c for n, c in self.group.exited().items()
+                if n in ('plant', 'mission') and (n != 'plant' or c != 0)}
+        if not dead:
+            return None
+        for n, c in dead.items():
             if s is not None and s.state_name == 'running':
-                clock_offset = monitor.now() - s.mission_time
-            mt = (monitor.now() - clock_offset if clock_offset is not None
-                  else s.mission_time if s is not None else -1.0)
-            if monitor.kill_requests:
-                kills = sorted(kills + monitor.kill_requests, key=lambda f: f.start)
-                monitor.kill_requests.clear()
-            while kills and mt >= kills[0].start:
-                f = kills.pop(0)
-                loop = f.target.replace('_controller', '')
-                graph.kill(loop)
-                killed.add(loop)
-                print(f'run_mission: fault at t = {mt:.1f} s: {loop} controller killed'
-                      + (f', restart after {f.value:g} s' if f.value else ''), flush=True)
-                if f.value:
-                    restarts.append((f.start + f.value, loop))
-            for when, loop in sorted(restarts):
-                if mt >= when:
-                    restarts.remove((when, loop))
-                    graph.restart(loop)
-                    killed.discard(loop)
-                    lost.discard(loop)
-                    print(f'run_mission: t = {mt:.1f} s: {loop} controller restarted',
-                          flush=True)
-            if 'recorder' in graph.exited() and recorder_lost is None:
-                # A lost recorder is no reason to stop the vehicle: fly on, report it.
-                recorder_lost = graph.exited()['recorder']
-                print(f'run_mission: WARNING: the recorder exited with code {recorder_lost} '
-                      f'at t = {mt:.1f} s; the mission flies on, the bag is incomplete:\n'
-                      + graph.tail('recorder', 5), file=sys.stderr, flush=True)
-            for n, c in graph.exited().items():
-                if n in CONTROLLERS and n not in killed and n not in lost:
-                    # A controller died: the graph flies on (plant command watchdog).
-                    lost.add(n)
-                    deaths.append(f'{n} controller (exit code {c}) at t = {mt:.1f} s')
-                    if args.respawn:
-                        restarts.append((mt + 1.0, n))
-                        killed.add(n)
-                    print(f'run_mission: the {n} controller died (exit code {c}) at '
-                          f't = {mt:.1f} s: ' + (
-                              'restarting it in 1 s' if args.respawn else
-                              "the plant's command watchdog sets its channel to the safe "
-                              'value after command_timeout; the mission flies on without '
-                              'the loop') + ':\n' + graph.tail(n, 5), file=sys.stderr,
-                          flush=True)
-            dead = {n: c for n, c in graph.exited().items()
-                    if n in ('plant', 'mission') and (n != 'plant' or c != 0)}
-            if dead and s is not None and s.state_name == 'running':
-                deaths.extend(f'{n} (exit code {c}) at t = {mt:.1f} s' for n, c in dead.items())
-            if dead:
-                for n, c in dead.items():
-                    print(f'run_mission: {n} exited with code {c}:\n{graph.tail(n)}',
-                          file=sys.stderr)
-                finished = 'error'
-                break
-            s = monitor.status
-            if s is None and time.monotonic() - t_plant_start > args.start_timeout:
-                print(f'run_mission: no mission status {args.start_timeout:g} s after starting '
-                      'the plant; last plant log lines:\n' + graph.tail('plant'),
-                      file=sys.stderr)
-                finished = 'error'
-                break
-            if s is not None and s.mission_time >= next_progress:
-                print(monitor.progress_line(), flush=True)
-                next_progress = s.mission_time + args.progress_every
-            final = s is not None and s.state_name in ('completed', 'failed', 'aborted')
-            if final and s.state_name == 'aborted' and not lockstep:
-                if abort_clock is None:
-                    abort_clock = monitor.now()
-                    print(f'run_mission: aborted ({s.message}); flying the abort action until '
-                          f'surfaced or {args.after_abort:g} s', flush=True)
-                depth = monitor.states.get('depth')
-                surfaced = (depth is not None and depth.active
-                            and depth.measurement < 0.5)
-                if not surfaced and monitor.now() - abort_clock < args.after_abort:
-                    final = False
-            # Lockstep: the plant stops by itself at the mission's end (a deterministic
-            # instant), after the commands of that instant; free-running: stop now.
-            if final and (not lockstep or 'plant' in graph.exited()):
-                print(monitor.progress_line(), flush=True)
-                finished = s.state_name
-                if s.message:
-                    print(f'run_mission: {s.message}')
-                monitor.spin(1.0)        # let the recorder drain
-                break
-            if 'plant' in graph.exited() and not final:
-                monitor.spin(1.0)
-                if monitor.status is None or monitor.status.state_name == 'running':
-                    finished = 'plant stopped'
-                    break
-                if monitor.status.state_name == 'aborted':
-                    finished = 'aborted'
-                    break
-    finally:
-        wall = time.monotonic() - t_wall0
-        # The plant first (sensors end, and in the sim modes the clock stops, so no loop
-        # sees its inputs go stale on the way down), then the controllers and the mission,
-        # then the recorder: the bag has everything and no shutdown artefacts. Each node
-        # delivers its last messages before it exits (utm_auv_common.node_runtime).
-        graph.stop(['plant'])
-        graph.stop([n for n in graph.procs if n not in ('plant', 'recorder')])
-        graph.stop(['recorder'])
-        monitor.close()
-        signal.signal(signal.SIGINT, old)
-    if interrupted and finished != 'refused':
-        print('run_mission: interrupted; all processes stopped')
-    print(f'run_mission: mission {finished or "not finished"} after {wall:.1f} s wall time')
-    recording_ok = args.no_bag or report_recording(graph, out / 'bag', monitor.started)
-    if not args.no_bag and monitor.started and (out / 'bag' / 'metadata.yaml').exists():
-        print(f'bag: {out / "bag"}')
+                self.death(n, c, mt, n)
+            print(f'run_mission: {n} exited with code {c}:\n{self.group.tail(n)}',
+                  file=sys.stderr)
+        return 'error'
+
+    def start_timed_out(self, s):
+        if s is None and time.monotonic() - self.t_plant_start > self.args.start_timeout:
+            print(f'run_mission: no mission status {self.args.start_timeout:g} s after '
+                  'starting the plant; last plant log lines:\n' + self.group.tail('plant'),
+                  file=sys.stderr)
+            return 'error'
+        return None
+
+    def print_progress(self, s):
+        if s is not None and s.mission_time >= self.next_progress:
+            print(self.monitor.progress_line(), flush=True)
+            self.next_progress = s.mission_time + self.args.progress_every
+
+    def mission_ended(self, s):
+        """How the mission ended ('completed', 'aborted', 'failed', 'plant stopped'), or
+        None while it goes on. After an abort in the free-running modes the graph flies
+        the abort action until surfaced or --after-abort s have passed."""
+        monitor = self.monitor
+        final = s is not None and s.state_name in ('completed', 'failed', 'aborted')
+        if final and s.state_name == 'aborted' and not self.plan.lockstep:
+            if self.abort_clock is None:
+                self.abort_clock = monitor.now()
+                print(f'run_mission: aborted ({s.message}); flying the abort action until '
+                      f'surfaced or {self.args.after_abort:g} s', flush=True)
+            depth = monitor.states.get('depth')
+            surfaced = depth is not None and depth.active and depth.measurement < 0.5
+            if not surfaced and monitor.now() - self.abort_clock < self.args.after_abort:
+                final = False
+        plant_ended = 'plant' in self.group.exited()
+        # Lockstep: the plant stops by itself at the mission's end (a deterministic
+        # instant), after the commands of that instant; free-running: stop now.
+        if final and (not self.plan.lockstep or plant_ended):
+            print(monitor.progress_line(), flush=True)
+            if s.message:
+                print(f'run_mission: {s.message}')
+            monitor.spin(1.0)        # let the recorder drain
+            return s.state_name
+        if plant_ended and not final:
+            monitor.spin(1.0)
+            if monitor.status is None or monitor.status.state_name == 'running':
+                return 'plant stopped'
+            if monitor.status.state_name == 'aborted':
+                return 'aborted'
+        return None
+
+    def death(self, process: str, code: int, mt: float, label: str):
+        self.deaths.append({'process': process, 'exit_code': code,
+                            'mission_time_s': round(mt, 3),
+                            'text': f'{label} (exit code {code}) at t = {mt:.1f} s'})
+
+    def event(self, what: str, process: str, mt: float, **more):
+        self.events.append({'event': what, 'process': process,
+                            'mission_time_s': round(mt, 3),
+                            **{k: v for k, v in more.items() if v is not None}})
+
+    # ------------------------------------------------------------------ stop
+    def stop(self):
+        """The plant first (sensors end, and in the sim modes the clock stops, so no loop
+        sees its inputs go stale on the way down), then the controllers and the mission,
+        then the recorder: the bag has everything and no shutdown artefacts. Each node
+        delivers its last messages before it exits (utm_auv_common.node_runtime)."""
+        self.wall = time.monotonic() - self.t_wall0
+        self.write_state('stopping')
+        group = self.group
+        group.stop('plant', [n for n in group.procs if n not in ('plant', 'recorder')],
+                   'recorder')
+        self.monitor.close()
+
+    # ------------------------------------------------------------------ report
+    def report(self) -> int:
+        """What the run gave, printed and in run.json; the exit code."""
+        args, monitor = self.args, self.monitor
+        if self.interrupted and self.finished != 'refused':
+            print('run_mission: interrupted; all processes stopped')
+        print(f'run_mission: mission {self.finished or "not finished"} after '
+              f'{self.wall:.1f} s wall time')
+        recording_ok = args.no_bag or self.report_recording()
+        if not args.no_bag and monitor.started and (self.out / 'bag' / 'metadata.yaml').exists():
+            self.report_bag()
+        if self.deaths:
+            print('run_mission: died during the run: '
+                  + '; '.join(d['text'] for d in self.deaths), file=sys.stderr)
+        if monitor.lockstep_errors:
+            print(f'run_mission: WARNING: {len(monitor.lockstep_errors)} lockstep timeout '
+                  'reports: instants were flown without their commands, so this run is not '
+                  f'the deterministic one (last: {monitor.lockstep_errors[-1]})',
+                  file=sys.stderr)
+        if self.finished == 'refused':
+            code = 2
+        elif self.finished != 'completed':
+            code = 1
+        elif self.deaths:
+            code = EXIT_PROCESS_DIED
+        else:
+            code = 0 if recording_ok else EXIT_RECORDING_INCOMPLETE
+        self.write_state('finished', exit_code=code)
+        return code
+
+    def report_bag(self):
+        bag = self.out / 'bag'
+        print(f'bag: {bag}')
         try:
-            data = mission_report.read_bag(out / 'bag')
+            data = mission_report.read_bag(bag)
             print('step-response metrics per manoeuvre, over its own leg, on the ground truth '
                   '(mission time):')
             mission_report.print_metrics(mission_report.manoeuvre_metrics(data))
-            if not args.no_figures:
-                for path in mission_report.plot(data, out / 'figures'):
+            if not self.args.no_figures:
+                for path in mission_report.plot(data, self.out / 'figures'):
+                    self.figures.append(str(path))
                     print(f'figure: {path}')
         except Exception as exc:           # the run is over: its report must not hide it
             import traceback
             traceback.print_exc()
-            print(f'run_mission: the report of {out / "bag"} failed ({exc}); the bag is '
+            print(f'run_mission: the report of {bag} failed ({exc}); the bag is '
                   'kept: scripts/mission_report.py reads it', file=sys.stderr)
-    if deaths:
-        print('run_mission: died during the run: ' + '; '.join(deaths), file=sys.stderr)
-    if monitor.lockstep_errors:
-        print(f'run_mission: WARNING: {len(monitor.lockstep_errors)} lockstep timeout '
-              'reports: instants were flown without their commands, so this run is not '
-              f'the deterministic one (last: {monitor.lockstep_errors[-1]})', file=sys.stderr)
-    if finished == 'refused':
+
+    def report_recording(self) -> bool:
+        """After the run: say whether the bag is complete; True when it is. A bag of a run
+        that never started its mission is removed (it holds no mission); one left without
+        its index by a dead recorder is repaired (record_bag.py --repair)."""
+        import shutil
+        group, bag = self.group, self.out / 'bag'
+        proc = group.procs.get('recorder')
+        if proc is None:
+            return False
+        self.recorder = {'exit_code': proc.returncode, 'bag_complete': False,
+                         'repaired': False, 'report': None}
+        if not self.monitor.started:
+            if bag.exists():
+                shutil.rmtree(bag)
+            print('run_mission: the mission never started: no bag kept (see the logs in '
+                  f'{group.log_dir})', file=sys.stderr)
+            return False
+        code = proc.returncode
+        if code != 0:
+            print(f'run_mission: WARNING: the recording is incomplete (recorder exit code '
+                  f'{code}):\n{group.tail("recorder", 3)}', file=sys.stderr)
+        if bag.exists() and not (bag / 'metadata.yaml').exists():
+            print(f'run_mission: repairing {bag} (the recorder left it without its index)',
+                  file=sys.stderr)
+            subprocess.run([sys.executable, str(SCRIPTS / 'record_bag.py'), '--repair',
+                            str(bag)], env=group.env, check=False)
+            self.recorder['repaired'] = True
+        self.recorder['bag_complete'] = code == 0
+        self.recorder['report'] = recording_report(bag)
+        return code == 0
+
+    # ------------------------------------------------------------------ run.json
+    def write_state(self, state: str | None = None, **final):
+        """run.json now if ``state`` changes or the mission state did; with the mission
+        time at most every STATE_PERIOD s; 'ready' once a status of ours has come."""
+        s = self.monitor.status
+        mission_state = s.state_name if s is not None else None
+        now = time.monotonic()
+        if state is None:
+            if self.state == 'starting' and s is not None:
+                state = 'ready'
+                self.t_ready = now
+            elif mission_state == self._written[0] and now - self._written[1] < STATE_PERIOD:
+                return
+        if state is not None:
+            self.state = state
+        self._written = (mission_state, now)
+        try:
+            write_json_atomically(self.out / 'run.json', self.record(s, **final))
+        except OSError as exc:           # no reason to stop the vehicle: say it once
+            if not self._write_failed:
+                print(f'run_mission: WARNING: cannot write {self.out / "run.json"}: {exc}',
+                      file=sys.stderr, flush=True)
+            self._write_failed = True
+
+    def record(self, s, **final) -> dict:
+        plan, monitor = self.plan, self.monitor
+        bag = self.out / 'bag'
+        doc = {
+            'schema': RUN_SCHEMA, 'schema_version': RUN_SCHEMA_VERSION,
+            'state': self.state, 'pid': os.getpid(), 'run_id': plan.run_id,
+            'mission': plan.mission.name, 'mission_file': str(self.args.mission.resolve()),
+            'legs': len(plan.mission.legs), 'max_duration_s': plan.max_duration,
+            'time_mode': plan.time_mode,
+            'real_time_factor': None if plan.lockstep else plan.factor,
+            'started_at': self.started_at,
+            'ready_after_s': (None if self.t_ready is None
+                              else round(self.t_ready - self.t_wall0, 3)),
+            'mission_state': s.state_name if s is not None else None,
+            'mission_message': s.message if s is not None else None,
+            'mission_time_s': round(s.mission_time, 3) if s is not None else None,
+            'events': self.events,
+            'deaths': [{k: v for k, v in d.items() if k != 'text'} for d in self.deaths],
+            'lockstep_timeout_reports': len(monitor.lockstep_errors),
+            'last_lockstep_timeout': (monitor.lockstep_errors[-1]
+                                      if monitor.lockstep_errors else None),
+            'paths': {'output': str(self.out), 'logs': str(self.out / 'logs'),
+                      'run_json': str(self.out / 'run.json'),
+                      'bag': str(bag) if (bag / 'metadata.yaml').exists() else None,
+                      'figures': self.figures},
+        }
+        done = self.state == 'finished'       # the summary: null until then
+        doc.update(result=(self.finished or 'not finished') if done else None,
+                   interrupted=self.interrupted if done else None,
+                   exit_code=final.get('exit_code'),
+                   wall_time_s=round(self.wall, 3) if done else None,
+                   recorder=self.recorder if done else None)
+        return doc
+
+
+def recording_report(bag: Path) -> dict | None:
+    """The recorder's own account of a bag (metadata.yaml custom_data), shortened to the
+    topics that lost messages or had late ones; None without one."""
+    try:
+        import yaml
+        meta = yaml.safe_load((bag / 'metadata.yaml').read_text())
+        report = json.loads(meta['rosbag2_bagfile_information']['custom_data']
+                            ['utm_auv.recording'])
+    except (OSError, KeyError, TypeError, ValueError):
+        return None
+    return {'complete': report.get('complete'), 'canonical': report.get('canonical'),
+            'totals': report.get('totals'),
+            'incomplete_topics': {n: t for n, t in report.get('topics', {}).items()
+                                  if t.get('lost') or t.get('late')}}
+
+
+def main(argv=None) -> int:
+    """plan -> start -> wait until ready -> supervise -> stop -> report."""
+    plan = make_plan(parse_args(argv))
+    if isinstance(plan, int):
+        return plan
+    run = Run(plan)
+    if not run.domain_is_free():
         return 2
-    if finished != 'completed':
-        return 1
-    if deaths:
-        return EXIT_PROCESS_DIED
-    return 0 if recording_ok else EXIT_RECORDING_INCOMPLETE
-
-
-def report_recording(graph: Graph, bag: Path, mission_started: bool) -> bool:
-    """After the run: say whether the bag is complete; True when it is. A bag of a run
-    that never started its mission is removed (it holds no mission); one left without
-    its index by a dead recorder is repaired (record_bag.py --repair)."""
-    import shutil
-    proc = graph.procs.get('recorder')
-    if proc is None:
-        return False
-    if not mission_started:
-        if bag.exists():
-            shutil.rmtree(bag)
-        print('run_mission: the mission never started: no bag kept (see the logs in '
-              f'{graph.log_dir})', file=sys.stderr)
-        return False
-    code = proc.returncode
-    if code != 0:
-        print(f'run_mission: WARNING: the recording is incomplete (recorder exit code {code}):'
-              f'\n{graph.tail("recorder", 3)}', file=sys.stderr)
-    if bag.exists() and not (bag / 'metadata.yaml').exists():
-        print(f'run_mission: repairing {bag} (the recorder left it without its index)',
-              file=sys.stderr)
-        subprocess.run([sys.executable, str(SCRIPTS / 'record_bag.py'), '--repair', str(bag)],
-                       env=graph.env, check=False)
-    return code == 0
+    run.begin()
+    with run.stop_signals():
+        try:
+            run.start()
+            if run.wait_until_ready():
+                run.supervise()
+        finally:
+            run.stop()
+    return run.report()
 
 
 if __name__ == '__main__':

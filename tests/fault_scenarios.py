@@ -1,5 +1,5 @@
 """The fault scenarios of the README fault table: each fault of issue 6 injected into
-one mission, flown in the offline graph (utm_auv_control.offline_graph: the nodes'
+one mission, flown in the offline graph (utm_auv_bringup.offline_graph: the nodes'
 functional core without DDS, deterministic), and measured. Used by
 tests/test_fault_reactions.py (which asserts the reactions) and by
 scripts/fault_table.py (which writes the README table from the same measurements).
@@ -27,7 +27,7 @@ import numpy as np
 
 from utm_auv_control import depth_controller, heading_controller, speed_controller
 from utm_auv_control.mission import parse_mission_text
-from utm_auv_control.offline_graph import OfflineGraph
+from utm_auv_bringup.offline_graph import OfflineGraph
 from utm_auv_control.supervisor import Envelope
 from utm_auv_sim.faults import parse_faults
 
@@ -41,9 +41,9 @@ legs:
   - {name: manoeuvre, speed: hold, heading: {deg: 20}, depth: {m: 15}, end: {duration_s: 60}}
 '''
 DEEP_MISSION = '''
-name: too_deep
+name: near_max_depth
 legs:
-  - {name: dive, speed: {m_s: 1.5}, heading: {deg: 0}, depth: {m: 30}, end: {duration_s: 120}}
+  - {name: dive, speed: {m_s: 1.5}, heading: {deg: 0}, depth: {m: 24}, end: {duration_s: 120}}
 '''
 
 
@@ -97,8 +97,9 @@ SCENARIOS = (
        '{kind: current_step, at_s: 55, velocity: {m_s: [0, 0.5, 0]}}'),
     _s('depth_killed', 'depth controller killed, restarted after 5 s',
        '{kind: controller_kill, controller: depth_controller, at_s: 55, restart_after_s: 5}'),
-    _s('max_depth', 'mission deeper than max_depth (30 m vs 25 m)', '', DEEP_MISSION,
-       Envelope(max_depth=25.0)),
+    _s('max_depth', 'downward current 0.3 m/s for 10 s at 24 m (max_depth 25 m)',
+       '{kind: current_step, at_s: 55, duration_s: 10, velocity: {m_s: [0, 0, 0.3]}}',
+       DEEP_MISSION, Envelope(max_depth=25.0)),
     _s('unstable_gains', 'every gain at the top of its range (and max_pitch 45 deg)', '',
        controller_params=LARGEST_GAINS, duration=ESCALATION_S),
     _s('stern_stuck_down', 'stern plane stuck at +10 deg (nose down)',
@@ -321,8 +322,7 @@ def table_rows() -> list:
                    f"pitch within ±{m['max_abs_pitch_deg']:.1f} deg")
         injected = (f'`{s.entry}`' if s.entry else
                     'controller parameters at the top of their ranges' if k == 'unstable_gains'
-                    else 'mission to 30 m, max_depth 25 m (flown offline: the mission node '
-                         'refuses such a file)')
+                    else '')
         rows.append((s.title, injected, detect, react, outcome))
     return rows
 

@@ -86,10 +86,10 @@ class Hosts:
             _run('ip', '-n', sw, 'link', 'set', sw_if, 'up')
 
     def popen(self, name: str, argv, env: dict, log) -> subprocess.Popen:
-        out = open(log, 'ab')
-        proc = subprocess.Popen(['ip', 'netns', 'exec', self.ns[name], *argv], env=env,
-                                stdout=out, stderr=subprocess.STDOUT,
-                                stdin=subprocess.DEVNULL, start_new_session=True)
+        """``argv`` on host ``name``, output appended to ``log`` (scripts/process_group.py:
+        own session, dies with the test process)."""
+        from process_group import popen
+        proc = popen(['ip', 'netns', 'exec', self.ns[name], *argv], log, append=True, env=env)
         self.procs.append(proc)
         return proc
 

@@ -1,12 +1,15 @@
 """Launch-free process helpers for tests that use DDS.
 
 Each test gets its own ROS_DOMAIN_ID and localhost-only discovery; every process is
-started in its own process group and killed (group-wide) when the test ends, also
-when it fails.
+started in its own process group (scripts/process_group.py), dies with the test process
+and is killed (group-wide) when the test ends, also when it fails. ``MissionRun`` is
+run_mission.py as a test starts it: what it prints in a file, its state and summary from
+its run.json.
 """
 from __future__ import annotations
 
 import itertools
+import json
 import os
 import signal
 import subprocess
@@ -16,7 +19,11 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPTS = ROOT / 'scripts'
+if str(SCRIPTS) not in sys.path:          # also when imported from outside the tests
+    sys.path.insert(0, str(SCRIPTS))
 _domains = itertools.count()
+
+import process_group  # noqa: E402
 
 
 def fresh_domain_id() -> int:
@@ -36,54 +43,108 @@ def ros_env(domain_id: int) -> dict:
 
 def stop_processes(procs, grace: float = 5.0):
     """SIGTERM each process group still running, SIGKILL what is left after ``grace`` s."""
-    procs = list(procs)
-    for proc in procs:
-        if proc.poll() is None:
-            try:
-                os.killpg(proc.pid, signal.SIGTERM)
-            except ProcessLookupError:
-                pass
-    deadline = time.monotonic() + grace
-    for proc in procs:
-        try:
-            proc.wait(timeout=max(0.1, deadline - time.monotonic()))
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
+    process_group.stop_processes(procs, grace, signal.SIGTERM)
 
 
-class ProcessGroup:
-    """Processes started for one test; ``stop()`` ends them all."""
+class ProcessGroup(process_group.ProcessGroup):
+    """Processes started for one test, on its domain; ``stop()`` ends them all (SIGTERM,
+    SIGKILL after 5 s). ``start(name, script, *args)`` runs scripts/<script>."""
 
     def __init__(self, domain_id: int, log_dir: Path):
+        super().__init__(log_dir, ros_env(domain_id), stop_signal=signal.SIGTERM,
+                         stop_timeout=5.0)
         self.domain_id = domain_id
-        self.env = ros_env(domain_id)
-        self.log_dir = Path(log_dir)
-        self.log_dir.mkdir(parents=True, exist_ok=True)
-        self.procs: dict[str, subprocess.Popen] = {}
 
-    def start(self, name: str, script: str, *args: str) -> subprocess.Popen:
-        log = open(self.log_dir / f'{name}.log', 'wb')
-        proc = subprocess.Popen([sys.executable, str(SCRIPTS / script), *args],
-                                env=self.env, stdout=log, stderr=subprocess.STDOUT,
-                                stdin=subprocess.DEVNULL, start_new_session=True)
-        self.procs[name] = proc
-        return proc
 
-    def log(self, name: str) -> str:
-        return (self.log_dir / f'{name}.log').read_text(errors='replace')
+def read_run_json(out: Path) -> dict | None:
+    """``<out>/run.json`` of run_mission.py as it is now (None before it is written; it is
+    always replaced whole, never seen half written)."""
+    try:
+        return json.loads((Path(out) / 'run.json').read_text())
+    except FileNotFoundError:
+        return None
 
-    def wait(self, name: str, timeout: float) -> int:
-        return self.procs[name].wait(timeout=timeout)
 
-    def interrupt(self, name: str, sig=signal.SIGINT, timeout=10.0) -> int:
-        proc = self.procs[name]
-        if proc.poll() is None:
-            os.killpg(proc.pid, sig)
-        return proc.wait(timeout=timeout)
+def wait_run_json(out: Path, until, timeout: float, proc=None) -> dict | None:
+    """``<out>/run.json`` once ``until(doc)`` holds (polled every 0.1 s); None when it did
+    not within ``timeout`` s, or before ``proc`` (run_mission, if given) ended."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        ended = proc is not None and proc.poll() is not None
+        doc = read_run_json(out)
+        if doc is not None and until(doc):
+            return doc
+        if ended:
+            return None
+        time.sleep(0.1)
+    return None
 
-    def stop(self):
-        stop_processes(self.procs.values())
+
+def mission_time_reached(t: float):
+    """For wait_run_json: the mission has reached ``t`` s of mission time."""
+    return lambda doc: doc['mission_time_s'] is not None and doc['mission_time_s'] >= t
+
+
+class MissionRun:
+    """run_mission.py started by a test on ``domain``: ``--output out --domain-id domain``
+    and ``args``; what it prints goes to ``<out>/run_mission.out``, its state and summary
+    are ``<out>/run.json`` (see run_mission.py). Like a Popen: ``pid``, ``returncode``,
+    ``poll()``, ``wait()``, ``send_signal()``."""
+
+    def __init__(self, out: Path, domain: int, *args: str):
+        self.out = Path(out)
+        self.out.mkdir(parents=True, exist_ok=True)
+        self.group = process_group.ProcessGroup(self.out, ros_env(domain),
+                                                stop_signal=signal.SIGKILL)
+        self.proc = self.group.start('run_mission', 'run_mission.py', '--output',
+                                     str(self.out), '--domain-id', str(domain), *args,
+                                     log=self.out / 'run_mission.out')
+        self.pid = self.proc.pid
+
+    @property
+    def returncode(self):
+        return self.proc.returncode
+
+    def poll(self):
+        return self.proc.poll()
+
+    def wait(self, timeout=None):
+        return self.proc.wait(timeout=timeout)
+
+    def send_signal(self, sig):
+        """``sig`` to run_mission itself (not its group)."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(sig)
+
+    def output(self) -> str:
+        """What it has printed so far (stdout and stderr)."""
+        return self.group.log('run_mission')
+
+    def finish(self, timeout: float) -> str:
+        """Wait up to ``timeout`` s for it to end (then SIGKILL its group); its output."""
+        try:
+            self.proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            pass
+        finally:
+            self.group.stop(timeout=0.1)
+        return self.output()
+
+    def state(self) -> dict | None:
+        """run.json as it is now (None before it is written)."""
+        return read_run_json(self.out)
+
+    def wait_state(self, until, timeout: float) -> dict | None:
+        return wait_run_json(self.out, until, timeout, self.proc)
+
+    def wait_mission_time(self, t: float, timeout: float) -> dict | None:
+        return wait_run_json(self.out, mission_time_reached(t), timeout, self.proc)
+
+    def summary(self) -> dict:
+        """The final run.json (after ``finish``)."""
+        doc = self.state()
+        assert doc is not None and doc['state'] == 'finished', (doc, self.output()[-2000:])
+        return doc
 
 
 class Probe:

@@ -285,8 +285,8 @@ def _controller_fuzz(make_node, loop, regime, lockstep, max_examples=150):
     node.state_pub.publish = recorder(log, 'state')
     node.diag_pub.publish = recorder(log, 'diag')
     feeder = Feeder(callbacks(node))
-    limit = limit_of(node.controller.parameters)
-    assert limit == pytest.approx(node.output_limit())
+    limit = limit_of(node.runtime.controller.parameters)
+    assert limit == pytest.approx(node.runtime.output_limit())
     seen = {'last_active': None, 'cmds': 0, 'active_states': 0}
 
     @settings(FUZZ, max_examples=max_examples)
@@ -301,8 +301,8 @@ def _controller_fuzz(make_node, loop, regime, lockstep, max_examples=150):
                 # Every command is the safe output, the output of the last update
                 # (a value computed from finite inputs) or, with a setpoint not enabled,
                 # the neutral output; never anything else.
-                assert v in (node.guard.safe_output, seen['last_active'],
-                             node.NEUTRAL_OUTPUT), (loop, v, seen['last_active'])
+                assert v in (node.runtime.guard.safe_output, seen['last_active'],
+                             node.runtime.NEUTRAL_OUTPUT), (loop, v, seen['last_active'])
                 seen['cmds'] += 1
             elif kind == 'state':
                 assert math.isfinite(m.output) and abs(m.output) <= limit, (loop, m)
@@ -312,7 +312,7 @@ def _controller_fuzz(make_node, loop, regime, lockstep, max_examples=150):
                     seen['active_states'] += 1
 
     run()
-    assert node.updates == seen['active_states']
+    assert node.runtime.updates == seen['active_states']
     # The fuzz really reached the controller, not only its rejections. (With stamps far
     # in the future allowed, the loop stops updating after the first one: see
     # test_a_far_future_stamp_does_not_stop_the_loop_for_good.)
@@ -367,7 +367,7 @@ def test_a_stale_stamp_does_not_change_the_loop_and_it_goes_on(make_node):
     for sec, ns in ((1, 0), (1, 100_000_000), (-2**31, 0), (0, 0), (1, 200_000_000)):
         cb['sensors/gyro'](gyro_msg((sec, ns), 0.0, 0.0, 0.0))
         cb['sensors/compass'](compass_msg((sec, ns), 0.0))
-    assert node.updates == 3       # 1.0, 1.1 and 1.2 s; the two old ones are not due
+    assert node.runtime.updates == 3       # 1.0, 1.1 and 1.2 s; the two old ones are not due
     assert _commands(log) == pytest.approx([-0.15] * 5)
 
 
@@ -380,22 +380,22 @@ def test_a_far_future_stamp_does_not_stop_the_loop_for_good(make_node):
     for stamp in stamps:
         cb['sensors/gyro'](gyro_msg(stamp, 0.0, 0.0, 0.0))
         cb['sensors/compass'](compass_msg(stamp, 0.0))
-    assert node.updates == 1 + 9, node.updates
-    assert node.skipped == 1 and 'ahead of the clock' in node.health.last_rejection
+    assert node.runtime.updates == 1 + 9, node.runtime.updates
+    assert node.runtime.skipped == 1 and 'ahead of the clock' in node.runtime.health.last_rejection
 
 
 def test_speed_node_huge_setpoint_is_rejected_and_huge_speed_gives_a_finite_command(
         make_node):
     node, log, cb = _loop_node(make_node, 'speed')
     cb['setpoint/speed'](setpoint_msg((0, 0), 1e307, True))     # outside [-3, 3] m/s
-    assert 'setpoint 1e+307 is not finite or outside [-3, 3]' in node.health.last_rejection
+    assert 'setpoint 1e+307 is not finite or outside [-3, 3]' in node.runtime.health.last_rejection
     cb['sensors/dvl'](dvl_msg((1, 0), True, 1e308, 0.0, 0.0, 20.0))
     assert _commands(log) == []                                  # no setpoint in force
     cb['setpoint/speed'](setpoint_msg((0, 0), 3.0, True))
     # A DVL speed of 1e308 m/s is implausible (|v| <= 10 m/s): not used, no update.
     cb['sensors/dvl'](dvl_msg((2, 0), True, 1e308, 0.0, 0.0, 20.0))
-    assert _commands(log) == [] and node.updates == 0
-    assert 'dvl velocity |v| 1e+308 m/s beyond 10 m/s' in node.health.last_rejection
+    assert _commands(log) == [] and node.runtime.updates == 0
+    assert 'dvl velocity |v| 1e+308 m/s beyond 10 m/s' in node.runtime.health.last_rejection
     cb['sensors/dvl'](dvl_msg((3, 0), True, 2.0, 0.0, 0.0, 20.0))
     cmds = _commands(log)
     assert len(cmds) == 1
@@ -410,12 +410,13 @@ def test_speed_node_huge_dvl_speeds_keep_integral_and_command_finite(make_node):
     # The two huge speeds are implausible: not used (the last command is kept for them)
     # and reported once for the episode, not once per sample.
     states = [m for kind, m in log if kind == 'state']
-    assert len(states) == 2 and node.updates == 2
+    assert len(states) == 2 and node.runtime.updates == 2
     assert all(math.isfinite(m.integral) for m in states), [m.integral for m in states]
     cmds = _commands(log)
     assert len(cmds) == 4 and cmds[1] == cmds[2] == cmds[0], cmds
     assert all(math.isfinite(v) and abs(v) <= 1500 * RPM_TO_RAD_S for v in cmds)
-    assert node.health.rejected == 1 and node.guard.plausibility.rejected['dvl'] == 2
+    assert node.runtime.health.rejected == 1
+    assert node.runtime.guard.plausibility.rejected['dvl'] == 2
 
 
 def test_depth_node_huge_pitch_and_rate_give_a_finite_stern_plane_command(make_node):
@@ -433,11 +434,11 @@ def test_depth_node_huge_pitch_and_rate_give_a_finite_stern_plane_command(make_n
     cmds = _commands(log)
     assert len(cmds) == 2 and cmds[1] == cmds[0]
     assert math.isfinite(cmds[0]) and abs(cmds[0]) <= 20 * DEG, cmds
-    assert 'gyro body rate |w| 1e+308 rad/s beyond 3 rad/s' in node.health.last_rejection
-    assert node.updates == 1
+    assert 'gyro body rate |w| 1e+308 rad/s beyond 3 rad/s' in node.runtime.health.last_rejection
+    assert node.runtime.updates == 1
     # The overflow itself is still caught in the controller core (the last output kept).
     with pytest.raises(ValueError, match='not a number'):
-        node.controller.update(1.2, 10.0, 10.0, 1e308, -1e308)
+        node.runtime.controller.update(1.2, 10.0, 10.0, 1e308, -1e308)
 
 
 def test_depth_node_rejects_a_negative_absolute_pressure(make_node):
@@ -458,8 +459,8 @@ def test_lowering_the_output_limit_below_the_safe_output_is_refused_or_clips_it(
     from rclpy.parameter import Parameter
     # (control_period at most half of input_timeout: the start-up cross-check.)
     node, log, cb = _loop_node(make_node, loop, input_timeout=0.05, control_period=0.025)
-    result = node._on_set_parameters([Parameter(name, value=value)])
-    limit = node.output_limit()
+    result = node.set_parameters_atomically([Parameter(name, value=value)])
+    limit = node.runtime.output_limit()
     if loop == 'depth':
         cb['sensors/inclinometer'](inclinometer_msg((1, 0), 0.0, 0.0))
         cb['sensors/gyro'](gyro_msg((1, 0), 0.0, 0.0, 0.0))
@@ -470,7 +471,7 @@ def test_lowering_the_output_limit_below_the_safe_output_is_refused_or_clips_it(
     node.on_loop()
     cmds = _commands(log)
     assert cmds, log
-    assert node.guard.trips == 1
+    assert node.runtime.guard.trips == 1
     assert not result.successful or all(abs(v) <= limit for v in cmds), (result, cmds, limit)
 
 
@@ -483,7 +484,7 @@ def test_non_finite_setpoint_is_rejected_with_a_log_line(make_node, capfd):
     for stamp in ((1, 0), (1, 100_000_000)):
         cb['sensors/gyro'](gyro_msg(stamp, 0.0, 0.0, 0.0))
         cb['sensors/compass'](compass_msg(stamp, 0.0))
-    assert node.updates == 0 and _commands(log) == []   # no setpoint in force
+    assert node.runtime.updates == 0 and _commands(log) == []   # no setpoint in force
     err = capfd.readouterr().err
     assert 'heading setpoint nan is not finite or outside [-12.5664, 12.5664]: rejected' \
         in err, err
@@ -575,7 +576,7 @@ def test_stale_pressure_sample_after_the_mission_ended_is_harmless(make_node):
 
     for k in (0, 1, 2):
         sample(k * 100_000_000)
-    assert node.runner.state.state == 'running'
+    assert node.runtime.runner.state.state == 'running'
     assert node._on_abort_request(Trigger.Request(), Trigger.Response()).success
     sample(300_000_000)
     n = len(log)
@@ -599,10 +600,10 @@ def test_a_bogus_deep_pressure_sample_is_rejected_and_does_not_abort(make_node):
     cb = callbacks(node)
     # 10 m -> 500 m in 0.1 s: beyond the largest depth rate (5 m/s + 0.5 m).
     _mission_samples(cb, [10.0, 10.0, 10.0, 500.0, 10.0])
-    assert node.runner.state.state == 'running'
-    assert node.reading(400_000_000).depth == pytest.approx(10.0)
-    assert node.supervisor.plausibility.rejected['pressure'] == 1
-    assert 'pressure depth changed by 490 m' in node.rejections[0]
+    assert node.runtime.runner.state.state == 'running'
+    assert node.runtime.reading(400_000_000, node._now()).depth == pytest.approx(10.0)
+    assert node.runtime.supervisor.plausibility.rejected['pressure'] == 1
+    assert 'pressure depth changed by 490 m' in node.runtime.rejections[0]
     depths = [m.value for kind, m in log if kind == 'depth']
     assert max(depths) <= 100.0, depths
 
@@ -616,8 +617,8 @@ def test_abort_after_a_deep_reading_never_commands_a_dive(make_node, tmp_path):
     node, log = _mission_node(make_node, mission_file=str(mission), max_depth=12.0)
     cb = callbacks(node)
     _mission_samples(cb, [10.0, 10.0, 10.0, 10.8, 11.6, 12.4, 13.2])
-    assert node.runner.state.state == 'aborted'
-    assert 'depth 12.40 m exceeds max_depth 12 m' in node.runner.state.message
+    assert node.runtime.runner.state.state == 'aborted'
+    assert 'depth 12.40 m exceeds max_depth 12 m' in node.runtime.runner.state.message
     depths = [m.value for kind, m in log if kind == 'depth']
     assert max(depths) <= 10.0, depths
 
@@ -792,18 +793,18 @@ REFUSED = [
 def test_bad_parameter_set_is_refused_with_a_reason_and_changes_nothing(
         make_node, loop, name, value, why):
     node, log, cb = _loop_node(make_node, loop)
-    before = dict(node.controller.parameters), dict(node.node_values)
+    before = dict(node.runtime.controller.parameters), dict(node.runtime.node_values)
     result = node._on_set_parameters([_param(name, value)])
     assert result.successful is False
     assert name in result.reason and why in result.reason, result.reason
-    assert (node.controller.parameters, node.node_values) == before
+    assert (node.runtime.controller.parameters, node.runtime.node_values) == before
 
 
 def test_one_bad_parameter_refuses_the_whole_set(make_node):
     node, log, cb = _loop_node(make_node, 'heading')
-    result = node._on_set_parameters([_param('kp', 1.0), _param('ki', NAN)])
+    result = node.set_parameters_atomically([_param('kp', 1.0), _param('ki', NAN)])
     assert not result.successful and 'ki' in result.reason
-    assert node.controller.parameters['kp'] == 1.5
+    assert node.runtime.controller.parameters['kp'] == 1.5
 
 
 def test_unknown_parameter_is_refused_naming_it(make_node):
@@ -823,11 +824,11 @@ def test_unknown_parameter_is_refused_naming_it(make_node):
 
 
 @pytest.mark.parametrize('loop, name, value, check', [
-    ('heading', 'kp', 1.0, lambda n: n.controller.parameters['kp'] == 1.0),
-    ('speed', 'max_rpm', 1000.0, lambda n: n.output_limit() == pytest.approx(
+    ('heading', 'kp', 1.0, lambda n: n.runtime.controller.parameters['kp'] == 1.0),
+    ('speed', 'max_rpm', 1000.0, lambda n: n.runtime.output_limit() == pytest.approx(
         1000 * RPM_TO_RAD_S)),
-    ('depth', 'safe_output', -0.1, lambda n: n.guard.safe_output == -0.1),
-    ('heading', 'input_timeout', 0.5, lambda n: n.guard.watchdog.timeouts == {
+    ('depth', 'safe_output', -0.1, lambda n: n.runtime.guard.safe_output == -0.1),
+    ('heading', 'input_timeout', 0.5, lambda n: n.runtime.guard.watchdog.timeouts == {
         'compass': 0.5, 'gyro': 0.5}),
 ])
 def test_valid_parameter_set_is_accepted_and_takes_effect(make_node, loop, name, value,
@@ -845,7 +846,7 @@ def test_heading_gain_set_changes_the_next_command(make_node):
     cb['setpoint/heading'](setpoint_msg((0, 0), 10 * DEG, True))
     for stamp, kp in (((1, 0), None), ((1, 100_000_000), 1.0)):
         if kp is not None:
-            assert node._on_set_parameters([_param('kp', kp)]).successful
+            assert node.set_parameters_atomically([_param('kp', kp)]).successful
         cb['sensors/gyro'](gyro_msg(stamp, 0.0, 0.0, 0.0))
         cb['sensors/compass'](compass_msg(stamp, 0.0))
     assert _commands(log) == pytest.approx([-15 * DEG, -10 * DEG], abs=1e-3 * DEG)

@@ -5,13 +5,16 @@ from ros_helpers import ROOT
 
 
 def test_plant_yaml_matches_declared_defaults():
-    from utm_auv_sim.plant_node import PARAMETERS
-    doc = yaml.safe_load((ROOT / 'ros2_ws/src/utm_auv_sim/utm_auv_sim/config/plant.yaml')
-                         .read_text())
-    params = doc['/**/plant']['ros__parameters']
+    from utm_auv_common.parameters import flatten
+    from utm_auv_sim.plant_config import PARAMETERS, params_yaml
+    text = (ROOT / 'ros2_ws/src/utm_auv_sim/utm_auv_sim/config/plant.yaml').read_text()
+    params = flatten(yaml.safe_load(text)['/**/plant']['ros__parameters'])
     assert set(params) == set(PARAMETERS)
-    for name, (default, _) in PARAMETERS.items():
-        assert params[name] == default, name
+    for name, spec in PARAMETERS.items():
+        assert params[name] == spec.default, name
+    # Units, ranges and descriptions too: the file is the rendering of the declarations
+    # (python3 -m utm_auv_sim.plant_config > .../config/plant.yaml).
+    assert text == params_yaml()
 
 
 def test_vehicle_yaml_has_every_coefficient_of_the_model():
@@ -23,7 +26,7 @@ def test_vehicle_yaml_has_every_coefficient_of_the_model():
 
 def test_controller_yaml_matches_declared_defaults():
     from utm_auv_control import depth_controller, heading_controller, speed_controller
-    from utm_auv_control.controller_node import COMMON_SPECS
+    from utm_auv_control.controller_node import COMMON_SPECS, NODE_PARAMETERS
     from utm_auv_control.depth_node import DEPTH_SPECS
     from utm_auv_control.heading_node import HEADING_SPECS
     from utm_auv_control.speed_node import SPEED_SPECS
@@ -34,6 +37,8 @@ def test_controller_yaml_matches_declared_defaults():
                              ('depth_controller', depth_controller, DEPTH_SPECS)):
         params = doc[f'/**/{node}']['ros__parameters']
         specs = {s.name: s for s in [*mod.PARAMETERS.values(), *COMMON_SPECS, *extra]}
-        assert set(params) == set(specs), node
+        assert set(params) == set(specs) | set(NODE_PARAMETERS), node
         for name, spec in specs.items():
             assert params[name] == spec.default, (node, name)
+        for name, (default, _) in NODE_PARAMETERS.items():
+            assert params[name] == default, (node, name)

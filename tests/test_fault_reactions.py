@@ -100,7 +100,10 @@ def test_slow_stern_plane_overshoots_more_but_stays_in_envelope(m):
 
 def test_propeller_loss_aborts_within_propeller_time(m):
     r = m['propeller_loss']
-    assert ENVELOPE.propeller_time <= r['abort_s'] <= ENVELOPE.propeller_time + 2 * SAMPLE
+    # The shaft slows below the tolerance within a sample or two of the loss; the check
+    # compares it with the speed controller's command, which reaches the mission one
+    # instant after the sample it was computed from (as in the node graph).
+    assert ENVELOPE.propeller_time <= r['abort_s'] <= ENVELOPE.propeller_time + 3 * SAMPLE
     assert 'propeller lost' in r['abort_reason']
     assert r['rise_30s_m'] >= 2.5
     assert_in_envelope(r)
@@ -127,8 +130,10 @@ def test_killed_controller_plant_goes_safe_then_restart_flies_on(m):
 def test_max_depth_violation_aborts_and_surfaces_within_a_margin(m):
     r = m['max_depth']
     assert 'exceeds max_depth 25 m' in r['abort_reason']
-    # Detected at the first sample beyond 25 m; the dive's momentum carries it < 1 m on.
-    assert r['max_depth_m'] <= 25.0 + 1.0
+    # Detected at the first sample beyond 25 m; the current goes on pushing for the rest
+    # of its 10 s (0.3 m/s), then the abort ramp takes the vehicle up.
+    assert r['depth_at_abort_m'] <= 25.0 + 0.1
+    assert r['max_depth_m'] <= 25.0 + 0.3 * 10.0
     assert r['rise_30s_m'] >= 2.5
 
 

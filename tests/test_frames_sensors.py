@@ -504,7 +504,7 @@ def test_plant_step_ns_must_be_positive(model, step_ns):
 
 
 # ============================================================== SetpointHistory
-from utm_auv_control.controller_node import SetpointHistory  # noqa: E402
+from utm_auv_control.loop_runtime import SetpointBook as SetpointHistory  # noqa: E402
 
 
 def test_setpoint_history_newest_at_or_before():

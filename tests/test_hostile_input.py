@@ -27,7 +27,7 @@ import time
 import pytest
 import yaml
 
-from ros_helpers import SCRIPTS, Probe, fresh_domain_id, ros_env, stop_processes
+from ros_helpers import SCRIPTS, MissionRun, Probe, fresh_domain_id, ros_env
 from utm_auv_common import bounded_yaml
 from utm_auv_common.bounded_yaml import FILE_LIMITS, REQUEST_LIMITS, DocumentError
 
@@ -486,12 +486,8 @@ def test_parameter_sweep_cannot_blind_the_safety_chain(tmp_path):
     mission = tmp_path / 'cruise.yaml'
     mission.write_text(CRUISE)
     domain = fresh_domain_id()
-    proc = subprocess.Popen(
-        [sys.executable, str(SCRIPTS / 'run_mission.py'), '--mission', str(mission),
-         '--real-time', '--no-bag', '--no-figures', '--output', str(tmp_path / 'out'),
-         '--after-abort', '60', '--domain-id', str(domain)],
-        env=ros_env(domain), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-        start_new_session=True)
+    proc = MissionRun(tmp_path / 'out', domain, '--mission', str(mission), '--real-time',
+                      '--no-bag', '--no-figures', '--after-abort', '60')
     started = time.monotonic()
     try:
         with Probe(domain) as probe:
@@ -535,10 +531,7 @@ def test_parameter_sweep_cannot_blind_the_safety_chain(tmp_path):
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGINT)
-        try:
-            out = proc.communicate(timeout=30)[0]
-        finally:
-            stop_processes([proc], grace=1.0)
+        out = proc.finish(30)
     elapsed = time.monotonic() - started
 
     def stamp(m):
@@ -695,14 +688,14 @@ def test_run_time_sets_are_cross_checked_and_fixed_parameters_refused(context):
         assert 'must be at most half of input_timeout 0.15' in refused(('input_timeout', 0.15))
         # Together they are consistent: accepted, and the watchdog uses the new timeout.
         assert refused(('control_period', 0.05), ('input_timeout', 0.15)) is None
-        assert node.guard.watchdog.timeouts['pressure'] == 0.15
+        assert node.runtime.guard.watchdog.timeouts['pressure'] == 0.15
         for name, value in (('lockstep', True), ('best_effort_inputs', True),
                             ('use_sim_time', True)):
             assert refused((name, value)).startswith(
                 f'parameter {name} cannot change at run time (it is False)')
         assert refused(('use_sim_time', False)) is None           # no change: harmless
         assert refused(('sync_slop', 0.05)) is None                # applied at once
-        assert node.sync.slop_ns == 50_000_000
+        assert node.runtime.sync.slop_ns == 50_000_000
         assert node.get_clock().ros_time_is_active is False
     finally:
         node.destroy_node()

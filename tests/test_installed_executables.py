@@ -7,6 +7,7 @@ import subprocess
 
 import pytest
 
+from process_group import ProcessGroup
 from ros_helpers import ROOT, Probe, fresh_domain_id, ros_env
 
 INSTALL = ROOT / 'ros2_ws' / 'install'
@@ -38,10 +39,9 @@ def test_installed_plant_runs_with_its_shared_params_file(tmp_path):
                                   'depth_controller', 'mission'])
 def test_installed_control_nodes_start_and_stop_cleanly(node, tmp_path):
     domain = fresh_domain_id()
-    proc = subprocess.Popen([str(INSTALL / f'utm_auv_control/lib/utm_auv_control/{node}'),
-                             '--ros-args', '-r', '__ns:=/auv'], env=install_env(domain),
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            start_new_session=True, cwd=tmp_path)
+    group = ProcessGroup(tmp_path / 'logs', install_env(domain), stop_signal=signal.SIGKILL)
+    group.spawn(node, [INSTALL / f'utm_auv_control/lib/utm_auv_control/{node}',
+                       '--ros-args', '-r', '__ns:=/auv'], cwd=tmp_path)
     try:
         with Probe(domain) as probe:
             # Up = in the graph with its subscriptions made (its __init__ is done).
@@ -50,10 +50,6 @@ def test_installed_control_nodes_start_and_stop_cleanly(node, tmp_path):
                                   probe.node.get_subscriber_names_and_types_by_node(
                                       node, '/auv'))
             probe.spin_for(0.5)
-        os.killpg(proc.pid, signal.SIGINT)
-        out, _ = proc.communicate(timeout=15)
-        assert proc.returncode == 0, out
+        assert group.interrupt(node, signal.SIGINT, timeout=15) == 0, group.log(node)
     finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
+        group.stop()

@@ -7,8 +7,6 @@ import json
 import multiprocessing
 import os
 import signal
-import subprocess
-import sys
 import threading
 import time
 from pathlib import Path
@@ -17,30 +15,23 @@ import yaml
 from rosbags.highlevel import AnyReader
 
 import mission_report
-from ros_helpers import ProcessGroup, Probe, SCRIPTS, fresh_domain_id, ros_env
+from ros_helpers import MissionRun, ProcessGroup, Probe, fresh_domain_id
 
 
 def fly(out: Path, mission: Path | None = None, disturb=None) -> str:
     """One lockstep run of run_mission.py (the paper mission by default); its output."""
     domain = fresh_domain_id()
-    proc = subprocess.Popen([sys.executable, str(SCRIPTS / 'run_mission.py'),
-                             *(['--mission', str(mission)] if mission else []),
-                             '--output', str(out), '--no-figures',
-                             '--domain-id', str(domain), '--progress-every', '100'],
-                            env=ros_env(domain), stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    proc = MissionRun(out, domain, *(['--mission', str(mission)] if mission else []),
+                      '--no-figures', '--progress-every', '100')
     stop = threading.Event()
     worker = None
     if disturb is not None:
         worker = threading.Thread(target=disturb, args=(domain, stop), daemon=True)
         worker.start()
     try:
-        stdout, _ = proc.communicate(timeout=600)
+        stdout = proc.finish(600)
     finally:
         stop.set()
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
         if worker is not None:
             worker.join(5)
     assert proc.returncode == 0, stdout
@@ -194,8 +185,9 @@ def test_missing_controller_is_reported_not_skipped(tmp_path):
         # No speed controller: every propeller command is missing.
         group.start('plant', 'plant.py', '--ros-args', '-p', 'time_mode:=lockstep',
                     '-p', 'duration:=1.0', '-p', 'lockstep_timeout:=0.2',
-                    '-p', 'wait_for_subscribers:=[sensors/compass=2,sensors/pressure=3,'
-                          'sensors/gyro=2]')
+                    '-p', 'wait_for_subscribers.sensors.compass:=2',
+                    '-p', 'wait_for_subscribers.sensors.pressure:=3',
+                    '-p', 'wait_for_subscribers.sensors.gyro:=2')
         assert probe.spin_for(60.0, until=lambda: group.procs['plant'].poll() is not None)
         assert group.wait('plant', 10) == 0
         probe.spin_for(0.5)

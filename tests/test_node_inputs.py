@@ -117,7 +117,7 @@ def test_plant_rejects_nan_and_clips_out_of_range_commands(procs):
         prop = probe.publisher(PropellerCommand, '/auv/cmd/propeller')
         procs.start('plant', 'plant.py', '--ros-args', '-p', 'time_mode:=sim',
                     '-p', 'real_time_factor:=5.0', '-p', 'duration:=40.0',
-                    '-p', 'wait_for_subscribers:=[ground_truth/fins=1]',
+                    '-p', 'wait_for_subscribers.ground_truth.fins:=1',
                     '-p', 'command_sources:=[cmd/*=/test_probe]',   # the probe commands
                     '-p', 'command_timeout:=0.0')     # single commands held
         assert probe.spin_for(20.0, until=lambda: len(fins) > 5 and probe.node.count_subscribers(

@@ -31,7 +31,7 @@ def test_plant_publishes_every_sensor_at_its_rate_and_obeys_fin_signs(procs):
         rudder = probe.publisher(FinCommand, '/auv/cmd/rudder')
         stern = probe.publisher(FinCommand, '/auv/cmd/stern_plane')
         procs.start('plant', 'plant.py', '--ros-args', '-p', 'time_mode:=sim',
-                    '-p', 'real_time_factor:=10.0', '-p', 'duration:=60.0', '-p', 'environment_file:=ideal', '-p', 'wait_for_subscribers:=[all=1]',
+                    '-p', 'real_time_factor:=10.0', '-p', 'duration:=60.0', '-p', 'environment_file:=ideal', '-p', 'wait_for_subscribers.all:=1',
                     '-p', 'command_timeout:=0.0',   # one command held for the whole run
                     # this probe is the trusted source of both fin commands
                     '-p', 'command_sources:=[cmd/rudder=/test_probe,cmd/stern_plane=/test_probe]')
@@ -95,7 +95,7 @@ def test_commands_only_from_trusted_publishers_with_plausible_stamps(procs):
         rudder_rogue = rogue.publisher(FinCommand, '/auv/cmd/rudder')
         procs.start('plant', 'plant.py', '--ros-args', '-p', 'time_mode:=sim',
                     '-p', 'real_time_factor:=2.0', '-p', 'duration:=40.0',
-                    '-p', 'environment_file:=ideal', '-p', 'wait_for_subscribers:=[all=0]',
+                    '-p', 'environment_file:=ideal', '-p', 'wait_for_subscribers.all:=0',
                     '-p', 'command_timeout:=0.0',
                     '-p', 'command_sources:=[cmd/stern_plane=/depth_controller,'
                           'cmd/rudder=heading_controller]')
@@ -169,3 +169,99 @@ def test_realtime_plant_refuses_zero_and_stale_command_stamps(procs):
     refused = [s.message for arr in probe.received['/diagnostics'] for s in arr.status
                if 'command refused' in s.message]
     assert refused and 'more than command_max_age 2 s before the plant clock' in refused[0]
+
+
+# ------------------------------------------------------------------- parameters
+@pytest.fixture
+def plant_node():
+    """plant_node(**parameters): a PlantNode in this process (its own domain, localhost),
+    destroyed at the end of the test."""
+    import os
+
+    import rclpy
+    from rclpy.parameter import Parameter
+    from ros_helpers import fresh_domain_id
+    from utm_auv_sim.plant_node import PlantNode
+    domain = fresh_domain_id()
+    saved = os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE')
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain)
+    nodes = []
+
+    def make(**params):
+        node = PlantNode(context=context, parameter_overrides=[
+            Parameter(k, value=v) for k, v in {'environment_file': 'ideal', **params}.items()])
+        nodes.append(node)
+        return node
+
+    yield make
+    for node in nodes:
+        node.destroy_node()
+    rclpy.try_shutdown(context=context)
+    if saved is None:
+        os.environ.pop('ROS_AUTOMATIC_DISCOVERY_RANGE', None)
+    else:
+        os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = saved
+
+
+def _set(node, name, value):
+    from rclpy.parameter import Parameter
+    (result,) = node.set_parameters([Parameter(name, value=value)])
+    return result
+
+
+def test_plant_parameters_are_declared_with_units_and_ranges_and_checked_on_set(plant_node):
+    node = plant_node(time_mode='sim', real_time_factor=10.0,
+                      **{'safe_commands.rudder': 0.05, 'wait_for_subscribers.all': 2})
+    assert node.plant.safe_commands['rudder'] == 0.05
+    assert node.wait_for['sensors/dvl'] == 2
+    d = node.describe_parameter('safe_commands.rudder')
+    assert d.read_only and d.description.endswith('[rad]')
+    assert (d.floating_point_range[0].from_value, d.floating_point_range[0].to_value) == \
+        pytest.approx((-math.pi / 2, math.pi / 2))
+    assert node.describe_parameter('wait_for_subscribers.sensors.gyro').integer_range[0] \
+        .to_value == 1000
+    # Read-only: refused by rclpy, naming it.
+    r = _set(node, 'safe_commands.rudder', 0.0)
+    assert not r.successful and 'safe_commands.rudder' in r.reason
+    # real_time_factor is taken at run time in sim: checked, then applied (the pace).
+    node._on_tick()                                   # the clock starts
+    assert _set(node, 'real_time_factor', 2.5).successful
+    assert node.factor == 2.5 and node.tick_period == pytest.approx(0.004)
+    assert node.get_parameter('real_time_factor').value == 2.5
+    for bad in (0.0, math.nan, 5000.0):
+        r = _set(node, 'real_time_factor', bad)
+        assert not r.successful and 'real_time_factor' in r.reason, r.reason
+    assert node.factor == 2.5
+    r = _set(node, 'lockstep_timeout', 1.0)           # not this time mode
+    assert not r.successful and 'used in time_mode lockstep only' in r.reason
+    r = _set(node, 'use_sim_time', True)
+    assert not r.successful and 'use_sim_time cannot change' in r.reason
+
+
+def test_plant_run_time_parameters_by_time_mode(plant_node):
+    realtime = plant_node()
+    r = _set(realtime, 'real_time_factor', 2.0)
+    assert not r.successful and 'used in time_mode sim only (this plant runs realtime)' \
+        in r.reason
+    assert realtime.factor == 1.0
+    lockstep = plant_node(time_mode='lockstep', lockstep_timeout=0.5,
+                          **{'lockstep_commands.bow_planes': 5.0})
+    assert lockstep.barrier.divisors == {'propeller': 10, 'rudder': 10, 'stern_plane': 10,
+                                         'bow_planes': 20}
+    assert _set(lockstep, 'lockstep_timeout', 2.0).successful
+    assert lockstep.lockstep_timeout == lockstep.command_wait_timeout == 2.0
+
+
+@pytest.mark.parametrize('params, reason', [
+    ({'safe_commands.rudder': 2.0}, 'parameter safe_commands.rudder = 2.0 rad is out of '
+                                    'range [-1.5708, 1.5708] rad'),
+    ({'safe_commands.rudder': 1}, 'write it with a decimal point'),
+    ({'lockstep_commands.rudder': 30.0, 'time_mode': 'lockstep'}, 'must divide'),
+    ({'time_mode': 'fast'}, "must be one of 'realtime', 'sim', 'lockstep'"),
+])
+def test_plant_start_values_are_checked_with_the_reason(plant_node, params, reason):
+    with pytest.raises(ValueError) as exc:
+        plant_node(**params)
+    assert reason in str(exc.value)

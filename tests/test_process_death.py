@@ -3,15 +3,13 @@ a dead controller does not end the run (the plant's command watchdog takes its c
 run_mission.py's children die with it, and a second graph on the same domain is refused."""
 import os
 import signal
-import subprocess
-import sys
 import threading
 import time
 from pathlib import Path
 
 import pytest
 
-from ros_helpers import SCRIPTS, Probe, fresh_domain_id, ros_env
+from ros_helpers import MissionRun, Probe, fresh_domain_id
 from test_lockstep_determinism import pids_in_domain
 
 MISSION = """\
@@ -25,24 +23,15 @@ legs:
 """
 
 
-def start_run(tmp_path: Path, domain: int, *args: str, name='run') -> subprocess.Popen:
+def start_run(tmp_path: Path, domain: int, *args: str, name='run') -> MissionRun:
     mission = tmp_path / 'short.yaml'
     mission.write_text(MISSION)
-    return subprocess.Popen([sys.executable, str(SCRIPTS / 'run_mission.py'), '--mission',
-                             str(mission), '--output', str(tmp_path / name), '--no-figures',
-                             '--domain-id', str(domain), '--progress-every', '100', *args],
-                            env=ros_env(domain), stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    return MissionRun(tmp_path / name, domain, '--mission', str(mission), '--no-figures',
+                      '--progress-every', '100', *args)
 
 
-def finish(proc: subprocess.Popen, timeout: float) -> str:
-    try:
-        out, _ = proc.communicate(timeout=timeout)
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
-    return out
+def finish(proc: MissionRun, timeout: float) -> str:
+    return proc.finish(timeout)
 
 
 def wait_for(condition, timeout: float, step: float = 0.1) -> bool:
@@ -92,8 +81,11 @@ def test_dead_controller_graph_flies_on_and_exit_code_says_so(tmp_path, mode):
     assert killed, out
     assert proc.returncode == 4, out                   # completed, but a process died
     assert 'the heading controller died (exit code -9)' in out
-    assert "plant's command watchdog" in out and 'all 1 legs completed' in out
-    assert 'died during the run: heading controller (exit code -9)' in out
+    assert "plant's command watchdog" in out
+    run = proc.summary()
+    assert (run['result'], run['mission_message'], run['exit_code']) == \
+        ('completed', 'all 1 legs completed', 4)
+    assert [(d['process'], d['exit_code']) for d in run['deaths']] == [('heading', -9)]
     plant_log = (tmp_path / 'run' / 'logs' / 'plant.log').read_text()
     # The rudder went to its safe value for lack of commands (and in lockstep the
     # barrier went on without the dead channel).
@@ -102,26 +94,13 @@ def test_dead_controller_graph_flies_on_and_exit_code_says_so(tmp_path, mode):
         assert 'lockstep: no rudder publisher any more' in plant_log
 
 
-def running_status(probe):
-    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-    from utm_auv_msgs.msg import MissionStatus
-    probe.subscribe(MissionStatus, '/auv/mission/status', QoSProfile(
-        depth=10, reliability=ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL))
-    status = probe.received['/auv/mission/status']
-    return lambda t: bool(status) and status[-1].state_name == 'running' \
-        and status[-1].mission_time >= t
-
-
 def test_killed_run_mission_leaves_no_orphans_and_a_readable_bag(tmp_path):
     from rosbags.highlevel import AnyReader
     domain = fresh_domain_id()
     proc = start_run(tmp_path, domain, '--free-run', '--factor', '2')
     bag = tmp_path / 'run' / 'bag'
     try:
-        with Probe(domain, name='watcher') as probe:
-            flown = running_status(probe)
-            assert probe.spin_for(90, until=lambda: flown(5.0))
+        assert proc.wait_mission_time(5.0, 90), proc.output()
         children = [p for s in ('plant.py', 'heading_controller.py', 'mission.py',
                                 'record_bag.py') for p in pids_in_domain(s, domain)]
         assert len(children) >= 4
@@ -160,8 +139,7 @@ def test_two_runs_on_one_domain_the_second_is_refused(tmp_path):
     domain = fresh_domain_id()
     first = start_run(tmp_path, domain, '--free-run', '--factor', '2', name='first')
     try:
-        assert wait_for(lambda: len(pids_in_domain('mission.py', domain)) == 1, 60)
-        time.sleep(1.0)
+        assert first.wait_state(lambda run: run['state'] == 'ready', 60), first.output()
         second = start_run(tmp_path, domain, '--discovery-wait', '6', name='second')
         out = finish(second, 60)
         assert second.returncode == 2, out
@@ -178,13 +156,12 @@ def test_sighup_stops_a_run_like_ctrl_c(tmp_path):
     from rosbags.highlevel import AnyReader
     domain = fresh_domain_id()
     proc = start_run(tmp_path, domain, '--free-run', '--factor', '2')
-    with Probe(domain, name='watcher') as probe:
-        flown = running_status(probe)
-        assert probe.spin_for(90, until=lambda: flown(3.0))
+    assert proc.wait_mission_time(3.0, 90), proc.output()
     proc.send_signal(signal.SIGHUP)
     out = finish(proc, 60)
     assert proc.returncode == 1, out
-    assert 'interrupted; all processes stopped' in out
+    run = proc.summary()
+    assert run['interrupted'] and (run['result'], run['exit_code']) == ('not finished', 1)
     assert wait_for(lambda: not pids_in_domain('.py', domain), 20)
     bag = tmp_path / 'run' / 'bag'
     with AnyReader([bag]) as reader:
@@ -220,9 +197,12 @@ def test_lost_recorder_is_no_reason_to_stop_the_vehicle(tmp_path):
             killer.join(10)
     assert killed, out
     assert proc.returncode == 3, out
-    assert 'the recorder exited with code -9' in out and 'all 1 legs completed' in out
-    assert 'all 2 legs' not in out
-    assert 'repairing' in out
+    assert 'the recorder exited with code -9' in out      # the warning the user sees
+    run = proc.summary()
+    assert run['mission_message'] == 'all 1 legs completed' and run['exit_code'] == 3
+    assert [(e['event'], e['exit_code']) for e in run['events']] == [('recorder_exited', -9)]
+    assert run['recorder']['exit_code'] == -9 and run['recorder']['repaired']
+    assert not run['recorder']['bag_complete']
     bag = tmp_path / 'run' / 'bag'
     with AnyReader([bag]) as reader:
         status = [c for c in reader.connections if c.topic == '/auv/mission/status']
@@ -267,11 +247,12 @@ def test_rogue_commands_cannot_satisfy_the_lockstep_barrier(tmp_path):
     # The mission completes; the rogue's messages are in the bag, and those stamped for
     # instants already written make it non-canonical: said, with exit code 3.
     assert attacked.returncode == 3, out
-    assert 'all 1 legs completed' in out
-    recorder_line = [ln for ln in out.splitlines() if ln.startswith('record_bag: wrote')][-1]
-    assert recorder_line.split('; ', 1)[1].startswith('/auv/cmd/rudder: ') \
-        and 'late' in recorder_line and ';' not in recorder_line.split('; ', 1)[1], \
-        recorder_line
+    run = attacked.summary()
+    assert run['mission_message'] == 'all 1 legs completed'
+    assert run['lockstep_timeout_reports'] == 0
+    incomplete = run['recorder']['report']['incomplete_topics']
+    assert list(incomplete) == ['/auv/cmd/rudder'] and incomplete['/auv/cmd/rudder']['late'], \
+        run['recorder']
     plant_log = (tmp_path / 'attacked' / 'logs' / 'plant.log').read_text()
     assert 'cmd/rudder: messages from /rogue ignored: not a trusted source' in plant_log
     assert "lockstep timeouts {'propeller': 0, 'rudder': 0, 'stern_plane': 0}" in plant_log

@@ -47,13 +47,8 @@ def clock(stamp_ns: int):
 
 def start_split(procs, name: str, *args: str) -> subprocess.Popen:
     """Like procs.start, with stdout and stderr in separate files (name.out, name.err)."""
-    proc = subprocess.Popen([sys.executable, str(SCRIPTS / 'record_bag.py'), *args],
-                            env=procs.env, stdin=subprocess.DEVNULL,
-                            stdout=open(procs.log_dir / f'{name}.out', 'wb'),
-                            stderr=open(procs.log_dir / f'{name}.err', 'wb'),
-                            start_new_session=True)
-    procs.procs[name] = proc
-    return proc
+    return procs.start(name, 'record_bag.py', *args, log=procs.log_dir / f'{name}.out',
+                       stderr_log=procs.log_dir / f'{name}.err')
 
 
 def output(procs, name: str, stream: str) -> str:

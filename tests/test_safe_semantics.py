@@ -155,21 +155,22 @@ def test_depth_setpoints_beyond_max_depth_are_refused_at_run_time(node_of):
     from rclpy.parameter import Parameter
     from utm_auv_control.depth_node import DepthNode
     node, log, cbs = node_of(DepthNode)
-    assert node.setpoint_range() == (0.0, 100.0)          # max_depth 100 m, as the supervisor
+    assert node.runtime.setpoint_range() == (0.0, 100.0)    # max_depth 100 m, as the supervisor
     cbs['setpoint/depth'](setpoint(0.0, 1000.0))
-    assert node.health.last_rejection == ('depth setpoint 1000.0 is not finite or outside '
+    assert node.runtime.health.last_rejection == ('depth setpoint 1000.0 is not finite or outside '
                                           '[0, 100]: rejected')
     feed('depth', cbs, 0.1)
     assert commands(log) == []                           # no setpoint in force
     cbs['setpoint/depth'](setpoint(0.0, 100.0))
     feed('depth', cbs, 0.2)
     assert [m.setpoint for kind, m in log if kind == 'state'] == [100.0]
-    assert node._on_set_parameters([Parameter('max_depth', value=50.0)]).successful
+    assert node.set_parameters_atomically([Parameter('max_depth', value=50.0)]).successful
     cbs['setpoint/depth'](setpoint(0.3, 60.0))
-    assert 'depth setpoint 60.0 is not finite or outside [0, 50]' in node.health.last_rejection
-    assert node.health.rejected == 2
+    assert 'depth setpoint 60.0 is not finite or outside [0, 50]' in \
+        node.runtime.health.last_rejection
+    assert node.runtime.health.rejected == 2
     cbs['setpoint/depth'](setpoint(0.3, -0.5))
-    assert node.health.rejected == 3
+    assert node.runtime.health.rejected == 3
     cbs['setpoint/depth'](setpoint(0.3, 50.0))
     feed('depth', cbs, 0.4)
     assert [m.setpoint for kind, m in log if kind == 'state'] == [100.0, 50.0]
@@ -249,8 +250,8 @@ def test_controller_takes_abort_gains_in_stage_2_and_a_fixed_output_in_stage_3(n
                                                   DepthController.ABORT_GAINS)).update(
         0.3, 11.0, 10.0, 3e-4, -3e-5)
     assert commands(log)[-1] == pytest.approx(expected.output) == pytest.approx(0.20054)
-    assert node.controller.parameters['kp'] == 0.1
-    assert node.controller.parameters['max_pitch'] == pytest.approx(15 * DEG)
+    assert node.runtime.controller.parameters['kp'] == 0.1
+    assert node.runtime.controller.parameters['max_pitch'] == pytest.approx(15 * DEG)
     # Stage 3: the safe output (nose up) whatever the inputs.
     cbs['safety/stage'](stage(3))
     n = len(log)
@@ -263,13 +264,15 @@ def test_controller_takes_abort_gains_in_stage_2_and_a_fixed_output_in_stage_3(n
     # back to stage 0: the own gains, as the parameters are now.
     from rclpy.parameter import Parameter
     cbs['safety/stage'](stage(7))
-    assert 'safety stage 7 unknown' in node.health.last_rejection
+    assert 'safety stage 7 unknown' in node.runtime.health.last_rejection
     assert node.set_parameters([Parameter('kp', value=5.0)])[0].successful
-    assert node.controller.parameters['kp'] == 5.0 and node.controller.parameters['ki'] == 0.0
+    gains = node.runtime.controller.parameters
+    assert gains['kp'] == 5.0 and gains['ki'] == 0.0
     cbs['safety/stage'](stage(0))
     feed('depth', cbs, 0.8, 8)
     assert commands(log)[-1] == 20 * DEG
-    assert (node.controller.parameters['kp'], node.controller.parameters['ki']) == (5.0, 10.0)
+    gains = node.runtime.controller.parameters
+    assert (gains['kp'], gains['ki']) == (5.0, 10.0)
 
 
 def test_stage_3_stops_the_propeller_also_with_the_dvl_lost(node_of):
@@ -287,9 +290,10 @@ def test_stage_3_stops_the_propeller_also_with_the_dvl_lost(node_of):
     deadline = time.monotonic() + 10.0
     while not commands(log[n:]) and time.monotonic() < deadline:
         node.on_loop()
-    assert commands(log[n:])[:1] == [0.0] and node.guard.safe and node.guard.trips == 1
+    guard = node.runtime.guard
+    assert commands(log[n:])[:1] == [0.0] and guard.safe and guard.trips == 1
     cbs['safety/stage'](stage(1))
-    assert node.guard.safe_output == pytest.approx(1000 * RPM)
+    assert node.runtime.guard.safe_output == pytest.approx(1000 * RPM)
 
 
 # ------------------------------------------------- the mission node's side of it
@@ -313,13 +317,13 @@ def test_mission_node_publishes_the_stage_and_the_escalation_reason(node_of):
     node, log, cbs = node_of(MissionNode, escalation_time=0.3)
     for k in range(3):
         mission_instant(cbs, 0.1 * k, 10.0, k)
-    assert node.runner.state.state == 'running' and node.supervisor.stage == 0
+    assert node.runtime.runner.state.state == 'running' and node.runtime.stage == 0
     assert node._on_abort_request(Trigger.Request(), Trigger.Response()).success
     assert [m.data for kind, m in log if kind == 'stage'] == [1]
     # The abort sinks (0.5 m per 0.1 s sample, to 20 m): stage 2 once it has been more
     # than sink_margin 1 m below its shallowest for escalation_time.
     k, deadline = 3, time.monotonic() + 20.0
-    while node.supervisor.stage < 2 and time.monotonic() < deadline:
+    while node.runtime.stage < 2 and time.monotonic() < deadline:
         mission_instant(cbs, 0.1 * k, min(20.0, 10.0 + 0.5 * (k - 3)), k)
         k += 1
     assert [m.data for kind, m in log if kind == 'stage'] == [1, 2]
@@ -351,5 +355,5 @@ def test_mission_node_reports_an_implausible_sample_once(node_of):
     assert 'rejected: supervisor: dvl velocity |v| 1e+06 m/s beyond 10 m/s: implausible ' \
            '(stamp 0.300 s)' in first.message
     assert second.level == DiagnosticStatus.OK and 'rejected' not in second.message
-    assert node.supervisor.plausibility.rejected['dvl'] == 2
-    assert node.last['dvl'].velocity.x < 2.0              # the supervisor's view: not used
+    assert node.runtime.supervisor.plausibility.rejected['dvl'] == 2
+    assert node.runtime.last['dvl'][0] < 2.0              # the supervisor's view: not used

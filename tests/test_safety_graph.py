@@ -5,13 +5,11 @@ restarted from the mission file while the bag records.
 Times are read from the bag on the sim clock; margins allow for the free-running
 graph's message delays (a few 0.1 s samples)."""
 import math
-import subprocess
-import sys
 
 import pytest
 
 import mission_report
-from ros_helpers import SCRIPTS, Probe, fresh_domain_id, ros_env
+from ros_helpers import MissionRun, Probe, fresh_domain_id
 from test_run_mission import finish
 
 FACTOR = '4'
@@ -32,12 +30,8 @@ faults:
 def start(tmp_path, mission_text, domain, *extra, factor=FACTOR):
     mission = tmp_path / 'mission.yaml'
     mission.write_text(mission_text)
-    return subprocess.Popen(
-        [sys.executable, str(SCRIPTS / 'run_mission.py'), '--mission', str(mission),
-         '--output', str(tmp_path / 'out'), '--free-run', '--factor', factor, '--no-figures',
-         '--domain-id', str(domain), *extra],
-        env=ros_env(domain), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-        start_new_session=True)
+    return MissionRun(tmp_path / 'out', domain, '--mission', str(mission), '--free-run',
+                      '--factor', factor, '--no-figures', *extra)
 
 
 def wait_mission_time(probe, t, timeout=90.0):
@@ -113,7 +107,7 @@ def pressure_loss(tmp_path_factory):
         if proc.poll() is None:
             finish(proc, 1)
     return {'fault': fault, 'refused': refused, 'again': again, 'kill': kill, 'wrong': wrong,
-            'out': out,
+            'out': out, 'run': proc.summary(),
             'bag': read_bag(tmp / 'out' / 'bag')}
 
 
@@ -168,7 +162,8 @@ def test_pressure_loss_safe_output_abort_and_rise_in_the_node_graph(pressure_los
 def test_controller_killed_by_service_at_run_time(pressure_loss):
     r = pressure_loss
     assert r['kill'].success, r['kill'].message
-    assert 'heading controller killed' in r['out'] and 'heading controller restarted' in r['out']
+    assert [(e['event'], e['process']) for e in r['run']['events']] == \
+        [('killed', 'heading'), ('restarted', 'heading')], r['out']
     assert not r['wrong'].success and 'run_mission/inject_fault' in r['wrong'].message
 
 
@@ -196,12 +191,15 @@ def killed(tmp_path_factory):
     finally:
         if proc.poll() is None:
             finish(proc, 1)
-    return {'abort': abort, 'out': out, 'bag': read_bag(tmp / 'out' / 'bag')}
+    return {'abort': abort, 'out': out, 'run': proc.summary(),
+            'bag': read_bag(tmp / 'out' / 'bag')}
 
 
 def test_killed_controller_is_restarted_and_flies_on(killed):
     bag, out = killed['bag'], killed['out']
-    assert 'depth controller killed' in out and 'depth controller restarted' in out, out
+    events = [(e['event'], e['process']) for e in killed['run']['events']]
+    assert events == [('killed', 'depth'), ('restarted', 'depth')], out
+    assert killed['run']['events'][0]['restart_after_s'] == 3
     # The plant noticed the missing stern-plane commands within command_timeout (2 s).
     lost = [t for t, s in diagnostics(bag, 'command watchdog', 2)
             if 'stern_plane' in s.message]

@@ -22,7 +22,8 @@ import time
 import pytest
 
 import netns
-from ros_helpers import SCRIPTS, fresh_domain_id, ros_env
+from ros_helpers import SCRIPTS, fresh_domain_id, mission_time_reached, read_run_json, ros_env
+from ros_helpers import wait_run_json
 from test_safety_graph import diagnostics, read_bag, stamp
 
 REASON = netns.unavailable()
@@ -33,7 +34,7 @@ MISSION = """\
 name: two_hosts
 legs:
   - {name: cruise, speed: {m_s: 1.5}, heading: {deg: 0}, depth: {m: 10}, end: {duration_s: 20}}
-  - {name: turn, speed: hold, heading: {deg: 15}, depth: {m: 12}, end: {duration_s: 60}}
+  - {name: turn, speed: hold, heading: {deg: 15}, depth: {m: 12}, end: {duration_s: 300}}
 """
 SHORT = """\
 name: split
@@ -66,15 +67,6 @@ def trips(log: str, until: float) -> list:
 
 def py(script, *args):
     return [sys.executable, str(SCRIPTS / script), *args]
-
-
-def wait_for(path, text, timeout):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if path.exists() and text in path.read_text(errors='replace'):
-            return True
-        time.sleep(0.2)
-    return False
 
 
 def wait_exit(proc, timeout):
@@ -113,11 +105,13 @@ def station_run(tmp_path_factory, tag):
                                         '--factor', FACTOR, '--no-figures',
                                         '--wait-for-start', '--after-abort', '3'),
                           veh, tmp / 'vehicle.log')
-        assert wait_for(tmp / 'vehicle.log', 'waiting', 120), (tmp / 'vehicle.log').read_text()
+        assert wait_run_json(tmp / 'vehicle', lambda run: run['mission_state'] == 'waiting',
+                             120, run), (tmp / 'vehicle.log').read_text()
         time.sleep(2.0)                           # the vehicle waits for the station
         r['start'] = hosts.run('station', py('station.py', 'start'), sta)
         r['start_again'] = hosts.run('station', py('station.py', 'start'), sta)
-        assert wait_for(tmp / 'vehicle.log', 't =   10', 120), (tmp / 'vehicle.log').read_text()
+        assert wait_run_json(tmp / 'vehicle', mission_time_reached(10.0), 120, run), \
+            (tmp / 'vehicle.log').read_text()
         r['view'] = hosts.run('station', py('station.py', '--timeout', '8', 'watch', '--once'),
                               sta, timeout=60)
         r['set'] = hosts.run('station', py('station.py', 'set', 'heading', 'kp', '1.2'), sta)
@@ -126,9 +120,11 @@ def station_run(tmp_path_factory, tag):
         hosts.link('station', up=False)           # the station disappears for 5 s
         time.sleep(5.0)
         hosts.link('station', up=True)
-        assert wait_for(tmp / 'vehicle.log', 't =   30', 120), (tmp / 'vehicle.log').read_text()
+        assert wait_run_json(tmp / 'vehicle', mission_time_reached(30.0), 120, run), \
+            (tmp / 'vehicle.log').read_text()
         r['abort'] = hosts.run('station', py('station.py', 'abort'), sta)
         r['vehicle_code'] = wait_exit(run, 150)
+        r['vehicle_run'] = read_run_json(tmp / 'vehicle')
         time.sleep(3.0)
         for p in (rec, spy):
             os.killpg(p.pid, 2)
@@ -157,10 +153,13 @@ def test_vehicle_flies_its_mission_whatever_the_station_does(station_run):
     assert r['start_again'].returncode == 1 and 'not started' in r['start_again'].stdout
     assert r['abort'].returncode == 0 and 'abort: ok: aborted at' in r['abort'].stdout
     t_abort = float(r['abort'].stdout.split('aborted at')[1].split()[0])
-    assert 30.0 <= t_abort < 80.0
+    # The turn leg is long (300 s) so that the abort always comes during it, however
+    # long the station's tools take to start on a loaded machine.
+    assert 30.0 <= t_abort < 320.0
     aborted = [m for m in bag['/auv/mission/status'] if m.state_name == 'aborted']
     assert aborted and aborted[0].message == 'abort requested (mission/abort service)'
     assert r['vehicle_code'] == 1, r['vehicle_log'][-3000:]     # 1: not 'completed'
+    assert (r['vehicle_run']['result'], r['vehicle_run']['exit_code']) == ('aborted', 1)
     # No loop or plant trouble on the vehicle while the station came and went.
     errors = [(t, s.name, s.message) for t, s in diagnostics(bag, '', 2)
               if 'supervisor' not in s.name]                     # the abort is an ERROR
@@ -253,7 +252,7 @@ def split_run(tmp, tag, loss=0, cut=None, best_effort=False):
                                           if best_effort else [])),
                           veh, tmp / 'vehicle.log')
         if cut is not None:
-            assert wait_for(tmp / 'vehicle.log', 't =   10', 150), \
+            assert wait_run_json(tmp / 'vehicle', mission_time_reached(10.0), 150, run), \
                 (tmp / 'vehicle.log').read_text()
             time.sleep(cut[0])
             hosts.link('shore', up=False)
@@ -263,6 +262,7 @@ def split_run(tmp, tag, loss=0, cut=None, best_effort=False):
             r['cut'] = (t_down, time.time())
         r['code'] = wait_exit(run, 180)
         r['log'] = (tmp / 'vehicle.log').read_text(errors='replace')
+        r['run'] = read_run_json(tmp / 'vehicle')
         r['logs'] = {loop: (tmp / f'{loop}.log').read_text(errors='replace')
                      for loop in ('speed', 'heading', 'depth')}
         r['bag'] = read_bag(tmp / 'vehicle' / 'bag')
@@ -321,7 +321,7 @@ def test_twenty_percent_packet_loss_with_best_effort_inputs_keeps_the_loop_flyin
     the mission completes and the depth is held."""
     r = lossy_run
     assert r['code'] == 0, r['log'][-3000:]
-    assert 'mission completed' in r['log']
+    assert r['run']['result'] == 'completed' and r['run']['exit_code'] == 0
     bag = r['bag']
     assert not diagnostics(bag, 'command watchdog', 2)
     t_end = max(stamp(m) for m in bag['/auv/sensors/compass'])      # the plant stopped

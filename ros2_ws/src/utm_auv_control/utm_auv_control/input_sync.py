@@ -55,17 +55,26 @@ class StampSync:
     def _match(self, name: str, stamp_ns: int):
         """(done, sample): done is False while a closer sample may still arrive."""
         buf = self._secondary[name]
-        best = None
-        for t, sample in buf:
+        if not buf:
+            return False, None
+        slop = self.slop_ns
+        low, high = stamp_ns - slop, stamp_ns + slop
+        best_d = best = None
+        # The buffer is in stamp order: look only at the stamps within the slop, from
+        # the newest back; on a tie the earlier stamp wins.
+        for t, sample in reversed(buf):
+            if t > high:
+                continue
+            if t < low:
+                break
             d = abs(t - stamp_ns)
-            if d <= self.slop_ns and (best is None or d < best[0]):
-                best = (d, sample)
-        newest = buf[-1][0] if buf else None
-        if best is not None and (best[0] == 0 or (newest is not None and
-                                                  newest >= stamp_ns + self.slop_ns)):
-            return True, best[1]
-        if newest is not None and newest > stamp_ns + self.slop_ns:
-            return True, None if best is None else best[1]
+            if best_d is None or d <= best_d:
+                best_d, best = d, sample
+        newest = buf[-1][0]
+        if best_d is not None and (best_d == 0 or newest >= high):
+            return True, best
+        if newest > high:
+            return True, None
         return False, None
 
     def _release(self) -> list:

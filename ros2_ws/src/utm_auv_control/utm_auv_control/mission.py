@@ -31,11 +31,11 @@ Mission file format (YAML, at most MAX_FILE_BYTES, parsed with yaml.safe_load ru
             dwell_s: 10                # continuously within tolerance this long (>= 0)
             timeout_s: 120             # else the mission fails (dwell_s < t <= 1e6)
 
-    faults:                            # optional: faults to simulate, see utm_auv_sim/faults.py
+    faults:                            # optional: faults to simulate (utm_auv_common/fault_schema.py)
       - {kind: sensor_dropout, sensor: pressure, at_s: 60, duration_s: 5}
 
-Faults are validated with utm_auv_sim.faults when that package is installed (the plant
-and scripts/run_mission.py use them; the mission node ignores them).
+Faults are validated with the shared fault schema (utm_auv_common/fault_schema.py); the
+plant and scripts/run_mission.py inject them, the mission node ignores them.
 
 Unknown keys, missing keys, wrong types (a bool is not a number), NaN/Inf, values out of
 range, unknown unit keys, an empty or hostile file: every problem raises MissionError,
@@ -139,7 +139,7 @@ class Mission:
     description: str
     legs: tuple[Leg, ...]
     source: str
-    faults: tuple = ()      # utm_auv_sim.faults.Fault (raw entries without that package)
+    faults: tuple = ()      # utm_auv_common.fault_schema.Fault
 
 
 # --------------------------------------------------------------------------- loading
@@ -199,13 +199,9 @@ def parse_mission(doc: Any, source: str = '<document>') -> Mission:
 
 
 def _faults(raw: Any, where: _Where, source: str) -> tuple:
-    try:
-        from utm_auv_sim.faults import FaultError, parse_faults
-    except ImportError:
-        if raw is not None and not (isinstance(raw, list) and
-                                    all(isinstance(e, dict) for e in raw)):
-            raise where.error('faults', f'must be a list of fault entries, got {_show(raw)}')
-        return tuple(raw or ())
+    """The mission's faults, validated with the shared fault schema (the simulator
+    injects them; a vehicle's mission file may carry none)."""
+    from utm_auv_common.fault_schema import FaultError, parse_faults
     try:
         return parse_faults(raw, source)
     except FaultError as exc:

@@ -11,12 +11,13 @@ counts from then. A frozen sensor still sends samples: an input whose value has 
 changed at all for ``frozen_timeout`` s is stale too (real sensors have noise; 0 = no
 frozen check). Its age is then the time since the value last changed.
 
-``LoopGuard`` is what a controller node (and the offline graph, ``offline_graph.py``)
-uses: inputs are fed as valid samples arrive; ``evaluate(t)`` says whether the loop
-must fly its safe output, which inputs are stale, and whether that changed at t
-('tripped' or 'recovered'). After 'recovered' the caller resets the controller so no
-integrator state from before the outage is used. A safe output is a value in the
-loop's output unit (propeller rad/s, fins rad); it is validated when the guard is built.
+``LoopGuard`` is what a control loop uses (``loop_runtime.py``, behind the controller
+nodes; ``offline_graph.py``): inputs are fed as valid samples arrive; ``evaluate(t)``
+says whether the loop must fly its safe output, which inputs are stale, and whether that
+changed at t ('tripped' or 'recovered'). After 'recovered' the caller resets the
+controller so no integrator state from before the outage is used. A safe output is a
+value in the loop's output unit (propeller rad/s, fins rad); it is validated when the
+guard is built.
 With a ``Plausibility`` (``plausibility.py``) the guard also checks each sample's value
 before it counts: an implausible sample does not feed the watchdog (it is as if it had
 not arrived), and ``feed`` returns the verdict so that the caller can report it.
@@ -142,8 +143,10 @@ class LoopGuard:
         """The decision at t; t never goes back (an older t is taken as the latest), so
         a sample path and a clock path evaluating in turn cannot flip the state."""
         t = self.last_t = max(t, self.last_t)
-        ages = self.watchdog.ages(t)
-        stale = self.watchdog.stale(t)
+        wd = self.watchdog
+        ages = wd.ages(t)
+        stale = tuple(n for n, timeout in wd.timeouts.items()
+                      if ages[n] > timeout or wd.frozen(n, t))     # wd.stale(t)
         transition = None
         if stale and not self.safe:
             self.safe, transition = True, 'tripped'
@@ -152,7 +155,6 @@ class LoopGuard:
             self.safe, transition = False, 'recovered'
         reason = ''
         if stale:
-            wd = self.watchdog
             parts = []
             for n in stale:
                 if wd.frozen(n, t):

@@ -1,337 +1,66 @@
-"""Fault injection for the plant: scheduled (or injected at run time) failures of
-sensors, fins, the propeller, the ocean current and the controllers. Plain Python
-(no rclpy), deterministic: the outputs are a pure function of the faults and the
-sequence of calls.
-
-Units and conventions, everything resolved to SI:
-  time       a Fault's ``start`` and ``duration`` in s of simulated time (mission time =
-             plant time); the injector is queried with integer ns of plant time, the
-             window [start, start + duration) rounded to whole ns (start inclusive, end
-             exclusive); ``duration = math.inf`` lasts until cleared / end of run
-  angles     rad; fin angles as in the actuator commands
-  sensors    each sensor's output units (as ``sensor_errors``): compass rad in [0, 2 pi)
-             (clockwise from north, marine convention), inclinometer (pitch, roll) rad in
-             (-pi, pi], gyro (p, q, r) rad/s in FLU, pressure Pa, DVL velocity (x, y, z)
-             m/s in FLU, propeller shaft speed rad/s
-  current    as ``OceanCurrent.at``: (speed m/s >= 0, direction the water flows TOWARDS in
-             rad [0, 2 pi) clockwise from north, w_c m/s down); a current step is a NED
-             velocity (north, east, down) m/s added as a vector
-  pressure   m of sea water converted with rho g = 1025 kg/m^3 * 9.81 m/s^2 (1 m = 10055 Pa)
-
-Fault list format (a YAML list, e.g. under ``faults:`` of a scenario file; units in the
-keys, as in mission files; ``duration_s`` is optional for every kind, absent = until
-cleared / end of run):
-
-    - {kind: sensor_dropout, sensor: pressure, at_s: 60, duration_s: 5}   # value None
-    - {kind: sensor_frozen, sensor: compass, at_s: 70, duration_s: 10}    # held value
-    - {kind: sensor_bias, sensor: compass, at_s: 80, bias: {deg: 5}}      # value + bias
-        # compass {deg: x} | {rad: x}; inclinometer {deg: [pitch, roll]} | {rad: [..]};
-        # gyro {deg_s: [p, q, r]} | {rad_s: [..]}; pressure {pa: x} | {m: x} (m of sea
-        # water); dvl {m_s: [x, y, z]}; propeller {rpm: x} | {rad_s: x}
-    - {kind: fin_stuck, fin: rudder, at_s: 100, duration_s: 20, angle: {deg: 10}}
-        # angle optional (absent: stuck where it is when the fault starts)
-    - {kind: fin_slow, fin: stern_plane, at_s: 100, rate: {deg_s: 2}}    # rate limit
-    - {kind: propeller_loss, at_s: 120, fraction: 1.0}    # 1 = the shaft stops
-    - {kind: current_step, at_s: 50, velocity: {m_s: [0.3, 0.0, 0.0]}}  # NED n, e, d
-    - {kind: controller_kill, controller: depth_controller, at_s: 100, restart_after_s: 5}
-        # restart_after_s optional (absent: no restart)
-
-Limits: at most MAX_FAULTS entries; at_s in [0, 1e6]; duration_s in (0, 1e6];
-|bias| per axis: compass / inclinometer <= 180 deg, gyro <= 1000 deg/s, pressure
-<= 1e7 Pa (~994 m), DVL <= 10 m/s, propeller <= 1000 rad/s; fin_stuck |angle| <= 90 deg;
-fin_slow rate in (0, 1000] deg/s; propeller_loss fraction in (0, 1]; current_step
-|component| <= 5 m/s; restart_after_s in (0, 1e6].
-
-Text sent at run time (the plant's ~/inject_fault, run_mission.py's inject_fault) is
-parsed within bounded_yaml.REQUEST_LIMITS (4096 bytes, 8 levels, 64 nodes, 8 aliases)
-and files within bounded_yaml.FILE_LIMITS (1 MB, 32 levels, 20,000 nodes, 100 aliases)
-before it gets here.
-
-Unknown keys, missing keys, wrong types (a bool is not a number), NaN/Inf, values out
-of range, unknown unit keys: every problem raises FaultError, whose message names the
-source, the entry (numbered from 1, as a person counts them) and the field, e.g.
-``scenario.yaml: fault 2 (sensor_bias): bias.deg: must be <= 180 deg, got 200``.
-Only the first problem found is reported.
-
-Composition: sensor faults apply bias, then frozen, then dropout; a stuck fin wins over
-a slow fin; several propeller losses multiply (two 50 % losses leave 25 %); several
-current steps add. A biased compass or inclinometer value is wrapped back into its range.
+"""Fault injection for the plant: ``FaultInjector`` applies scheduled (or injected at run
+time) failures of sensors, fins, the propeller, the ocean current and the controllers.
+Plain Python (no rclpy), deterministic: the outputs are a pure function of the faults and
+the sequence of calls. What a fault is and how it is written and validated (kinds,
+targets, units, conventions) is the shared schema, utm_auv_common/fault_schema.py,
+re-exported here.
 """
 
 from __future__ import annotations
 
 import math
-import re
-import reprlib
-from dataclasses import dataclass
 from numbers import Integral, Real
-from typing import Any
 
-from utm_auv_common.units import GRAVITY, SEA_WATER_DENSITY, wrap_2pi, wrap_pi
-
-FAULT_KINDS = ('sensor_dropout', 'sensor_frozen', 'sensor_bias', 'fin_stuck', 'fin_slow',
-               'propeller_loss', 'current_step', 'controller_kill')
-SENSORS = ('compass', 'gyro', 'inclinometer', 'pressure', 'dvl', 'propeller')
-FINS = ('rudder', 'stern_plane', 'bow_planes')
-CONTROLLERS = ('speed_controller', 'heading_controller', 'depth_controller')
-CHANNELS = FINS + ('propeller',)   # actuator channels of ``FaultInjector.actuator``
-
-MAX_FAULTS = 1000               # entries in one list / faults held by one injector
-MAX_TIME_S = 1.0e6              # latest start, longest duration and restart delay
-RHO_G = SEA_WATER_DENSITY * GRAVITY   # Pa per m of sea water
-MAX_FIN_ANGLE = math.pi / 2     # rad (90 deg), fin_stuck angle
-MAX_FIN_RATE = math.radians(1000.0)   # rad/s, fin_slow rate
-MAX_CURRENT_STEP = 5.0          # m/s per NED component
-_CALM = 1e-12                   # m/s: a horizontal current below this has no direction
-DEG = math.pi / 180.0
-RPM = math.tau / 60.0           # rad/s per rpm
-
-_SENSOR_AXES = {'compass': 1, 'gyro': 3, 'inclinometer': 2, 'pressure': 1, 'dvl': 3,
-                'propeller': 1}
-# Sensor -> (unit key -> (SI per unit, label)), the SI key, and the |bias| limit in SI.
-_BIAS_UNITS = {
-    'compass': ({'deg': (DEG, 'deg'), 'rad': (1.0, 'rad')}, 'rad', math.pi),
-    'inclinometer': ({'deg': (DEG, 'deg'), 'rad': (1.0, 'rad')}, 'rad', math.pi),
-    'gyro': ({'deg_s': (DEG, 'deg/s'), 'rad_s': (1.0, 'rad/s')}, 'rad_s', 1000.0 * DEG),
-    'pressure': ({'pa': (1.0, 'Pa'), 'm': (RHO_G, 'm of sea water')}, 'pa', 1.0e7),
-    'dvl': ({'m_s': (1.0, 'm/s')}, 'm_s', 10.0),
-    'propeller': ({'rpm': (RPM, 'rpm'), 'rad_s': (1.0, 'rad/s')}, 'rad_s', 1000.0),
-}
-_ANGLE_UNITS = {'deg': (DEG, 'deg'), 'rad': (1.0, 'rad')}
-_RATE_UNITS = {'deg_s': (DEG, 'deg/s'), 'rad_s': (1.0, 'rad/s')}
-_VELOCITY_UNITS = {'m_s': (1.0, 'm/s')}
-
-# Kind -> (target key in the entry or None, fixed target, required value key, optional).
-_KIND_KEYS = {
-    'sensor_dropout': ('sensor', None, (), ()),
-    'sensor_frozen': ('sensor', None, (), ()),
-    'sensor_bias': ('sensor', None, ('bias',), ()),
-    'fin_stuck': ('fin', None, (), ('angle',)),
-    'fin_slow': ('fin', None, ('rate',), ()),
-    'propeller_loss': (None, 'propeller', ('fraction',), ()),
-    'current_step': (None, 'current', ('velocity',), ()),
-    'controller_kill': ('controller', None, (), ('restart_after_s',)),
-}
-_TARGETS = {'sensor': SENSORS, 'fin': FINS, 'controller': CONTROLLERS}
-_ALL_TARGETS = tuple(dict.fromkeys(SENSORS + FINS + ('propeller', 'current') + CONTROLLERS))
-
-
-class FaultError(ValueError):
-    """A fault that cannot be injected; the message names the source, entry and field."""
-
-
-# --------------------------------------------------------------------------- data model
-
-@dataclass(frozen=True)
-class Fault:
-    """One fault, SI (see the module docstring for ``value`` per kind).
-
-    kind      one of FAULT_KINDS
-    target    sensor name, fin name, 'propeller', 'current' or controller name
-    start     s of simulated time
-    duration  s; math.inf = until cleared / end of run
-    value     sensor_bias: float (compass, pressure, propeller) or tuple (gyro 3,
-              inclinometer (pitch, roll), dvl 3) in sensor units; fin_stuck: angle rad or
-              None (stuck where it is at the start); fin_slow: rate rad/s > 0;
-              propeller_loss: fraction in (0, 1]; current_step: (north, east, down) m/s;
-              controller_kill: restart delay s or None (no restart); else None
-    """
-
-    kind: str
-    target: str
-    start: float
-    duration: float
-    value: object = None
-
-    def active(self, t: float) -> bool:
-        """True when start <= t < start + duration (t in s)."""
-        return self.start <= t < self.start + self.duration
-
-
-# --------------------------------------------------------------------------- parsing
-
-def parse_faults(entries: Any, source: str = '<faults>') -> tuple[Fault, ...]:
-    """Validate a list of fault entries (plain dicts, as parsed YAML); None = no faults."""
-    if entries is None:
-        return ()
-    if not isinstance(entries, list):
-        raise _Where(source).error('faults', f'must be a list of fault entries, '
-                                             f'got {_show(entries)}')
-    if len(entries) > MAX_FAULTS:
-        raise _Where(source).error('faults', f'at most {MAX_FAULTS} entries, '
-                                             f'got {len(entries)}')
-    return tuple(parse_fault(entry, source, index)
-                 for index, entry in enumerate(entries, start=1))
-
-
-def parse_fault(entry: Any, source: str = '<fault>', index: int = 1) -> Fault:
-    """Validate one fault entry; ``index`` (1-based) names it in error messages."""
-    where = _Where(source, _entry_label(index, entry))
-    if not isinstance(entry, dict):
-        raise where.error(None, f'must be a mapping with kind and at_s, got {_show(entry)}')
-    if 'kind' not in entry:
-        raise where.error('kind', f'missing (one of {", ".join(FAULT_KINDS)})')
-    kind = entry['kind']
-    if not isinstance(kind, str) or kind not in FAULT_KINDS:
-        raise where.error('kind', f'unknown kind {_show(kind)} '
-                                  f'(expected one of {", ".join(FAULT_KINDS)})')
-    target_key, target, required, optional = _KIND_KEYS[kind]
-    keys = ('kind',) + ((target_key,) if target_key else ()) + ('at_s',) + required
-    _check_mapping(entry, where, keys, ('duration_s',) + optional)
-
-    if target_key:
-        target = entry[target_key]
-        names = _TARGETS[target_key]
-        if not isinstance(target, str) or target not in names:
-            raise where.error(target_key, f'unknown {target_key} {_show(target)} '
-                                          f'(expected one of {", ".join(names)})')
-    start = _in_range(entry['at_s'], where, 'at_s', 's', 0.0, MAX_TIME_S)
-    duration = math.inf
-    if 'duration_s' in entry:
-        duration = _in_range(entry['duration_s'], where, 'duration_s', 's', 0.0, MAX_TIME_S,
-                             low_open=True)
-
-    value = None
-    if kind == 'sensor_bias':
-        value = _bias(entry['bias'], where, target)
-    elif kind == 'fin_stuck' and 'angle' in entry:
-        value = _scaled(entry['angle'], where, 'angle', _ANGLE_UNITS, MAX_FIN_ANGLE,
-                        symmetric=True)
-    elif kind == 'fin_slow':
-        value = _scaled(entry['rate'], where, 'rate', _RATE_UNITS, MAX_FIN_RATE,
-                        symmetric=False)
-    elif kind == 'propeller_loss':
-        value = _in_range(entry['fraction'], where, 'fraction', '', 0.0, 1.0,
-                          low_open=True)
-    elif kind == 'current_step':
-        value = _vector(entry['velocity'], where, 'velocity', _VELOCITY_UNITS, 3,
-                        MAX_CURRENT_STEP)
-    elif kind == 'controller_kill' and 'restart_after_s' in entry:
-        value = _in_range(entry['restart_after_s'], where, 'restart_after_s', 's', 0.0,
-                          MAX_TIME_S, low_open=True)
-    return Fault(kind=kind, target=target, start=start, duration=duration, value=value)
-
-
-def fault_to_dict(f: Fault) -> dict:
-    """The entry form of a (valid) fault, SI unit keys; parse_fault() of it gives ``f``."""
-    f = validate_fault(f)
-    target_key, _, _, _ = _KIND_KEYS[f.kind]
-    entry: dict = {'kind': f.kind}
-    if target_key:
-        entry[target_key] = f.target
-    entry['at_s'] = f.start
-    if f.duration != math.inf:
-        entry['duration_s'] = f.duration
-    if f.kind == 'sensor_bias':
-        si_key = _BIAS_UNITS[f.target][1]
-        entry['bias'] = {si_key: list(f.value) if isinstance(f.value, tuple) else f.value}
-    elif f.kind == 'fin_stuck' and f.value is not None:
-        entry['angle'] = {'rad': f.value}
-    elif f.kind == 'fin_slow':
-        entry['rate'] = {'rad_s': f.value}
-    elif f.kind == 'propeller_loss':
-        entry['fraction'] = f.value
-    elif f.kind == 'current_step':
-        entry['velocity'] = {'m_s': list(f.value)}
-    elif f.kind == 'controller_kill' and f.value is not None:
-        entry['restart_after_s'] = f.value
-    return entry
-
-
-def validate_fault(f: Any, source: str = '<fault>', index: int = 1) -> Fault:
-    """Check a Fault built in code (e.g. by a ROS service) as parse_fault checks an entry;
-    return it (normalised: numbers as float, vectors as tuples) or raise FaultError."""
-    kind = getattr(f, 'kind', None)
-    where = _Where(source, _entry_label(index, {'kind': kind}))
-    if not isinstance(f, Fault):
-        raise where.error(None, f'must be a Fault, got {_show(f)}')
-    if not isinstance(kind, str) or kind not in FAULT_KINDS:
-        raise where.error('kind', f'unknown kind {_show(kind)} '
-                                  f'(expected one of {", ".join(FAULT_KINDS)})')
-    target_key, fixed, _, _ = _KIND_KEYS[kind]
-    names = _TARGETS[target_key] if target_key else (fixed,)
-    if not isinstance(f.target, str) or f.target not in names:
-        raise where.error('target', f'unknown target {_show(f.target)} for {kind} '
-                                    f'(expected {" or ".join(names)})')
-    start = _in_range(f.start, where, 'start', 's', 0.0, MAX_TIME_S)
-    duration = f.duration
-    if not (isinstance(duration, Real) and not isinstance(duration, bool)
-            and duration == math.inf):
-        duration = _in_range(duration, where, 'duration', 's', 0.0, MAX_TIME_S,
-                             low_open=True)
-    value, v = None, f.value
-    if kind == 'sensor_bias':
-        units, si_key, limit = _BIAS_UNITS[f.target]
-        axes = _SENSOR_AXES[f.target]
-        if axes == 1:
-            value = _limited(v, where, 'value', units[si_key][1], limit, True)
-        else:
-            value = _tuple(v, where, 'value', units[si_key][1], axes, limit)
-    elif kind == 'fin_stuck' and v is not None:
-        value = _limited(v, where, 'value', 'rad', MAX_FIN_ANGLE, True)
-    elif kind == 'fin_slow':
-        value = _limited(v, where, 'value', 'rad/s', MAX_FIN_RATE, False)
-    elif kind == 'propeller_loss':
-        value = _in_range(v, where, 'value', '', 0.0, 1.0, low_open=True)
-    elif kind == 'current_step':
-        value = _tuple(v, where, 'value', 'm/s', 3, MAX_CURRENT_STEP)
-    elif kind == 'controller_kill' and v is not None:
-        value = _in_range(v, where, 'value', 's', 0.0, MAX_TIME_S, low_open=True)
-    elif v is not None:
-        raise where.error('value', f'must be None for {kind}, got {_show(v)}')
-    return Fault(kind=kind, target=f.target, start=start, duration=float(duration),
-                 value=value)
-
-
-def describe(fault: Fault) -> str:
-    """One human-readable line with units (deg, m, s, ...), for logs and diagnostics."""
-    f = fault
-    if f.duration == math.inf:
-        when = f'from {f.start:g} s until cleared'
-    else:
-        when = f'from {f.start:g} s for {f.duration:g} s'
-    v = f.value
-    if f.kind == 'sensor_dropout':
-        what = f'{f.target} sensor drops out (no samples)'
-    elif f.kind == 'sensor_frozen':
-        what = f'{f.target} sensor frozen at its first sample in the window'
-    elif f.kind == 'sensor_bias':
-        what = f'{f.target} sensor bias {_describe_bias(f.target, v)}'
-    elif f.kind == 'fin_stuck':
-        at = 'its angle at the start' if v is None else f'{math.degrees(v):.4g} deg'
-        what = f'{f.target} stuck at {at}'
-    elif f.kind == 'fin_slow':
-        what = f'{f.target} rate limited to {math.degrees(v):.4g} deg/s'
-    elif f.kind == 'propeller_loss':
-        what = ('propeller shaft stops' if v == 1.0 else
-                f'propeller loses {v * 100:.4g} % of its commanded shaft speed')
-    elif f.kind == 'current_step':
-        what = f'current step (N {v[0]:.4g}, E {v[1]:.4g}, D {v[2]:.4g}) m/s'
-    else:
-        restart = 'no restart' if v is None else f'restart after {v:g} s'
-        what = f'{f.target} killed ({restart})'
-        when = f'at {f.start:g} s' + ('' if f.duration == math.inf
-                                      else f', fault window {f.duration:g} s')
-    return f'{f.kind}: {what}, {when}'
-
-
-def _describe_bias(sensor: str, v) -> str:
-    if sensor in ('compass', 'inclinometer'):
-        return _fmt(v, 1.0 / DEG, 'deg')
-    if sensor == 'gyro':
-        return _fmt(v, 1.0 / DEG, 'deg/s')
-    if sensor == 'pressure':
-        return f'{v:+.4g} Pa ({v / RHO_G:+.4g} m of sea water)'
-    if sensor == 'dvl':
-        return _fmt(v, 1.0, 'm/s')
-    return f'{v:+.4g} rad/s ({v / RPM:+.4g} rpm)'
-
-
-def _fmt(v, scale: float, unit: str) -> str:
-    if isinstance(v, tuple):
-        return '(' + ', '.join(f'{x * scale:.4g}' for x in v) + f') {unit}'
-    return f'{v * scale:+.4g} {unit}'
-
+from utm_auv_common.fault_schema import (  # noqa: F401
+    FAULT_KINDS,
+    SENSORS,
+    FINS,
+    CONTROLLERS,
+    CHANNELS,
+    MAX_FAULTS,
+    MAX_TIME_S,
+    RHO_G,
+    MAX_FIN_ANGLE,
+    MAX_FIN_RATE,
+    MAX_CURRENT_STEP,
+    _CALM,
+    DEG,
+    RPM,
+    _SENSOR_AXES,
+    _BIAS_UNITS,
+    _ANGLE_UNITS,
+    _RATE_UNITS,
+    _VELOCITY_UNITS,
+    _KIND_KEYS,
+    _TARGETS,
+    _ALL_TARGETS,
+    FaultError,
+    Fault,
+    parse_faults,
+    parse_fault,
+    fault_to_dict,
+    validate_fault,
+    describe,
+    _describe_bias,
+    _fmt,
+    _Where,
+    _ShortRepr,
+    _show,
+    _entry_label,
+    _check_mapping,
+    _EXPONENT_READ_AS_TEXT,
+    _YAML_FLOAT_EXPONENT,
+    _number,
+    _in_range,
+    _limited,
+    _unit_value,
+    _scaled,
+    _clamp,
+    _tuple,
+    _vector,
+    _bias,
+)
+from utm_auv_common.units import wrap_2pi, wrap_pi  # noqa: F401
 
 # --------------------------------------------------------------------------- injector
 
@@ -545,158 +274,3 @@ def _add_bias(name: str, value, bias):
 
 
 _wrap_2pi, _wrap_pi = wrap_2pi, wrap_pi
-
-
-# --------------------------------------------------------------------------- validation
-
-class _Where:
-    """Where a value sits: the source, optionally the entry; builds FaultError messages."""
-
-    def __init__(self, source: str, entry: str | None = None):
-        self.source = str(source)
-        self.entry = entry
-
-    def error(self, field: str | None, text: str) -> FaultError:
-        parts = [self.source, self.entry, field, text]
-        return FaultError(': '.join(p for p in parts if p))
-
-
-class _ShortRepr(reprlib.Repr):
-    """Bounded repr for error messages (hostile values may be huge or deeply nested)."""
-
-    def __init__(self):
-        super().__init__()
-        self.maxlevel = 2
-        self.maxstring = self.maxother = 60
-        self.maxdict = self.maxlist = self.maxtuple = self.maxset = self.maxfrozenset = 4
-
-    def repr_int(self, x, level):
-        if x.bit_length() > 128:      # repr() of very long ints raises ValueError
-            return f'<{x.bit_length()}-bit integer>'
-        return super().repr_int(x, level)
-
-
-_show = _ShortRepr().repr
-
-
-def _entry_label(index: int, entry: Any) -> str:
-    kind = entry.get('kind') if isinstance(entry, dict) else None
-    if isinstance(kind, str) and kind in FAULT_KINDS:
-        return f'fault {index} ({kind})'
-    return f'fault {index}'
-
-
-def _check_mapping(value: dict, where: _Where, required: tuple, optional: tuple) -> None:
-    allowed = required + optional
-    for key in value:
-        if key not in allowed:
-            raise where.error(None, f'unknown key {_show(key)} '
-                                    f'(allowed: {", ".join(allowed)})')
-    for key in required:
-        if key not in value:
-            raise where.error(key, 'missing')
-
-
-# YAML 1.1 (PyYAML) reads a number with an exponent as a float only with a dot in the
-# mantissa and a sign in the exponent (1.0e+3); 1e3, 1e+3 and 1.0e3 are strings.
-_EXPONENT_READ_AS_TEXT = re.compile(r'[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)'
-                                    r'[eE][-+]?[0-9]+')
-_YAML_FLOAT_EXPONENT = re.compile(r'[-+]?[0-9_]*\.[0-9_]*[eE][-+][0-9]+')
-
-
-def _number(value: Any, where: _Where, field: str) -> float:
-    """A finite int or float (not a bool) as float."""
-    if isinstance(value, bool) or not isinstance(value, Real):
-        hint = ''
-        if isinstance(value, str) and len(value) < 100 \
-                and _EXPONENT_READ_AS_TEXT.fullmatch(value.strip()) \
-                and not _YAML_FLOAT_EXPONENT.fullmatch(value.strip()):
-            hint = (' (a string: YAML reads a number with an exponent as text unless it '
-                    'has a dot and a signed exponent; write 1.0e+3, not 1e3 or 1.0e3)')
-        raise where.error(field, f'must be a number, got {_show(value)}{hint}')
-    try:
-        number = float(value)
-    except OverflowError:
-        number = math.inf
-    if not math.isfinite(number):
-        raise where.error(field, f'must be finite, got {_show(value)}')
-    return number
-
-
-def _in_range(value: Any, where: _Where, field: str, unit: str, low: float, high: float,
-              *, low_open: bool = False) -> float:
-    number = _number(value, where, field)
-    unit = f' {unit}' if unit else ''
-    if low_open and number <= low:
-        raise where.error(field, f'must be > {low:g}{unit}, got {_show(value)}')
-    if number < low:
-        raise where.error(field, f'must be >= {low:g}{unit}, got {_show(value)}')
-    if number > high:
-        raise where.error(field, f'must be <= {high:g}{unit}, got {_show(value)}')
-    return number
-
-
-def _limited(value: Any, where: _Where, field: str, unit: str, limit: float,
-             symmetric: bool) -> float:
-    """|value| <= limit (symmetric) or 0 < value <= limit, in the given unit."""
-    if symmetric:
-        number = _number(value, where, field)
-        if abs(number) > limit:
-            raise where.error(field, f'must be within +-{limit:.6g} {unit}, '
-                                     f'got {_show(value)}')
-        return number
-    return _in_range(value, where, field, unit, 0.0, limit, low_open=True)
-
-
-def _unit_value(value: Any, where: _Where, field: str, units: dict) -> tuple[str, Any]:
-    expected = ' or '.join(units)
-    if not isinstance(value, dict):
-        raise where.error(field, f'must be a mapping with one unit key ({expected}), '
-                                 f'got {_show(value)}')
-    if len(value) != 1:
-        raise where.error(field, f'must have exactly one unit key ({expected}), '
-                                 f'got {len(value)} keys')
-    (unit, number), = value.items()
-    if not isinstance(unit, str) or unit not in units:
-        raise where.error(field, f'unknown unit {_show(unit)} (expected {expected})')
-    return unit, number
-
-
-def _scaled(value: Any, where: _Where, field: str, units: dict, limit_si: float,
-            symmetric: bool) -> float:
-    """A {unit: number} mapping as SI; the limit is checked in the unit given."""
-    unit, number = _unit_value(value, where, field, units)
-    scale, label = units[unit]
-    si = _limited(number, where, f'{field}.{unit}', label, limit_si / scale,
-                  symmetric) * scale
-    return _clamp(si, limit_si)      # 180 deg * (pi / 180) may exceed pi by an ulp
-
-
-def _clamp(x: float, limit: float) -> float:
-    return max(-limit, min(limit, x))
-
-
-def _tuple(value: Any, where: _Where, field: str, unit: str, axes: int,
-           limit: float) -> tuple:
-    if not isinstance(value, (list, tuple)) or len(value) != axes:
-        raise where.error(field, f'must be a list of {axes} numbers, got {_show(value)}')
-    return tuple(_limited(x, where, f'{field}[{i}]', unit, limit, True)
-                 for i, x in enumerate(value))
-
-
-def _vector(value: Any, where: _Where, field: str, units: dict, axes: int,
-            limit_si: float) -> tuple:
-    """A {unit: [numbers]} mapping as an SI tuple; |component| <= limit."""
-    unit, numbers = _unit_value(value, where, field, units)
-    scale, label = units[unit]
-    return tuple(_clamp(x * scale, limit_si)
-                 for x in _tuple(numbers, where, f'{field}.{unit}', label, axes,
-                                 limit_si / scale))
-
-
-def _bias(value: Any, where: _Where, sensor: str):
-    units, _, limit = _BIAS_UNITS[sensor]
-    axes = _SENSOR_AXES[sensor]
-    if axes == 1:
-        return _scaled(value, where, 'bias', units, limit, symmetric=True)
-    return _vector(value, where, 'bias', units, axes, limit)

@@ -14,12 +14,29 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 
-def parse_channels(entries, step_rate_hz: float) -> dict:
-    """['rudder=10', 'propeller=5'] -> {'rudder': divisor, ...} in integration steps."""
+def channel_divisors(rates_hz: dict, step_rate_hz: float) -> dict:
+    """{'rudder': 10.0, 'propeller': 5.0} (Hz) -> {'rudder': divisor, ...}: each
+    channel's period in integration steps; every rate must divide the step rate."""
     out = {}
+    for name, rate_hz in rates_hz.items():
+        if not (rate_hz > 0):
+            raise ValueError(f'lockstep_commands: {name} rate must be > 0 Hz, got {rate_hz!r}')
+        ratio = step_rate_hz / rate_hz
+        if abs(ratio - round(ratio)) > 1e-9 or ratio < 1:
+            raise ValueError(f'lockstep_commands: {name} rate {rate_hz} Hz must divide the '
+                             f'integration rate {step_rate_hz} Hz')
+        out[name] = int(round(ratio))
+    return out
+
+
+def parse_channels(entries, step_rate_hz: float) -> dict:
+    """['rudder=10', 'propeller=5'] -> {'rudder': divisor, ...} in integration steps
+    (the 'channel=rate_hz' form; the plant's parameters are lockstep_commands.<channel>,
+    see channel_divisors)."""
+    rates = {}
     for entry in entries:
         name, sep, rate = (part.strip() for part in str(entry).partition('='))
-        if name in out:
+        if name in rates:
             raise ValueError(f'lockstep_commands names {name!r} twice')
         try:
             rate_hz = float(rate)
@@ -27,12 +44,9 @@ def parse_channels(entries, step_rate_hz: float) -> dict:
             rate_hz = float('nan')
         if not sep or not name or not (rate_hz > 0):
             raise ValueError(f"lockstep_commands entry {entry!r} must be 'channel=rate_hz'")
-        ratio = step_rate_hz / rate_hz
-        if abs(ratio - round(ratio)) > 1e-9 or ratio < 1:
-            raise ValueError(f'lockstep_commands: {name} rate {rate_hz} Hz must divide the '
-                             f'integration rate {step_rate_hz} Hz')
-        out[name] = int(round(ratio))
-    return out
+        rates[name] = rate_hz
+        channel_divisors({name: rate_hz}, step_rate_hz)     # the entry's own error first
+    return channel_divisors(rates, step_rate_hz)
 
 
 @dataclass

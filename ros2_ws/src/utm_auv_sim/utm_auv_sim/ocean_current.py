@@ -277,7 +277,7 @@ class OceanCurrent:
 
     ``t_ns`` must be a multiple of ``step_ns`` and must not go back in time; ``depth`` is
     the NED z of the vehicle (m, positive down; negative values read as 0). Feed the
-    plant before each step: ``plant.current = current.at(plant.time_ns, plant.state[8])``.
+    plant before each step: ``plant.current = current.at(plant.time_ns, plant.state[Z])`` (vehicle_model.Z).
     """
 
     def __init__(self, config: dict | OceanCurrentConfig | None, seed: int, step_ns: int):

@@ -13,8 +13,8 @@ controller that never starts).
 
 Faults (``faults.FaultInjector``): actuator faults (stuck or slow fin, propeller loss)
 act between the held command and the actuator model at every step; a current step is
-added to the ocean current; sensor faults are applied by the caller to each sample
-(``plant.faults.sensor``).
+added to the ocean current; sensor faults are applied to each released sample by
+plant_runtime.PlantRuntime (``plant.faults.sensor``), which drives this class.
 No rclpy here.
 """
 
@@ -24,7 +24,7 @@ import math
 from dataclasses import dataclass
 
 from .faults import FaultInjector
-from .vehicle_model import NpsAuv2Model, shaft_speed_for
+from .vehicle_model import DBP, DBS, DR, DS, N, NpsAuv2Model, shaft_speed_for
 
 CHANNELS = ('rudder', 'stern_plane', 'bow_planes', 'propeller')
 
@@ -81,7 +81,7 @@ class Plant:
             n0 = min(shaft_speed_for(model.params, initial.speed), model.params.propeller_limit)
         self.state = model.initial_state(u=initial.speed, depth=initial.depth,
                                          heading=initial.heading)
-        self.state[16] = n0
+        self.state[N] = n0
         # Held commands: fins neutral, propeller at the initial shaft speed.
         self.command = {'rudder': 0.0, 'stern_plane': 0.0, 'bow_planes': 0.0,
                         'propeller': n0}
@@ -167,11 +167,11 @@ class Plant:
         c, x, t, f = self.command, self.state, self.time_ns, self.faults
         if not f.faults:
             return self.command_vector()
-        rudder = f.actuator('rudder', t, c['rudder'], x[12])
-        stern = f.actuator('stern_plane', t, c['stern_plane'], x[13])
-        bow_p = f.actuator('bow_planes', t, c['bow_planes'], x[14])
-        bow_s = f.actuator('bow_planes', t, c['bow_planes'], x[15])
-        prop = f.actuator('propeller', t, c['propeller'], x[16])
+        rudder = f.actuator('rudder', t, c['rudder'], x[DR])
+        stern = f.actuator('stern_plane', t, c['stern_plane'], x[DS])
+        bow_p = f.actuator('bow_planes', t, c['bow_planes'], x[DBP])
+        bow_s = f.actuator('bow_planes', t, c['bow_planes'], x[DBS])
+        prop = f.actuator('propeller', t, c['propeller'], x[N])
         return (rudder, stern, bow_p, bow_s, prop)
 
     def step(self):

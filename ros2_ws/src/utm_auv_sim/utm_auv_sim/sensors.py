@@ -19,6 +19,7 @@ import math
 from dataclasses import dataclass, field
 
 from .frames import wrap_2pi
+from .vehicle_model import N, P, PHI, PSI, Q, R, THETA, U, V, W, Z
 
 
 @dataclass(frozen=True)
@@ -63,7 +64,7 @@ def _rotate_body_to_ned(phi, theta, psi, v):
 
 def sensor_depth(x, offset) -> float:
     """NED depth (m) of a point at body offset ``offset`` (FRD)."""
-    return x[8] + _rotate_body_to_ned(x[9], x[10], x[11], offset)[2]
+    return x[Z] + _rotate_body_to_ned(x[PHI], x[THETA], x[PSI], offset)[2]
 
 
 def pressure(x, cfg: SensorConfig) -> float:
@@ -80,12 +81,12 @@ def depth_from_pressure(p: float, water_density: float, atmospheric_pressure: fl
 
 def compass(x, cfg: SensorConfig) -> float:
     """Magnetic heading, rad in [0, 2 pi)."""
-    return wrap_2pi(x[11] - cfg.magnetic_declination)
+    return wrap_2pi(x[PSI] - cfg.magnetic_declination)
 
 
 def inclinometer(x) -> tuple:
     """(pitch, roll) in rad from the gravity vector in the body frame."""
-    phi, theta = x[9], x[10]
+    phi, theta = x[PHI], x[THETA]
     gx = -math.sin(theta)
     gy = math.cos(theta) * math.sin(phi)
     gz = math.cos(theta) * math.cos(phi)
@@ -94,13 +95,13 @@ def inclinometer(x) -> tuple:
 
 def gyro_flu(x) -> tuple:
     """Body angular rate (rad/s) in FLU: (p, -q, -r)."""
-    return (x[3], -x[4], -x[5])
+    return (x[P], -x[Q], -x[R])
 
 
 def dvl(x, cfg: SensorConfig):
     """(velocity FLU m/s, altitude m, bottom_lock). Velocity is None without lock."""
     ox, oy, oz = cfg.dvl_offset
-    u, v, w, p, q, r = x[0], x[1], x[2], x[3], x[4], x[5]
+    u, v, w, p, q, r = x[U], x[V], x[W], x[P], x[Q], x[R]
     # Velocity of the transducer over ground: v + omega x r (FRD).
     vx = u + q * oz - r * oy
     vy = v + r * ox - p * oz
@@ -114,7 +115,7 @@ def dvl(x, cfg: SensorConfig):
 
 def propeller(x) -> float:
     """Shaft speed (rad/s)."""
-    return x[16]
+    return x[N]
 
 
 @dataclass

@@ -21,6 +21,8 @@
     saturation_warn_time: 5.0                 # output saturated for longer than this is a WARN diagnostic s [0.1, 3600]
     diagnostics_period: 1.0                   # time between /diagnostics reports (node clock) s [0.05, 60]
     best_effort_inputs: false                 # subscribe sensors and setpoints BEST_EFFORT (across a lossy link: no waiting for repairs; read at start)
+    topic_namespace: ''                       # prefix for all topics; empty = the node namespace
+    trusted_sources: ['sensors/*=plant', 'setpoint/*=mission', 'safety/stage=mission']  # the only publishers whose inputs are used, 'topic=node[|node]'; others are reported on /diagnostics and ignored (read at start)
     safe_output: 104.71975511965977           # propeller command while the DVL is stale (keeps way on so the fins still steer; 1000 rpm); within +-max_rpm rad/s [-314.159, 314.159]
 
 /**/heading_controller:
@@ -39,6 +41,8 @@
     saturation_warn_time: 5.0                 # output saturated for longer than this is a WARN diagnostic s [0.1, 3600]
     diagnostics_period: 1.0                   # time between /diagnostics reports (node clock) s [0.05, 60]
     best_effort_inputs: false                 # subscribe sensors and setpoints BEST_EFFORT (across a lossy link: no waiting for repairs; read at start)
+    topic_namespace: ''                       # prefix for all topics; empty = the node namespace
+    trusted_sources: ['sensors/*=plant', 'setpoint/*=mission', 'safety/stage=mission']  # the only publishers whose inputs are used, 'topic=node[|node]'; others are reported on /diagnostics and ignored (read at start)
     safe_output: 0.0                          # rudder command while the compass or gyro is stale (0 = neutral); within +-max_rudder rad [-1.5708, 1.5708]
 
 /**/depth_controller:
@@ -58,6 +62,8 @@
     saturation_warn_time: 5.0                 # output saturated for longer than this is a WARN diagnostic s [0.1, 3600]
     diagnostics_period: 1.0                   # time between /diagnostics reports (node clock) s [0.05, 60]
     best_effort_inputs: false                 # subscribe sensors and setpoints BEST_EFFORT (across a lossy link: no waiting for repairs; read at start)
+    topic_namespace: ''                       # prefix for all topics; empty = the node namespace
+    trusted_sources: ['sensors/*=plant', 'setpoint/*=mission', 'safety/stage=mission']  # the only publishers whose inputs are used, 'topic=node[|node]'; others are reported on /diagnostics and ignored (read at start)
     water_density: 1025.0                     # density of the water column above the vehicle kg/m^3 [990, 1050]
     atmospheric_pressure: 101325.0            # atmospheric pressure at the surface Pa [80000, 110000]
     gravity: 9.81                             # local gravity m/s^2 [9.7, 9.9]

@@ -1,0 +1,281 @@
+"""ROS parameters declared once: each is a ``Param`` (name, default, type, range, unit,
+description, read-only or settable at run time), and everything else is derived from it:
+
+* ``check(spec, value)``: why a value is refused (wrong type, NaN/inf, out of range, not
+  one of the choices, wrong array length), or None. Used at start and on every set.
+* ``descriptor(spec)``: the rcl_interfaces ParameterDescriptor (description with the
+  unit, floating-point / integer range, read_only, the choices as constraints).
+* ``declare(node, specs)``: declare them all on a node, check the start values (from
+  ``--ros-args -p`` / ``--params-file``) and return name -> value; a refused value is a
+  ValueError naming the parameter and the reason.
+* ``refusal(specs, params)``: for an on-set-parameters callback: the reason the first
+  refused value of a set is refused, or None (the callback only checks; apply the
+  values in the post-set callback, once they are set).
+* ``params_yaml(node, specs)``: the ``--params-file`` YAML of the defaults, nested by
+  the dots of the names, each with its description, unit and range in a comment.
+
+Names with dots (``safe_commands.rudder``) are ROS's nested parameters: ``-p
+safe_commands.rudder:=0.1`` on the command line, ``safe_commands: {rudder: 0.1}`` in a
+parameters file. No rclpy at import (``descriptor`` and ``declare`` import the message
+types they need), so the specs can be used and tested without ROS.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Iterable, Mapping
+
+TYPES = ('bool', 'int', 'float', 'str', 'float_array', 'str_array')
+MAX_STRING = 4096
+"""Longest string (and string array element) any parameter takes."""
+
+
+@dataclass(frozen=True)
+class Param:
+    """One node parameter. ``minimum``/``maximum`` are inclusive (None: unbounded) and
+    apply to each element of a float array; ``choices`` lists the allowed strings;
+    ``length`` the length of an array; ``read_only`` False makes it settable at run
+    time. ``type`` is inferred from the default when not given."""
+
+    name: str
+    default: object
+    description: str
+    unit: str = ''
+    minimum: float | None = None
+    maximum: float | None = None
+    choices: tuple = ()
+    length: int | None = None
+    read_only: bool = True
+    type: str = ''
+
+    def __post_init__(self):
+        kind = self.type or _infer(self.name, self.default)
+        if kind not in TYPES:
+            raise TypeError(f'parameter {self.name}: type must be one of {TYPES}, got {kind!r}')
+        object.__setattr__(self, 'type', kind)
+        if kind == 'float':
+            object.__setattr__(self, 'default', float(self.default))
+        elif kind == 'float_array':
+            object.__setattr__(self, 'default', [float(v) for v in self.default])
+        elif kind == 'str_array':
+            object.__setattr__(self, 'default', [str(v) for v in self.default])
+        object.__setattr__(self, 'choices', tuple(self.choices))
+        reason = check(self, self.default)
+        if reason is not None:
+            raise ValueError(f'invalid default: {reason}')
+
+    @property
+    def range_text(self) -> str:
+        """'[low, high]' (or '' when unbounded), as the YAML comments show it."""
+        if self.minimum is None and self.maximum is None:
+            return ''
+        low = '-inf' if self.minimum is None else _number_text(self.minimum, self.type)
+        high = 'inf' if self.maximum is None else _number_text(self.maximum, self.type)
+        return f'[{low}, {high}]'
+
+
+def _number_text(x, kind: str) -> str:
+    """A bound as the comments show it: integers exact, floats to 6 digits (1e9, not
+    1e+09)."""
+    if kind == 'int':
+        return str(int(x))
+    text = f'{x:g}'
+    mantissa, e, exponent = text.partition('e')
+    return f'{mantissa}e{int(exponent)}' if e else text
+
+
+def _infer(name: str, default) -> str:
+    if isinstance(default, bool):
+        return 'bool'
+    if isinstance(default, int):
+        return 'int'
+    if isinstance(default, float):
+        return 'float'
+    if isinstance(default, str):
+        return 'str'
+    if isinstance(default, (list, tuple)) and default:
+        if all(isinstance(v, str) for v in default):
+            return 'str_array'
+        if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in default):
+            return 'float_array'
+    raise TypeError(f'parameter {name}: cannot infer the type of {default!r}: give type=')
+
+
+def _number(spec: Param, value, integer: bool) -> str | None:
+    allowed = (int,) if integer else (int, float)
+    if isinstance(value, bool) or not isinstance(value, allowed):
+        return f'must be {"an integer" if integer else "a number"}, got {value!r}'
+    if not math.isfinite(value):
+        return f'must be finite, got {value!r}'
+    low = -math.inf if spec.minimum is None else spec.minimum
+    high = math.inf if spec.maximum is None else spec.maximum
+    if not low <= value <= high:
+        unit = f' {spec.unit}' if spec.unit else ''
+        return f'= {value!r}{unit} is out of range {spec.range_text}{unit}'
+    return None
+
+
+def check(spec: Param, value) -> str | None:
+    """The reason ``value`` is refused for ``spec``, or None. A bool is not a number, an
+    int is accepted for a float, a float is not an int."""
+    reason = _check(spec, value)
+    if reason is None:
+        return None
+    return f'parameter {spec.name} {reason}' if reason.startswith('=') else \
+        f'parameter {spec.name}: {reason}'
+
+
+def _check(spec: Param, value) -> str | None:
+    kind = spec.type
+    if kind == 'bool':
+        return None if isinstance(value, bool) else f'must be true or false, got {value!r}'
+    if kind in ('int', 'float'):
+        return _number(spec, value, kind == 'int')
+    if kind == 'str':
+        if not isinstance(value, str):
+            return f'must be a string, got {value!r}'
+        if len(value) > MAX_STRING:
+            return f'must be at most {MAX_STRING} characters, got {len(value)}'
+        if spec.choices and value not in spec.choices:
+            return f'must be one of {", ".join(map(repr, spec.choices))}, got {value!r}'
+        return None
+    if not isinstance(value, (list, tuple)):
+        return f'must be an array, got {value!r}'
+    if spec.length is not None and len(value) != spec.length:
+        return f'must have {spec.length} elements, got {len(value)}'
+    for i, v in enumerate(value):
+        if kind == 'float_array':
+            reason = _number(spec, v, False)
+        elif not isinstance(v, str):
+            reason = f'must be a string, got {v!r}'
+        else:
+            reason = (f'must be at most {MAX_STRING} characters, got {len(v)}'
+                      if len(v) > MAX_STRING else None)
+        if reason is not None:
+            return f'element {i} {reason}'
+    return None
+
+
+def descriptor(spec: Param):
+    """The ROS ParameterDescriptor of ``spec``."""
+    from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+    unit = f' [{spec.unit}]' if spec.unit else ''
+    d = ParameterDescriptor(name=spec.name, description=spec.description + unit,
+                            read_only=spec.read_only)
+    if spec.minimum is not None and spec.maximum is not None:
+        if spec.type in ('float', 'float_array'):
+            d.floating_point_range = [FloatingPointRange(from_value=float(spec.minimum),
+                                                         to_value=float(spec.maximum))]
+        elif spec.type == 'int':
+            d.integer_range = [IntegerRange(from_value=int(spec.minimum),
+                                            to_value=int(spec.maximum))]
+    constraints = []
+    if spec.choices:
+        constraints.append('one of ' + ', '.join(spec.choices))
+    if spec.length is not None:
+        constraints.append(f'{spec.length} elements')
+    if spec.type == 'float_array' and spec.range_text:
+        constraints.append(f'each in {spec.range_text}')
+    d.additional_constraints = '; '.join(constraints)
+    return d
+
+
+def declare(node, specs: Mapping[str, Param]) -> dict:
+    """Declare every parameter of ``specs`` on ``node`` and return name -> value (arrays
+    as lists). The start values go through ``check``; a refused one raises ValueError
+    naming the parameter (rclpy's own refusals of a wrong type or range included)."""
+    from rclpy.exceptions import ParameterException
+    values = {}
+    overrides = getattr(node, '_parameter_overrides', {}) or {}
+    for name, spec in specs.items():
+        try:
+            node.declare_parameter(name, spec.default, descriptor(spec))
+        except ParameterException as exc:        # wrong type, out of the range
+            given = overrides.get(name)
+            reason = check(spec, given.value) if given is not None else None
+            text = reason or f'parameter {name}: ' + ' '.join(str(exc).split())
+            if "of type 'INTEGER', expecting type 'DOUBLE'" in text:
+                text += ' (write it with a decimal point, e.g. 2.0)'
+            raise ValueError(text) from exc
+        value = node.get_parameter(name).value
+        if isinstance(value, (list, tuple)) or type(value).__name__ == 'array':
+            value = list(value)
+        reason = check(spec, value)
+        if reason is not None:
+            raise ValueError(reason)
+        values[name] = value
+    return values
+
+
+def refusal(specs: Mapping[str, Param], params: Iterable) -> str | None:
+    """For an on-set-parameters callback: the reason the first value in ``params``
+    (rclpy Parameters) that ``check`` refuses is refused, or None. Parameters not in
+    ``specs`` (rclpy's own) are left to the caller."""
+    for p in params:
+        spec = specs.get(p.name)
+        if spec is None:
+            continue
+        value = p.value
+        if isinstance(value, tuple) or type(value).__name__ == 'array':
+            value = list(value)
+        reason = check(spec, value)
+        if reason is not None:
+            return reason
+    return None
+
+
+def _yaml_value(value) -> str:
+    import json
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, float):
+        if not math.isfinite(value):
+            return '.nan' if value != value else ('.inf' if value > 0 else '-.inf')
+        text = repr(value)
+        mantissa, e, exponent = text.partition('e')
+        if e and '.' not in mantissa:       # YAML 1.1 reads 1e-06 as a string
+            text = f'{mantissa}.0e{exponent if exponent[0] in "+-" else "+" + exponent}'
+        return text
+    if isinstance(value, list):
+        return '[' + ', '.join(_yaml_value(v) for v in value) + ']'
+    return json.dumps(value)
+
+
+def params_yaml(node: str, specs: Mapping[str, Param], header: str = '',
+                column: int = 48) -> str:
+    """The ``--params-file`` YAML of the defaults of ``specs`` for ``/**/<node>``,
+    nested by the dots of the names in the order of ``specs``; each value with a comment:
+    description, unit, range."""
+    lines = [f'# {line}' if line else '#' for line in header.splitlines()]
+    lines += [f'/**/{node}:', '  ros__parameters:']
+    open_path: list = []
+    for name, spec in specs.items():
+        *path, leaf = name.split('.')
+        common = 0
+        while common < min(len(path), len(open_path)) and path[common] == open_path[common]:
+            common += 1
+        for depth in range(common, len(path)):
+            lines.append('    ' + '  ' * depth + f'{path[depth]}:')
+        open_path = path
+        text = '    ' + '  ' * len(path) + f'{leaf}: {_yaml_value(spec.default)}'
+        notes = [spec.description]
+        if spec.unit:
+            notes.append(spec.unit)
+        if spec.range_text:
+            notes.append(spec.range_text)
+        text = text.ljust(column) + '  # ' + ' '.join(notes)
+        lines.append(text)
+    return '\n'.join(lines) + '\n'
+
+
+def flatten(doc: Mapping, prefix: str = '') -> dict:
+    """A nested parameters mapping ({'a': {'b': 1}}) as ROS names ({'a.b': 1})."""
+    out = {}
+    for key, value in doc.items():
+        name = f'{prefix}{key}'
+        if isinstance(value, Mapping):
+            out.update(flatten(value, name + '.'))
+        else:
+            out[name] = value
+    return out

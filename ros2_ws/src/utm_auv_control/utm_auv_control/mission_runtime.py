@@ -1,0 +1,720 @@
+"""The mission node's behaviour without ROS: mission clock, supervisor feed and checks,
+abort and escalation, setpoints, status, diagnostics content (plain Python, no rclpy, no
+message types).
+
+``MissionRuntime`` is driven with plain values and returns plain data; the mission node
+(``mission_node.py``) only turns messages into calls and the results into messages, and
+the offline graph (``offline_graph.py``) can call it the same way.
+
+Inputs (times are integer nanoseconds; ``stamp_ns`` is the sample's stamp, ``now_ns`` the
+node clock when it arrived: sim time in the sim modes, wall time in real time):
+
+  sample(name, stamp_ns, value, now_ns)   one sensor sample, ``name`` in INPUTS:
+      pressure            float, absolute pressure Pa
+      compass             float, heading rad (clockwise from north)
+      dvl                 (vx, vy, vz, altitude) m/s and m, or None without bottom lock
+      inclinometer        (pitch, roll) rad
+      gyro                (x, y, z) body rates rad/s
+      propeller           float, measured shaft speed rad/s
+      propeller_command   float, the speed controller's command rad/s (stamp unused)
+  check(now_ns)           between executor turns: the checks once per check_period
+  start(now_ns)           the mission/start service
+  abort(now_ns, reason)   the mission/abort service
+  source_report(untrusted, text, now_ns)   a publisher that is not trusted / a flood
+
+Each returns an ``Output``: a list, in publishing order, of
+  SetpointsOut     the three setpoints in force at ``stamp_ns`` (one per update)
+  StatusOut        the MissionStatus fields (without the run id)
+  StageOut         a safety-stage change (supervisor.STAGE_NAMES) with its reason
+  DiagnosticsOut   the supervisor's report: level OK/WARN/ERROR, message, key-values
+  Event            (t, source, level, text) for the log (t: s on the clock of the input)
+and, from the services, ``result`` (success, message).
+
+Semantics (as the mission node's docstring states them):
+
+* The mission clock is the pressure sample: each one is paired by stamp with the compass
+  and DVL samples (``input_sync.StampSync``, within ``sync_slop``) and gives one update
+  on its stamp, so arrival order does not matter. The mission starts at the first
+  pressure sample at or after ``start_time`` (with ``autostart``; else after ``start``).
+  Mission time never goes back (a stale sample counts as now).
+* Every update publishes the three setpoints and the status, stamped with the pressure
+  sample's stamp (lockstep: a controller pairs each of its samples with the setpoint of
+  the same stamp).
+* Supervisor feed: every valid sample (finite; DVL with bottom lock) goes through the
+  supervisor's plausibility check on its arrival time; an implausible one is not used
+  and is reported once per episode (an Event and the next diagnostics). The envelope is
+  checked on every update with the latest valid readings: depth from pressure, altitude
+  and speed from the DVL (with bottom lock), pitch and roll from the inclinometer,
+  the shaft speed against a propeller command younger than 1 s.
+* With no pressure-driven update for 2 check periods, ``check`` runs the checks (sensor
+  ages: a lost pressure sensor is still noticed) and, once aborted, publishes the abort
+  setpoints once per check_period.
+* Abort (violation or ``abort``): state ABORTED with the reason, stage 1, the abort
+  setpoints from then on (``supervisor.AbortPlan``: the ramp starts at the measured
+  depth, never deeper than the planned one); then ``Supervisor.watch_abort`` escalates
+  (stage 2, 3), each change in the status message, an Event and the diagnostics.
+* Diagnostics once a second: on the node clock (``check``), or in lockstep at the first
+  sample instant of each second, without the sensor ages (arrival times are the
+  machine's, not the run's).
+
+Parameters: ``PARAMETERS`` declares those of the runtime (typed, with range and unit; the
+defaults of the envelope and the abort plan are those of ``supervisor.Envelope`` and
+``supervisor.AbortPlan``), ``check_parameters`` checks a whole set, and
+``RuntimeConfig.from_parameters`` builds the configuration. ``RUNTIME_SETTABLE`` may change
+while the mission flies (``check_change`` then ``apply``); the others are read at start.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from typing import Mapping
+
+from .input_sync import StampSync
+from .mission import STATE_NAMES, Measurement, Mission, MissionRunner, check_depth_limits
+from .parameters import ParamSpec, validate
+from .plausibility import Limits, Plausibility
+from .supervisor import (ABORT_ACTIONS, SUPERVISED_SENSORS, AbortPlan, Envelope, Reading,
+                         Supervisor)
+
+SENSORS = ('pressure', 'compass', 'dvl', 'inclinometer', 'gyro', 'propeller')
+INPUTS = SENSORS + ('propeller_command',)
+PROPELLER_COMMAND_MAX_AGE_NS = 1_000_000_000
+"""An older propeller command is not compared with the shaft speed (with the speed
+controller gone the plant's command watchdog acts; a stale command is no lost propeller)."""
+OK, WARN, ERROR = 0, 1, 2            # diagnostic_msgs/DiagnosticStatus levels
+
+
+# ------------------------------------------------------------------- parameters
+@dataclass(frozen=True)
+class TextParam:
+    """A string (or, with a tuple default, string-array) parameter: ``choices`` (if any)
+    are the allowed values (of each element), ``max_length`` bounds a string."""
+
+    name: str
+    default: str | tuple
+    description: str = ''
+    choices: tuple = ()
+    max_length: int | None = None
+
+    def __post_init__(self):
+        reason = check_value(self, list(self.default) if self.array else self.default)
+        if reason:
+            raise ValueError(f'invalid default: {reason}')
+
+    @property
+    def array(self) -> bool:
+        return isinstance(self.default, tuple)
+
+
+def check_value(spec: ParamSpec | TextParam, value) -> str | None:
+    """Why ``value`` is not acceptable for ``spec`` (type, finite, range, choices), or
+    None."""
+    if isinstance(spec, ParamSpec):
+        return validate({spec.name: spec}, spec.name, value)
+    items = value if spec.array else [value]
+    if spec.array and not isinstance(value, (list, tuple)):
+        return f'parameter {spec.name} must be a list of strings, got {value!r:.80}'
+    for item in items:
+        if not isinstance(item, str):
+            return f'parameter {spec.name} must be a string, got {item!r:.80}'
+        if spec.choices and item not in spec.choices:
+            return (f'parameter {spec.name}: {item!r:.80} is not one of '
+                    f'{", ".join(spec.choices)}')
+        if spec.max_length is not None and (len(item) > spec.max_length
+                                            or not item.isprintable()):
+            return (f'parameter {spec.name} must be at most {spec.max_length} printable '
+                    'characters')
+    return None
+
+
+_E, _A = Envelope(), AbortPlan()
+_SPECS = (
+    ParamSpec('start_time', 0.0, 0.0, 1.0e6, 's',
+              'mission start on the node clock (sim time from 0 in sim mode); the mission '
+              'starts at the first pressure sample at or after it'),
+    ParamSpec('autostart', True, type=bool,
+              description='start at start_time; false: wait for the mission/start service '
+                          '(std_srvs/Trigger), e.g. from the station'),
+    ParamSpec('water_density', 1025.0, 990.0, 1050.0, 'kg/m^3', 'for depth from pressure'),
+    ParamSpec('atmospheric_pressure', 101325.0, 80000.0, 110000.0, 'Pa',
+              'for depth from pressure'),
+    ParamSpec('gravity', 9.81, 9.7, 9.9, 'm/s^2', 'for depth from pressure'),
+    ParamSpec('sync_slop', 0.025, 0.0, 1.0, 's',
+              'largest stamp difference between paired sensor samples'),
+    # Safety supervisor (see supervisor.py); SI units, depth positive down.
+    ParamSpec('supervisor', True, type=bool,
+              description='check the envelope and abort on a violation'),
+    ParamSpec('max_depth', _E.max_depth, 1.0, 1000.0, 'm',
+              'abort deeper than this; a mission leg deeper is refused'),
+    ParamSpec('min_depth', 0.0, 0.0, 1000.0, 'm',
+              'a mission leg shallower than this is refused (the abort still surfaces to '
+              '0 m)'),
+    ParamSpec('min_altitude', _E.min_altitude, 0.1, 1000.0, 'm',
+              'over the sea floor (DVL with bottom lock), abort below'),
+    ParamSpec('max_pitch', _E.max_pitch, 0.01, math.pi / 2, 'rad', 'abort beyond |pitch|'),
+    ParamSpec('max_roll', _E.max_roll, 0.01, math.pi, 'rad', 'abort beyond |roll|'),
+    ParamSpec('max_mission_time', _E.max_mission_time, 1.0, 1.0e6, 's',
+              'abort when the mission runs longer'),
+    ParamSpec('max_sensor_age', _E.max_sensor_age, 0.01, 60.0, 's',
+              'abort when a supervised sensor gave no valid sample for longer'),
+    ParamSpec('frozen_timeout', _E.frozen_timeout, 0.0, 60.0, 's',
+              'a supervised sensor repeating exactly the same value this long is frozen '
+              '(0 = no check)'),
+    ParamSpec('min_speed', _E.min_speed, 0.0, 3.0, 'm/s',
+              'abort when the DVL speed stays below this (0 = off) ...'),
+    ParamSpec('min_speed_time', _E.min_speed_time, 0.1, 3600.0, 's',
+              '... for longer than this'),
+    ParamSpec('propeller_tolerance', _E.propeller_tolerance, 0.0, 10.0, '',
+              'abort when the shaft speed differs from its command by more than this '
+              'fraction + 5 rad/s (0 = off) ...'),
+    ParamSpec('propeller_time', _E.propeller_time, 0.1, 3600.0, 's',
+              '... for longer than this'),
+    ParamSpec('escalation_time', _E.escalation_time, 0.1, 3600.0, 's',
+              'during an abort: attitude beyond max_pitch/max_roll this long after a stage '
+              'began, or sinking this long, escalates'),
+    ParamSpec('sink_margin', _E.sink_margin, 0.1, 100.0, 'm',
+              'during an abort: deeper than the shallowest depth of the stage by more than '
+              'this is sinking'),
+    TextParam('supervised_sensors', SUPERVISED_SENSORS,
+              'sensors whose age (max_sensor_age) is supervised', choices=SUPERVISED_SENSORS),
+    TextParam('abort_action', _A.action,
+              "'surface' (climb at abort_pitch) or 'surface_now' (depth setpoint 0 at once)",
+              choices=ABORT_ACTIONS),
+    ParamSpec('abort_speed', _A.abort_speed, 0.0, 3.0, 'm/s', 'speed setpoint after an abort'),
+    ParamSpec('abort_pitch', _A.abort_pitch, 0.01, math.pi / 4, 'rad',
+              'climb pitch of the surface ramp after an abort'),
+    ParamSpec('check_period', 0.1, 0.001, 10.0, 's',
+              'node clock between sensor-age checks (at most max_sensor_age / 2)'),
+    ParamSpec('lockstep', False, type=bool,
+              description='lockstep sim time: the periodic diagnostics follow the sample '
+                          'stamps and carry no arrival-time values, so that a run is '
+                          'reproducible to the byte'),
+)
+PARAMETERS: dict[str, ParamSpec | TextParam] = {s.name: s for s in _SPECS}
+"""The runtime's parameters (the mission node declares them, and its own)."""
+
+RUNTIME_SETTABLE = frozenset({'sync_slop', 'check_period', 'escalation_time', 'sink_margin',
+                              'abort_action', 'abort_speed', 'abort_pitch'})
+"""May change while the mission flies (none of them can loosen the envelope or abort a
+mission that is within it); the others are read at start. An abort plan changed during
+an abort continues from the depth setpoint reached."""
+
+
+def defaults() -> dict:
+    """Parameter name -> default value (string arrays as lists, as ROS holds them)."""
+    return {n: list(s.default) if isinstance(s, TextParam) and s.array else s.default
+            for n, s in PARAMETERS.items()}
+
+
+def check_parameters(values: Mapping, specs: Mapping = PARAMETERS) -> str | None:
+    """Why a set of parameter values (names of ``specs``; missing ones take their
+    defaults) is refused, or None: each value valid for its spec; the sensor ages checked
+    at least twice per max_sensor_age (check_period <= max_sensor_age / 2: with the
+    pressure sensor gone, the mission clock, they are checked once per check_period);
+    min_depth <= max_depth."""
+    for name, value in values.items():
+        if name in specs:
+            reason = check_value(specs[name], value)
+            if reason:
+                return reason
+    v = {**defaults(), **values}
+    if v['check_period'] > v['max_sensor_age'] / 2.0:
+        return (f"check_period {v['check_period']!r} s must be at most half of "
+                f"max_sensor_age {v['max_sensor_age']!r} s")
+    if v['min_depth'] > v['max_depth']:
+        return (f"min_depth {v['min_depth']!r} m must not exceed max_depth "
+                f"{v['max_depth']!r} m")
+    return None
+
+
+def _default(name: str):
+    return PARAMETERS[name].default
+
+
+@dataclass(frozen=True)
+class RuntimeConfig:
+    """What a MissionRuntime is built from (see PARAMETERS for the meaning and units)."""
+
+    envelope: Envelope = Envelope()
+    sensors: tuple = SUPERVISED_SENSORS
+    abort_plan: AbortPlan = AbortPlan()
+    supervisor: bool = _default('supervisor')
+    min_depth: float = _default('min_depth')
+    start_time: float = _default('start_time')
+    autostart: bool = _default('autostart')
+    lockstep: bool = _default('lockstep')
+    check_period: float = _default('check_period')
+    sync_slop: float = _default('sync_slop')
+    water_density: float = _default('water_density')
+    atmospheric_pressure: float = _default('atmospheric_pressure')
+    gravity: float = _default('gravity')
+
+    @classmethod
+    def from_parameters(cls, values: Mapping) -> RuntimeConfig:
+        """From parameter values (PARAMETERS names; others are ignored, missing ones
+        take their defaults); ValueError with the reason of check_parameters."""
+        v = {**defaults(), **{k: x for k, x in values.items() if k in PARAMETERS}}
+        reason = check_parameters(v)
+        if reason:
+            raise ValueError(reason)
+        return cls(envelope=Envelope(**{f.name: float(v[f.name]) for f in fields(Envelope)}),
+                   sensors=tuple(v['supervised_sensors']),
+                   abort_plan=AbortPlan(v['abort_action'], float(v['abort_speed']),
+                                        float(v['abort_pitch'])),
+                   **{f.name: v[f.name] for f in fields(cls)
+                      if f.name not in ('envelope', 'sensors', 'abort_plan')})
+
+    def parameters(self) -> dict:
+        """The parameter values of this configuration (inverse of from_parameters)."""
+        out = {f.name: getattr(self, f.name) for f in fields(self)
+               if f.name not in ('envelope', 'sensors', 'abort_plan')}
+        out.update({f.name: getattr(self.envelope, f.name) for f in fields(Envelope)})
+        out.update(supervised_sensors=list(self.sensors), abort_action=self.abort_plan.action,
+                   abort_speed=self.abort_plan.abort_speed,
+                   abort_pitch=self.abort_plan.abort_pitch)
+        return out
+
+
+# ------------------------------------------------------------------- outputs
+@dataclass(frozen=True)
+class SetpointsOut:
+    stamp_ns: int
+    speed: float            # m/s
+    heading: float          # rad
+    depth: float            # m, positive down
+    enabled: bool = True
+
+
+@dataclass(frozen=True)
+class StatusOut:
+    """The MissionStatus fields (state_code: the STATE_* constant, an index of
+    mission.STATE_NAMES)."""
+
+    stamp_ns: int
+    state: str
+    state_code: int
+    leg_index: int
+    leg_count: int
+    leg_name: str
+    time_in_leg: float
+    mission_time: float
+    message: str
+
+
+@dataclass(frozen=True)
+class StageOut:
+    stage: int              # an index of supervisor.STAGE_NAMES
+    reason: str
+
+
+@dataclass(frozen=True)
+class DiagnosticsOut:
+    stamp_ns: int
+    level: int              # OK, WARN, ERROR
+    message: str
+    values: tuple           # ((key, value str), ...)
+
+
+@dataclass(frozen=True)
+class Event:
+    t: float                # s, on the clock of the input (the stamp, or now)
+    source: str             # 'mission', 'supervisor' or 'trust'
+    level: str              # 'info', 'warning', 'error'
+    text: str
+
+
+@dataclass(frozen=True)
+class ServiceResult:
+    success: bool
+    message: str
+
+
+class Output(list):
+    """What one call produced, in publishing order; ``result`` for the services."""
+
+    result: ServiceResult | None = None
+
+    def _of(self, kind) -> list:
+        return [x for x in self if isinstance(x, kind)]
+
+    @property
+    def setpoints(self) -> list[SetpointsOut]:
+        return self._of(SetpointsOut)
+
+    @property
+    def statuses(self) -> list[StatusOut]:
+        return self._of(StatusOut)
+
+    @property
+    def stages(self) -> list[StageOut]:
+        return self._of(StageOut)
+
+    @property
+    def diagnostics(self) -> list[DiagnosticsOut]:
+        return self._of(DiagnosticsOut)
+
+    @property
+    def events(self) -> list[Event]:
+        return self._of(Event)
+
+
+# ------------------------------------------------------------------- runtime
+def _finite(*values) -> bool:
+    return all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+               for v in values)
+
+
+def _valid(name: str, value):
+    """The value of a usable sample in the supervisor's form (a tuple; finite; pressure
+    >= 0; DVL with bottom lock), else None."""
+    if value is None:
+        return None
+    values = tuple(value) if isinstance(value, (tuple, list)) else (value,)
+    if len(values) != {'dvl': 4, 'inclinometer': 2, 'gyro': 3}.get(name, 1) \
+            or not _finite(*values):
+        return None
+    if name == 'pressure' and values[0] < 0.0:
+        return None
+    return values
+
+
+class MissionRuntime:
+    """The mission node's behaviour on plain values (see the module docstring)."""
+
+    def __init__(self, mission: Mission, config: RuntimeConfig = RuntimeConfig()):
+        check_depth_limits(mission, float(config.min_depth), config.envelope.max_depth)
+        self.mission = mission
+        self.config = config
+        self.p_atm = float(config.atmospheric_pressure)
+        self.rho_g = float(config.water_density) * float(config.gravity)
+        self.runner = MissionRunner(mission)
+        self.supervisor_on = bool(config.supervisor)
+        self.supervisor = Supervisor(config.envelope, tuple(config.sensors), Plausibility(
+            Limits(atmospheric_pressure=self.p_atm, water_density=float(config.water_density),
+                   gravity=float(config.gravity))))
+        self.abort_plan = config.abort_plan
+        self.check_period_ns = int(float(config.check_period) * 1e9)
+        if self.check_period_ns <= 0:
+            raise ValueError('check_period must be > 0 s')
+        self.sync = StampSync(('compass', 'dvl'), slop_ns=int(float(config.sync_slop) * 1e9))
+        self.lockstep = bool(config.lockstep)
+        self.start_ns = int(round(float(config.start_time) * 1e9))
+        self.start_requested = bool(config.autostart)
+        self.last = {}                  # sensor -> latest valid value (as given)
+        self.rejections = []            # implausible samples not reported yet
+        self.intrusions = []            # reports of untrusted publishers, for diagnostics
+        self.stage_reasons = []         # the escalations after the abort, for the status
+        self.propeller_command = None   # (rad/s, arrival ns)
+        self.t0_ns = None               # stamp of the mission start
+        self.mission_clock = 0.0        # s, the latest mission time (never goes back)
+        self.published_leg = None
+        self.abort_t = None             # mission time of the abort, s
+        self.abort_depth = None         # m, where the abort ramp starts
+        self.abort_heading = 0.0
+        self.last_t_ns = None           # newest pressure-update stamp
+        self.next_check_ns = None
+        self.next_diag_ns = None
+        self.setpoints = None           # the SetpointsOut published last
+
+    # ---------------------------------------------------------------- inputs
+    @property
+    def stage(self) -> int:
+        return self.supervisor.stage
+
+    @property
+    def state(self):
+        """The mission.MissionState at the latest update."""
+        return self.runner.state
+
+    def sample(self, name: str, stamp_ns: int, value, now_ns: int) -> Output:
+        """One sample of input ``name`` (see INPUTS for the value forms) stamped
+        ``stamp_ns``, arrived at ``now_ns``."""
+        out = Output()
+        if name == 'propeller_command':
+            if _finite(value):
+                self.propeller_command = (float(value), int(now_ns))
+            return out
+        if name not in SENSORS:
+            raise ValueError(f'unknown input {name!r} (known: {", ".join(INPUTS)})')
+        stamp_ns = int(stamp_ns)
+        values = _valid(name, value)
+        if values is not None:
+            verdict = self.supervisor.feed(name, now_ns * 1e-9, values, stamp=stamp_ns * 1e-9)
+            if verdict.ok:
+                self.last[name] = values if len(values) > 1 else values[0]
+            elif verdict.first:
+                reason = f'supervisor: {verdict.reason} (stamp {stamp_ns * 1e-9:.3f} s)'
+                self.rejections.append(reason)
+                out.append(Event(stamp_ns * 1e-9, 'supervisor', 'warning',
+                                 reason + ': not used until plausible again'))
+        if name == 'pressure':
+            released = self.sync.add_primary(stamp_ns, value)
+        elif name in ('compass', 'dvl'):
+            released = self.sync.add_secondary(name, stamp_ns, value)
+        else:
+            released = ()
+        for synced in released:
+            self._on_update(synced, now_ns, out)
+        return out
+
+    def check(self, now_ns: int) -> Output:
+        """Call between executor turns: once per check_period of node clock, with no
+        pressure-driven update for 2 periods, the checks (sensor ages) and, once aborted,
+        the abort setpoints; not in lockstep, the diagnostics once a second."""
+        out = Output()
+        if now_ns <= 0:
+            return out          # sim time before the first /clock
+        if self.next_check_ns is None or now_ns < self.next_check_ns - 10 * self.check_period_ns:
+            self.next_check_ns = now_ns              # first call, or the clock jumped back
+        if now_ns >= self.next_check_ns:
+            self.next_check_ns = now_ns + self.check_period_ns
+            if self.last_t_ns is None or now_ns - self.last_t_ns > 2 * self.check_period_ns:
+                self._supervise(now_ns, now_ns, out)
+                if self.abort_t is not None:
+                    self._publish_setpoints(self.runner.state, now_ns, out)
+        if not self.lockstep:       # lockstep: at the sample instants
+            self._periodic_diagnostics(now_ns, out)
+        return out
+
+    def start(self, now_ns: int) -> Output:
+        """The mission/start service: start at the next pressure sample (a mission
+        waiting for it: autostart false)."""
+        out = Output()
+        if self.t0_ns is not None or self.start_requested:
+            out.result = ServiceResult(False, f'not started: mission is {self.runner.state.state}'
+                                       + (' (starts at start_time)' if self.t0_ns is None
+                                          else ''))
+            return out
+        self.start_requested = True
+        self.start_ns = 0
+        out.append(Event(now_ns * 1e-9, 'mission', 'info',
+                         'mission start requested (mission/start service)'))
+        out.result = ServiceResult(True, 'starting at the next pressure sample')
+        return out
+
+    def abort(self, now_ns: int,
+              reason: str = 'abort requested (mission/abort service)') -> Output:
+        """The mission/abort service: abort at the latest update's stamp (now_ns before
+        any); refused before the start and once the mission has ended."""
+        out = Output()
+        t_ns = self.last_t_ns if self.last_t_ns is not None else int(now_ns)
+        success = self._abort(t_ns, now_ns, reason, out)
+        state = self.runner.state
+        out.result = ServiceResult(success, f'aborted at {state.mission_time:.2f} s' if success
+                                   else f'not aborted: mission is {state.state}')
+        return out
+
+    def source_report(self, untrusted: bool, text: str, now_ns: int) -> Output:
+        """A publisher that is not trusted (ERROR, in the next diagnostics) or a flood
+        (WARN) on an input; the diagnostics at once (not in lockstep)."""
+        out = Output([Event(now_ns * 1e-9, 'trust', 'error' if untrusted else 'warning', text)])
+        if untrusted:
+            self.intrusions.append(text)
+        if now_ns > 0 and not self.lockstep:
+            out.append(self.diagnostics(now_ns))
+        return out
+
+    # ------------------------------------------------------------ run-time changes
+    def check_change(self, changes: Mapping) -> str | None:
+        """Why run-time changes of parameters are refused, or None."""
+        for name in changes:
+            if name in PARAMETERS and name not in RUNTIME_SETTABLE:
+                return (f'parameter {name} cannot change at run time: it is read at start '
+                        f'(restart the node with -p {name}:=... instead)')
+        return check_parameters({**self.config.parameters(), **changes})
+
+    def apply(self, changes: Mapping) -> None:
+        """Apply run-time changes (RUNTIME_SETTABLE names) accepted by check_change."""
+        reason = self.check_change(changes)
+        if reason:
+            raise ValueError(reason)
+        config = RuntimeConfig.from_parameters({**self.config.parameters(), **changes})
+        self.config = config
+        self.supervisor.envelope = config.envelope
+        self.sync.slop_ns = int(float(config.sync_slop) * 1e9)
+        self.check_period_ns = int(float(config.check_period) * 1e9)
+        if config.abort_plan != self.abort_plan and self.abort_t is not None:
+            # The ramp goes on from where it is, with the new plan.
+            _, _, depth = self.abort_plan.setpoints(self.mission_clock, self.abort_t,
+                                                    self.abort_depth, self.abort_heading)
+            self.abort_t, self.abort_depth = self.mission_clock, depth
+        self.abort_plan = config.abort_plan
+
+    # ---------------------------------------------------------------- readings
+    def fresh_propeller_command(self, now_ns: int) -> float | None:
+        """The latest propeller command if it arrived within 1 s (node clock), else None."""
+        if self.propeller_command is None:
+            return None
+        value, t_ns = self.propeller_command
+        return value if now_ns - t_ns <= PROPELLER_COMMAND_MAX_AGE_NS else None
+
+    def reading(self, t_ns: int, now_ns: int) -> Reading:
+        """What the supervisor looks at for an update stamped t: the latest valid values."""
+        p, dvl, incl = self.last.get('pressure'), self.last.get('dvl'), \
+            self.last.get('inclinometer')
+        return Reading(
+            depth=(p - self.p_atm) / self.rho_g if p is not None else None,
+            altitude=dvl[3] if dvl is not None else None,
+            pitch=incl[0] if incl is not None else None,
+            roll=incl[1] if incl is not None else None,
+            mission_time=(t_ns - self.t0_ns) * 1e-9 if self.t0_ns is not None else None,
+            speed=dvl[0] if dvl is not None else None,
+            propeller=self.last.get('propeller'),
+            propeller_command=self.fresh_propeller_command(now_ns))
+
+    def measurement(self, synced) -> Measurement:
+        """The mission runner's measurement of a paired pressure sample."""
+        dvl, compass, p = synced.secondary['dvl'], synced.secondary['compass'], synced.primary
+        return Measurement(
+            speed=dvl[0] if dvl is not None else None,
+            heading=compass,
+            depth=(p - self.p_atm) / self.rho_g if _finite(p) else None)
+
+    def current_setpoints(self, t_ns: int) -> tuple:
+        """(speed, heading, depth) in force at t: the leg's, or the abort plan's."""
+        sp = self.runner.state.setpoints
+        if self.abort_t is None:
+            return sp.speed, sp.heading, sp.depth
+        return self.abort_plan.setpoints((t_ns - self.t0_ns) * 1e-9, self.abort_t,
+                                         self.abort_depth, self.abort_heading)
+
+    # ---------------------------------------------------------------- internals
+    def _on_update(self, synced, now_ns: int, out: Output) -> None:
+        t_ns = synced.stamp_ns
+        self.last_t_ns = t_ns if self.last_t_ns is None else max(self.last_t_ns, t_ns)
+        if self.t0_ns is None:
+            if t_ns < self.start_ns or not self.start_requested:
+                # Waiting (for start_time or the mission/start service): say so.
+                self._publish_status(self.runner.state, t_ns, out)
+                return
+            if self.start_ns > 0 and t_ns > self.start_ns + 1_000_000:
+                out.append(Event(t_ns * 1e-9, 'mission', 'warning', (
+                    f'first pressure sample at {t_ns * 1e-9:.3f} s, after the start time '
+                    f'{self.start_ns * 1e-9:.3f} s: the mission starts late')))
+            self.t0_ns = t_ns
+            self.mission_clock = 0.0
+            self.supervisor.begin(now_ns * 1e-9)
+            state = self.runner.start(0.0)
+        else:
+            # Mission time never goes back (a late or stale sample counts as now).
+            t = self.mission_clock = max((t_ns - self.t0_ns) / 1e9, self.mission_clock)
+            self.runner.update(t, self.measurement(synced))
+            self._supervise(t_ns, now_ns, out)
+            state = self.runner.state
+        if state.leg_index != self.published_leg:
+            self._log_leg(state, t_ns, out)
+        self._publish_setpoints(state, t_ns, out)
+        self._publish_status(state, t_ns, out)
+        if self.lockstep:
+            self._periodic_diagnostics(t_ns, out)
+
+    def _supervise(self, t_ns: int, now_ns: int, out: Output) -> None:
+        """Check the envelope at t; abort on the first violation. After an abort, watch
+        it and escalate when it diverges."""
+        if self.supervisor_on and self.abort_t is not None:
+            change = self.supervisor.watch_abort(now_ns * 1e-9, self.reading(t_ns, now_ns))
+            if change is not None:
+                self.stage_reasons.append(change.reason)
+                out.append(Event(t_ns * 1e-9, 'supervisor', 'error',
+                                 f'abort diverging at {self.mission_clock:.2f} s: '
+                                 f'{change.reason}'))
+                out.append(StageOut(change.stage, change.reason))
+                self._publish_status(self.runner.state, t_ns, out)
+                out.append(self.diagnostics(t_ns))
+            return
+        if not self.supervisor_on or self.t0_ns is None \
+                or self.runner.state.state != 'running':
+            return
+        # Sensor ages on the node clock (arrival times), the rest from the readings.
+        v = self.supervisor.check(now_ns * 1e-9, self.reading(t_ns, now_ns))
+        if v is not None:
+            self._abort(t_ns, now_ns, f'supervisor: {v.reason}', out)
+
+    def _abort(self, t_ns: int, now_ns: int, reason: str, out: Output) -> bool:
+        if self.t0_ns is None or self.runner.state.finished:
+            return False
+        t = self.mission_clock = max((t_ns - self.t0_ns) * 1e-9, self.mission_clock)
+        before = self.runner.state
+        state = self.runner.abort(t, reason)
+        self.abort_t = t
+        # The ramp starts at the measured depth, but never deeper than the plan (a
+        # bogus deep reading that caused the abort must not command a dive).
+        measured = self.reading(t_ns, now_ns).depth
+        planned = before.setpoints.depth
+        self.abort_depth = planned if measured is None or not math.isfinite(measured) \
+            else max(0.0, min(measured, planned))
+        self.abort_heading = before.setpoints.heading
+        out.append(Event(t_ns * 1e-9, 'supervisor', 'error',
+                         f'mission aborted at {t:.2f} s in leg {before.leg_index} '
+                         f"'{before.leg_name}': {reason}; action {self.abort_plan.action}"))
+        change = self.supervisor.abort(now_ns * 1e-9)
+        if change is not None:
+            out.append(StageOut(change.stage, change.reason))
+        self._publish_setpoints(state, t_ns, out)
+        self._publish_status(state, t_ns, out)
+        out.append(self.diagnostics(t_ns))
+        return True
+
+    def _publish_setpoints(self, state, t_ns: int, out: Output) -> None:
+        """The setpoints in force at t, on every update: a controller pairs each of its
+        sensor samples with the setpoint of the same stamp."""
+        sp = state.setpoints
+        speed, heading, depth = sp.speed, sp.heading, sp.depth
+        if self.abort_t is not None:
+            speed, heading, depth = self.abort_plan.setpoints(
+                (t_ns - self.t0_ns) * 1e-9, self.abort_t, self.abort_depth, self.abort_heading)
+        self.setpoints = SetpointsOut(t_ns, speed, heading, depth, True)
+        out.append(self.setpoints)
+
+    def _log_leg(self, state, t_ns: int, out: Output) -> None:
+        sp = state.setpoints
+        self.published_leg = state.leg_index
+        out.append(Event(t_ns * 1e-9, 'mission', 'info', (
+            f"leg {state.leg_index} '{state.leg_name}' from t = "
+            f'{state.mission_time - state.time_in_leg:g} s: speed {sp.speed:g} m/s, heading '
+            f'{math.degrees(sp.heading):g} deg, depth {sp.depth:g} m')))
+
+    def _publish_status(self, state, t_ns: int, out: Output) -> None:
+        out.append(StatusOut(t_ns, state.state, STATE_NAMES.index(state.state),
+                             state.leg_index, state.leg_count, state.leg_name,
+                             state.time_in_leg, state.mission_time,
+                             self.status_message(state)))
+
+    def status_message(self, state) -> str:
+        """The state's message, with the abort's escalations after an abort."""
+        return '; '.join((state.message, *self.stage_reasons))
+
+    def _periodic_diagnostics(self, t_ns: int, out: Output) -> None:
+        """The report once a second: on the node clock, or in lockstep at the first
+        sample instant of each second."""
+        nxt = self.next_diag_ns
+        if nxt is None or t_ns >= nxt or t_ns < nxt - 2_000_000_000:
+            self.next_diag_ns = (t_ns // 1_000_000_000 + 1) * 1_000_000_000 if self.lockstep \
+                else t_ns + 1_000_000_000
+            out.append(self.diagnostics(t_ns))
+
+    def diagnostics(self, t_ns: int) -> DiagnosticsOut:
+        """One report (the rejections and intrusions since the last one); in lockstep
+        without the sensor ages (arrival times: the machine's, not the run's)."""
+        state = self.runner.state
+        level = (ERROR if state.state in ('aborted', 'failed') or self.intrusions else
+                 WARN if self.rejections else OK)
+        message = f'{state.state}: {self.status_message(state)}'
+        if self.rejections:
+            message += '; rejected: ' + '; '.join(self.rejections)
+            self.rejections = []
+        if self.intrusions:
+            message += '; ' + '; '.join(self.intrusions)
+            self.intrusions = []
+        ages = {} if self.lockstep else self.supervisor.sensor_ages(t_ns * 1e-9)
+        return DiagnosticsOut(t_ns, level, message, (
+            ('state', state.state), ('leg', str(state.leg_index)),
+            ('safety_stage', str(self.supervisor.stage)),
+            *((f'age_{n}_s', f'{a:.3f}') for n, a in ages.items())))
+
+
+__all__ = ['INPUTS', 'PARAMETERS', 'RUNTIME_SETTABLE', 'SENSORS', 'DiagnosticsOut', 'Event',
+           'MissionRuntime', 'Output', 'RuntimeConfig', 'ServiceResult', 'SetpointsOut',
+           'StageOut', 'StatusOut', 'TextParam', 'check_parameters', 'check_value',
+           'defaults']

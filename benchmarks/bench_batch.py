@@ -42,6 +42,12 @@ CURRENT = (0.2, 0.5, 0.0)
 TARGET = 1_000_000.0
 
 
+
+def measured_utc() -> str:
+    """When the result was measured (UTC, ISO 8601): the README table shows the date."""
+    from datetime import datetime, timezone
+    return datetime.now(timezone.utc).isoformat(timespec='seconds')
+
 def fleet(n: int, seed: int = 0):
     """n different vehicles: speeds, depths, headings, shaft speeds and commands."""
     rng = np.random.default_rng(seed)
@@ -158,6 +164,7 @@ def main():
                     'target': f'~{expected:g} (linear, within 10 %)',
                     'met': abs(sc['ratio'] / expected - 1.0) <= 0.1})
     result = {'benchmark': 'batch_model', 'metrics': metrics, 'throughput': rows,
+              'measured_utc': measured_utc(),
               'scaling': sc, 'quick': args.quick,
               'python': platform.python_version(), 'numpy': np.__version__,
               'machine': platform.machine(), 'cpus': os.cpu_count(),

@@ -78,6 +78,12 @@ END_RE = re.compile(r'\[INFO\] \[([\d.]+)\] \[[^\]]*plant\]: duration reached')
 
 # ----------------------------------------------------------------- processes
 
+
+def measured_utc() -> str:
+    """When the result was measured (UTC, ISO 8601): the README table shows the date."""
+    from datetime import datetime, timezone
+    return datetime.now(timezone.utc).isoformat(timespec='seconds')
+
 def domain_processes(domain: int) -> dict:
     """pid -> label of the project's processes (scripts/*.py, benchmark roles) whose
     environment has ROS_DOMAIN_ID=domain."""
@@ -618,6 +624,7 @@ def main(argv=None):
         print(f'WARNING: other processes used {statistics.median(others):.0f} % of a core '
               '(median over the runs): the numbers above are disturbed')
     result = {'benchmark': 'graph', 'metrics': metrics, 'usage_tables': tables, 'runs': runs,
+              'measured_utc': measured_utc(),
               'settings': vars(args) | {'json': str(args.json)},
               'total_wall_s': time.monotonic() - t0, 'loadavg_start': load0,
               'loadavg_end': os.getloadavg(), 'python': platform.python_version(),

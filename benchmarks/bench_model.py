@@ -22,6 +22,12 @@ sys.path.insert(0, str(ROOT / 'ros2_ws/src/utm_auv_sim'))
 from utm_auv_sim.vehicle_model import NpsAuv2Model, RPM_TO_RAD_S, load_vehicle  # noqa: E402
 
 
+
+def measured_utc() -> str:
+    """When the result was measured (UTC, ISO 8601): the README table shows the date."""
+    from datetime import datetime, timezone
+    return datetime.now(timezone.utc).isoformat(timespec='seconds')
+
 def run(steps: int, model: NpsAuv2Model) -> float:
     x = model.initial_state(u=1.5, depth=10.0, rpm=1200.0)
     cmd = (math.radians(5.0), math.radians(-3.0), 0.0, 0.0, 1200.0 * RPM_TO_RAD_S)
@@ -43,6 +49,7 @@ def main():
     samples = [run(args.steps, model) for _ in range(args.repeats)]
     med = statistics.median(samples)
     result = {'benchmark': 'model_rk4_step', 'unit': 'us/step', 'median': med,
+              'measured_utc': measured_utc(),
               'min': min(samples), 'max': max(samples), 'samples': samples,
               'repeats': args.repeats, 'steps_per_repeat': args.steps,
               'target': 60.0, 'python': platform.python_version(),

@@ -68,6 +68,12 @@ CONSUMERS = {'sensors/compass': 2, 'sensors/gyro': 3, 'sensors/inclinometer': 2,
 COMMANDS = ('propeller', 'rudder', 'stern_plane')
 
 
+
+def measured_utc() -> str:
+    """When the result was measured (UTC, ISO 8601): the README table shows the date."""
+    from datetime import datetime, timezone
+    return datetime.now(timezone.utc).isoformat(timespec='seconds')
+
 def qos():
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
@@ -602,6 +608,7 @@ def main(argv=None):
         print(f'WARNING: other processes used up to {max(others):.0f} % of a core during a '
               'phase: its numbers are disturbed (see the CPU lines above)')
     result = {'benchmark': 'realtime', 'metrics': metrics, 'phases': res,
+              'measured_utc': measured_utc(),
               'settings': {k: (str(v) if isinstance(v, Path) else v)
                            for k, v in vars(args).items()},
               'total_wall_s': time.monotonic() - t0, 'loadavg_start': load0,

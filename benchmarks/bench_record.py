@@ -38,6 +38,12 @@ from process_group import ProcessGroup  # noqa: E402
 MISSION_S = 350.0
 
 
+
+def measured_utc() -> str:
+    """When the result was measured (UTC, ISO 8601): the README table shows the date."""
+    from datetime import datetime, timezone
+    return datetime.now(timezone.utc).isoformat(timespec='seconds')
+
 def _spin(stop_at):
     while time.monotonic() < stop_at:
         pass
@@ -117,12 +123,20 @@ def main():
     bag_runs = runs['bag, idle'] + runs['bag, both cores busy']
     distinct = len({(r['sha256']['bag.mcap'], r['sha256']['metadata.yaml']) for r in bag_runs})
     result = {'benchmark': 'record', 'mission_s': MISSION_S, 'runs_with_bag': len(bag_runs),
+              'measured_utc': measured_utc(),
               'distinct_bag_files': distinct,
               'all_complete': all(r['complete'] for r in bag_runs),
               'rtf': {k: stats([r['rtf'] for r in v]) for k, v in runs.items() if v},
               'recorder_waits': {k: stats([r['recorder_waits'] for r in v])
                                  for k, v in runs.items() if v and k.startswith('bag')},
               'python': platform.python_version(), 'machine': platform.machine()}
+    # The summary rows (benchmarks/run_all.py, the README's Performance table).
+    result['metrics'] = [
+        {'metric': f'lockstep paper mission, real-time factor, {k} (start-up included)',
+         'unit': 'x', **{s: v[s] for s in ('median', 'min', 'max')}, 'target': 20.0,
+         'target_op': '>='} for k, v in result['rtf'].items()] + [
+        {'metric': f'distinct bag files over {len(bag_runs)} runs (1 = byte-identical)',
+         'unit': '', 'median': distinct, 'target': 1, 'target_op': '<='}]
     print(f"\n{'condition':<24}{'real-time factor (median, spread)':>36}")
     for k, v in result['rtf'].items():
         print(f"{k:<24}{v['median']:>20.1f}x ({v['min']:.1f}-{v['max']:.1f})")

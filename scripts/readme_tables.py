@@ -58,7 +58,6 @@ PERF_BENCHMARKS = (
     ('record', './auv exec python benchmarks/bench_record.py'),
     ('graph', './auv exec python benchmarks/bench_graph.py'),
     ('realtime', './auv exec python benchmarks/bench_realtime.py'),
-    ('link', 'sudo ./auv exec python benchmarks/bench_link.py'),
 )
 DEG = 180.0 / math.pi
 RPM = 60.0 / (2.0 * math.pi)

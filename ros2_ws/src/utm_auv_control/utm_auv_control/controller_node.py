@@ -37,6 +37,7 @@ from std_msgs.msg import UInt8
 from utm_auv_msgs.msg import ControllerState, Setpoint
 
 from utm_auv_common.message_source import TrustedSubscriber
+from utm_auv_common.stamps import set_stamp, stamp_ns  # noqa: F401 (stamp_ns: used by the nodes)
 from utm_auv_common.node_runtime import run_node  # noqa: F401 (the nodes' main)
 from utm_auv_common.trusted_sources import SourcePolicy, trusted_map
 
@@ -57,9 +58,6 @@ NODE_PARAMETERS = {
 MAX_INPUT_RATE_HZ = 1000.0
 """Inputs per publisher and topic above this average rate (burst 100) are dropped."""
 
-
-def stamp_ns(msg) -> int:
-    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
 def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
@@ -174,8 +172,7 @@ class ControllerNode(Node):
                 self.state_pub.publish(self._state_message(out.state))
             if out.command is not None:
                 cmd = self.command_message(out.command)
-                cmd.header.stamp.sec, cmd.header.stamp.nanosec = \
-                    divmod(out.stamp_ns, 1_000_000_000)
+                set_stamp(cmd.header.stamp, out.stamp_ns)
                 self.cmd_pub.publish(cmd)
             if out.periodic is not None:
                 self._publish_report(out.periodic)
@@ -202,12 +199,12 @@ class ControllerNode(Node):
                             output_unsaturated=s.output_unsaturated, saturated=s.saturated,
                             integral=s.integral, inner_setpoint=s.inner_setpoint,
                             active=s.active)
-        m.header.stamp.sec, m.header.stamp.nanosec = divmod(s.stamp_ns, 1_000_000_000)
+        set_stamp(m.header.stamp, s.stamp_ns)
         return m
 
     def _publish_report(self, report):
         arr = DiagnosticArray()
-        arr.header.stamp.sec, arr.header.stamp.nanosec = divmod(report.t_ns, 1_000_000_000)
+        set_stamp(arr.header.stamp, report.t_ns)
         arr.status = [DiagnosticStatus(
             level=bytes([report.level]), name=f'{self.get_name()}: {self.loop_name} loop',
             message=report.message, hardware_id='utm_auv_control',

@@ -61,6 +61,7 @@ from std_srvs.srv import Trigger
 from utm_auv_msgs.msg import (CompassHeading, DvlVelocity, Inclinometer, MissionStatus,
                               PropellerCommand, PropellerSpeed, Setpoint)
 
+from utm_auv_common.stamps import set_stamp, stamp_ns
 from utm_auv_common.message_source import TrustedSubscriber
 from utm_auv_common.node_runtime import run_node
 from utm_auv_common.qos import DIAGNOSTICS_QOS, SENSOR_QOS, SETPOINT_QOS
@@ -104,7 +105,7 @@ def descriptor(spec: ParamSpec | TextParam) -> ParameterDescriptor:
 
 
 def _stamped(msg, t_ns: int):
-    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(t_ns), 1_000_000_000)
+    set_stamp(msg.header.stamp, t_ns)
     return msg
 
 
@@ -134,7 +135,7 @@ class MissionNode(Node):
 
         def sub(msg_type, topic, name, value_of):
             self.trusted.subscribe(msg_type, topic, prefix + topic, lambda m: self.publish(
-                self.runtime.sample(name, _stamp_ns(m), value_of(m), self._now())), SENSOR_QOS)
+                self.runtime.sample(name, stamp_ns(m), value_of(m), self._now())), SENSOR_QOS)
         sub(FluidPressure, 'sensors/pressure', 'pressure', lambda m: m.fluid_pressure)
         sub(CompassHeading, 'sensors/compass', 'compass', lambda m: m.heading)
         sub(DvlVelocity, 'sensors/dvl', 'dvl', lambda m: (
@@ -263,9 +264,6 @@ class MissionNode(Node):
             values=[KeyValue(key=k, value=v) for k, v in d.values])]
         self.diag_pub.publish(arr)
 
-
-def _stamp_ns(msg) -> int:
-    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
 def main(args=None):

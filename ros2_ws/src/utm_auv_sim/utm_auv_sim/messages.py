@@ -23,6 +23,8 @@ from sensor_msgs.msg import FluidPressure, Imu
 from utm_auv_msgs.msg import (CompassHeading, DvlVelocity, FinAngles, Inclinometer,
                               PropellerSpeed)
 
+from utm_auv_common.stamps import set_stamp
+
 from . import frames
 from .vehicle_model import DBP, DBS, DR, DS, P, PHI, PSI, Q, R, THETA, U, V, W, X, Y, Z
 
@@ -32,7 +34,7 @@ HARDWARE_ID = 'utm_auv_sim'
 
 
 def stamp(ns: int) -> Time:
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+    return set_stamp(Time(), ns)
 
 
 def clock(stamp_ns: int) -> Clock:

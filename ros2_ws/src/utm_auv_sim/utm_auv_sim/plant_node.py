@@ -56,6 +56,7 @@ from utm_auv_msgs.msg import (CompassHeading, DvlVelocity, FinAngles, FinCommand
 from utm_auv_common import bounded_yaml
 from utm_auv_common.message_source import TrustedSubscriber
 from utm_auv_common.node_runtime import run_node
+from utm_auv_common.stamps import stamp_ns
 from utm_auv_common.parameters import declare, refusal
 from utm_auv_common.qos import (ACK_QOS, CLOCK_QOS, COMMAND_QOS, COMMAND_QOS_BEST_EFFORT,
                                 COMMAND_QOS_VOLATILE, SENSOR_QOS)
@@ -76,9 +77,6 @@ MESSAGE_TYPES = {'compass': CompassHeading, 'gyro': Imu, 'inclinometer': Inclino
 COMMAND_TYPES = {'propeller': PropellerCommand, 'rudder': FinCommand,
                  'stern_plane': FinCommand, 'bow_planes': FinCommand}
 
-
-def stamp_ns(msg) -> int:
-    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
 class PlantNode(Node):

@@ -55,11 +55,11 @@ from __future__ import annotations
 
 import math
 import numbers
-import re
-import reprlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+from utm_auv_common.validation import (EXPONENT_READ_AS_TEXT, YAML_FLOAT_EXPONENT, ShortRepr,
+                                       number, show)
 
 from utm_auv_common import bounded_yaml
 
@@ -222,22 +222,7 @@ class _Where:
         return MissionError(': '.join(p for p in parts if p))
 
 
-class _ShortRepr(reprlib.Repr):
-    """Bounded repr for error messages (hostile values may be huge or deeply nested)."""
-
-    def __init__(self):
-        super().__init__()
-        self.maxlevel = 2
-        self.maxstring = self.maxother = 60
-        self.maxdict = self.maxlist = self.maxtuple = self.maxset = self.maxfrozenset = 4
-
-    def repr_int(self, x, level):
-        if x.bit_length() > 128:      # repr() of very long ints raises ValueError
-            return f'<{x.bit_length()}-bit integer>'
-        return super().repr_int(x, level)
-
-
-_show = _ShortRepr().repr
+_ShortRepr, _show = ShortRepr, show
 
 
 def _leg_label(index: int, raw: Any) -> str:
@@ -280,29 +265,8 @@ def _name(value: Any, where: _Where, field: str) -> str:
     return value
 
 
-# YAML 1.1 (PyYAML) reads a number with an exponent as a float only with a dot in the
-# mantissa and a sign in the exponent (1.0e+3); 1e3, 1e+3 and 1.0e3 are strings.
-_EXPONENT_READ_AS_TEXT = re.compile(r'[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)'
-                                    r'[eE][-+]?[0-9]+')
-_YAML_FLOAT_EXPONENT = re.compile(r'[-+]?[0-9_]*\.[0-9_]*[eE][-+][0-9]+')   # '1.0e+3' quoted
-
-
-def _number(value: Any, where: _Where, field: str) -> float:
-    """A finite int or float (not a bool) as float."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        hint = ''
-        if isinstance(value, str) and _EXPONENT_READ_AS_TEXT.fullmatch(value.strip()) \
-                and not _YAML_FLOAT_EXPONENT.fullmatch(value.strip()):
-            hint = (' (a string: YAML reads a number with an exponent as text unless it '
-                    'has a dot and a signed exponent; write 1.0e+3, not 1e3 or 1.0e3)')
-        raise where.error(field, f'must be a number, got {_show(value)}{hint}')
-    try:
-        number = float(value)
-    except OverflowError:
-        number = math.inf
-    if not math.isfinite(number):
-        raise where.error(field, f'must be finite, got {_show(value)}')
-    return number
+_EXPONENT_READ_AS_TEXT, _YAML_FLOAT_EXPONENT = EXPONENT_READ_AS_TEXT, YAML_FLOAT_EXPONENT
+_number = number
 
 
 def _in_range(value: Any, where: _Where, field: str, unit: str, *,

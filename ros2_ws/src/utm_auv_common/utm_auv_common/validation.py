@@ -1,0 +1,56 @@
+"""What every file and request parser of the project shares (the mission file,
+utm_auv_control/mission.py; the fault schema, fault_schema.py): a bounded repr for error
+messages (a hostile value may be huge or deeply nested) and the check of a number, with
+the hint for YAML's exponent trap. ``where`` is the parser's own locator: an object
+whose ``error(field, text)`` returns the exception to raise (naming the file, the entry
+and the field)."""
+from __future__ import annotations
+
+import math
+import re
+import reprlib
+from numbers import Real
+from typing import Any
+
+
+class ShortRepr(reprlib.Repr):
+    """Bounded repr for error messages (hostile values may be huge or deeply nested)."""
+
+    def __init__(self):
+        super().__init__()
+        self.maxlevel = 2
+        self.maxstring = self.maxother = 60
+        self.maxdict = self.maxlist = self.maxtuple = self.maxset = self.maxfrozenset = 4
+
+    def repr_int(self, x, level):
+        if x.bit_length() > 128:      # repr() of very long ints raises ValueError
+            return f'<{x.bit_length()}-bit integer>'
+        return super().repr_int(x, level)
+
+
+show = ShortRepr().repr
+
+# YAML 1.1 (PyYAML) reads a number with an exponent as a float only with a dot in the
+# mantissa and a sign in the exponent (1.0e+3); 1e3, 1e+3 and 1.0e3 are strings.
+EXPONENT_READ_AS_TEXT = re.compile(r'[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)'
+                                   r'[eE][-+]?[0-9]+')
+YAML_FLOAT_EXPONENT = re.compile(r'[-+]?[0-9_]*\.[0-9_]*[eE][-+][0-9]+')   # '1.0e+3' quoted
+
+
+def number(value: Any, where, field: str) -> float:
+    """A finite int or float (not a bool) as float; else ``where.error(field, ...)``."""
+    if isinstance(value, bool) or not isinstance(value, Real):
+        hint = ''
+        if isinstance(value, str) and len(value) < 100 \
+                and EXPONENT_READ_AS_TEXT.fullmatch(value.strip()) \
+                and not YAML_FLOAT_EXPONENT.fullmatch(value.strip()):
+            hint = (' (a string: YAML reads a number with an exponent as text unless it '
+                    'has a dot and a signed exponent; write 1.0e+3, not 1e3 or 1.0e3)')
+        raise where.error(field, f'must be a number, got {show(value)}{hint}')
+    try:
+        result = float(value)
+    except OverflowError:
+        result = math.inf
+    if not math.isfinite(result):
+        raise where.error(field, f'must be finite, got {show(value)}')
+    return result

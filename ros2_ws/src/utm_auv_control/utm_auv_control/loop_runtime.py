@@ -81,8 +81,8 @@ from .depth_controller import DepthController
 from .health import Health
 from .heading_controller import HeadingController
 from .input_sync import StampSync
-from .parameters import (RPM_TO_RAD_S, ParamSpec, fixed_at_start, safe_output_direction,
-                         validate, watchdog_timing)
+from .parameters import (RPM_TO_RAD_S, ControlOutput, ParamSpec, fixed_at_start,
+                         safe_output_direction, validate, watchdog_timing)
 from .plausibility import Limits, Plausibility
 from .speed_controller import SpeedController
 from .supervisor import STAGE_NAMES, LoopStage
@@ -159,20 +159,13 @@ class Event:
     reason: str = ''        # the bare reason (tripped, implausible, rejected, ...)
 
 
-@dataclass(slots=True)
-class State:
-    """The ControllerState fields of one output (units of the loop; see the msg)."""
+@dataclass(frozen=True)
+class State(ControlOutput):
+    """The ControllerState fields of one output (units of the loop; see the msg): the
+    controller's ``ControlOutput`` with the stamp and whether the controller flies."""
 
-    stamp_ns: int
-    setpoint: float
-    measurement: float
-    error: float
-    output: float
-    output_unsaturated: float
-    saturated: bool
-    integral: float
-    inner_setpoint: float
-    active: bool
+    stamp_ns: int = 0
+    active: bool = True
 
 
 @dataclass(slots=True)
@@ -743,8 +736,8 @@ class LoopRuntime:
                 'saturated', t_ns, f'{self.name} loop: output saturated for '
                                    f'{t_ns * 1e-9 - health.saturated_since:.1f} s', ''))
         return out.output, UPDATE, State(
-            t_ns, out.setpoint, out.measurement, out.error, out.output,
-            out.output_unsaturated, out.saturated, out.integral, out.inner_setpoint, True)
+            out.setpoint, out.measurement, out.error, out.output, out.output_unsaturated,
+            out.saturated, out.integral, out.inner_setpoint, stamp_ns=t_ns, active=True)
 
     def _release(self, t_ns: int, setpoint: float):
         """A released loop (setpoint not enabled): the neutral output, controller reset."""
@@ -771,14 +764,14 @@ class LoopRuntime:
     def _passive_state(t_ns: int, setpoint: float, output: float) -> State:
         """The state of a sample the controller did not compute (released loop, safety
         stage 3): active false, the output sent."""
-        return State(t_ns, setpoint, math.nan, math.nan, output, output, False, 0.0,
-                     math.nan, False)
+        return State(setpoint, math.nan, math.nan, output, output, False, 0.0, math.nan,
+                     stamp_ns=t_ns, active=False)
 
     def _inactive_state(self, t_ns: int) -> State:
         """The state while the loop flies its safe output."""
         safe = self.guard.safe_output
-        return State(t_ns, math.nan, math.nan, math.nan, safe, safe, False, 0.0, math.nan,
-                     False)
+        return State(math.nan, math.nan, math.nan, safe, safe, False, 0.0, math.nan,
+                     stamp_ns=t_ns, active=False)
 
 
 # ------------------------------------------------------------------- the loops

@@ -175,8 +175,8 @@ def main(argv=None) -> int:
     return 0
 
 
-def write_readme(results, args):
-    import re
+def link_table(results, rate: float, seconds: float) -> str:
+    """The README's link table (between its link-table markers) from the results."""
     head = ('| packet loss | subscription | messages lost | latency p50 | p99 | max | '
             'longest gap | within the 1 s watchdog |\n|---|---|---|---|---|---|---|---|\n')
     rows = ''.join(
@@ -184,13 +184,18 @@ def write_readme(results, args):
         f"{r['latency_ms_p50']:.2f} ms | {r['latency_ms_p99']:.1f} ms | "
         f"{r['latency_ms_max']:.1f} ms | {r['longest_gap_s']:.2f} s | "
         f"{'yes' if r['safe_1s_timeout'] else 'no'} |\n" for r in results)
-    note = (f'\n{args.rate:g} Hz for {args.seconds:g} s per loss level '
-            f'({results[0]["published"]} messages).\n')
+    return head + rows + (f'\n{rate:g} Hz for {seconds:g} s per loss level '
+                          f'({results[0]["published"]} messages).\n')
+
+
+def write_readme(results, args):
+    import re
     readme = ROOT / 'README.md'
     text = readme.read_text()
     begin, end = '<!-- link-table:begin -->\n', '<!-- link-table:end -->'
     pattern = re.compile(re.escape(begin) + '.*?' + re.escape(end), re.S)
-    readme.write_text(pattern.sub(lambda _: begin + head + rows + note + end, text))
+    table = link_table(results, args.rate, args.seconds)
+    readme.write_text(pattern.sub(lambda _: begin + table + end, text))
     print(f'wrote the link table into {readme}')
 
 

@@ -41,8 +41,14 @@ def _die_with_parent(sig: int):
     program the child must not import or take locks."""
     prctl = ctypes.CDLL(None, use_errno=True).prctl
     parent = os.getpid()
+    set_default = signal.signal
+    default = signal.SIG_DFL
 
     def preexec():
+        # SIGINT is how a child is asked to stop: not ignored, even when this process
+        # was started in the background by a shell (which ignores SIGINT there, and
+        # an ignored signal stays ignored across exec).
+        set_default(signal.SIGINT, default)
         prctl(PR_SET_PDEATHSIG, int(sig))
         if os.getppid() != parent:            # the parent is already gone
             os._exit(1)

@@ -1,6 +1,7 @@
 """scripts/readme_tables.py: the README's sensor table is the plant's default environment
 file, tables follow their sources, --check/--write on marked blocks."""
 import math
+import sys
 
 import pytest
 import yaml
@@ -8,6 +9,7 @@ import yaml
 import mission_report
 import readme_tables
 import synthetic_bag
+from ros_helpers import ROOT
 
 DEG = math.pi / 180
 
@@ -120,3 +122,30 @@ def test_paper_table_refuses_a_bag_without_a_mission(tmp_path, capsys):
     bag = synthetic_bag.write_bag(tmp_path / 'bag', mission=False, stop_s=5.0)
     assert readme_tables.main(['--only', 'paper-table', '--bag', str(bag)]) == 1
     assert 'no manoeuvre' in capsys.readouterr().err
+
+
+def test_performance_and_link_tables_are_those_of_the_committed_results():
+    """The README's Performance table is rendered from benchmarks/results/*.json (the
+    last measured run of each benchmark, committed), and its link table from
+    benchmarks/results/link.json: a new measurement without the README regenerated
+    (python3 scripts/readme_tables.py --only perf-table --write; bench_link.py
+    --readme-from-json) fails here."""
+    import json
+    import re
+    sys.path.insert(0, str(ROOT / 'benchmarks'))
+    import bench_link
+    assert readme_tables.readme_block('perf-table') == readme_tables.perf_table(), (
+        'README perf-table is stale: python3 scripts/readme_tables.py --only perf-table '
+        '--write')
+    saved = json.loads((ROOT / 'benchmarks/results/link.json').read_text())
+    text = readme_tables.README.read_text()
+    block = re.search(r'<!-- link-table:begin -->\n(.*?)<!-- link-table:end -->', text,
+                      re.S).group(1)
+    assert block == bench_link.link_table(saved['results'], saved['rate_hz'],
+                                          saved['seconds'])
+    # Every committed result has its measurement date in the table.
+    for name, _ in readme_tables.PERF_BENCHMARKS:
+        path = ROOT / 'benchmarks/results' / f'{name}.json'
+        if path.exists():
+            date = json.loads(path.read_text())['measured_utc'][:10]
+            assert f'({date})' in readme_tables.readme_block('perf-table'), name

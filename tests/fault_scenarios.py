@@ -247,11 +247,28 @@ def _f(x, unit='s', digits=1):
     return '-' if x is None else f'{x:.{digits}f} {unit}'
 
 
+@lru_cache(maxsize=None)
+def measure_all() -> dict:
+    """key -> measure(key) for every scenario, flown by one worker process per core (each
+    run is deterministic, so the result does not depend on which worker flies it; the
+    workers are spawned, not forked: the caller may hold DDS threads)."""
+    import multiprocessing
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+    keys = [s.key for s in SCENARIOS]
+    workers = max(1, min(len(keys), len(os.sched_getaffinity(0))))
+    if workers == 1:
+        return {k: measure(k) for k in keys}
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context('spawn')) as pool:
+        return dict(zip(keys, pool.map(measure, keys)))
+
+
 def table_rows() -> list:
     """(fault, injected, detection, reaction, outcome) per scenario, from measure()."""
     rows = []
+    measured = measure_all()
     for s in SCENARIOS:
-        m = measure(s.key)
+        m = measured[s.key]
         abort = (f"supervisor abort after {_f(m['abort_s'])}: “{m['abort_reason']}”"
                  if m['abort_s'] is not None else 'no abort')
         rise = (f"; rises {m['rise_10s_m']:.1f} m in 10 s, {m['rise_30s_m']:.1f} m in 30 s"

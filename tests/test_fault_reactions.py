@@ -22,7 +22,7 @@ ENVELOPE = fs.Envelope()
 
 @pytest.fixture(scope='module')
 def m():
-    return {s.key: fs.measure(s.key) for s in fs.SCENARIOS}
+    return fs.measure_all()
 
 
 def assert_in_envelope(r, max_depth=ENVELOPE.max_depth, depth_margin=0.0):

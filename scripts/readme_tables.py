@@ -55,7 +55,7 @@ RESULTS = ROOT / 'benchmarks' / 'results'
 PERF_BENCHMARKS = (
     ('model', './auv exec python benchmarks/bench_model.py'),
     ('batch', './auv exec python benchmarks/bench_batch.py --quick'),
-    ('record', './auv exec python benchmarks/bench_record.py'),
+    ('record', './auv exec python benchmarks/bench_record.py --runs 2 --no-bag-runs 1'),
     ('graph', './auv exec python benchmarks/bench_graph.py'),
     ('realtime', './auv exec python benchmarks/bench_realtime.py'),
 )

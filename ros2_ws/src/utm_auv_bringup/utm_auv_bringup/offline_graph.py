@@ -19,7 +19,7 @@ setpoint of t whenever the mission has one. The values handed over are those the
 (``PlantRuntime``'s samples are exactly the message contents; see its docstring):
 compass rad, gyro (x, y, z) FLU, inclinometer (pitch, roll), pressure Pa, DVL (vx, vy,
 vz) with bottom lock (the mission: with the altitude, or None without lock), propeller
-rad/s. Deterministic, and fast (about 1 s per 100 s of mission): the fault study and
+rad/s. Deterministic, and fast (the 120 s fault-study mission in 1.4 s): the fault study and
 the README fault table are made with it, and tests/test_offline_matches_nodes.py flies
 fault scenarios both here and as node processes and checks that they agree.
 

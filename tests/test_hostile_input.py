@@ -68,7 +68,9 @@ def test_hostile_request_is_refused_in_milliseconds_naming_the_limit(text, why):
     message = str(info.value)
     assert message.startswith('~/inject_fault: ') and why in message, message
     assert '\n' not in message and len(message) < 300
-    assert elapsed < 0.02, f'{elapsed * 1e3:.1f} ms'       # PyYAML alone: 0.37 s to 120 s
+    # The slowest (the dense flow sequence) takes 10-18 ms of CPU on this VM, more when
+    # both cores are busy; PyYAML alone: 0.37 s to 120 s.
+    assert elapsed < 0.05, f'{elapsed * 1e3:.1f} ms'
 
 
 def test_requests_within_the_limits_parse():

@@ -36,7 +36,7 @@ Limits (``Limits``; a refusal names the limit):
   conversion is quadratic in the length. Decimal integers keep Python's own 4300 digit
   limit.
 
-With these limits a request costs at most about 10 ms of CPU to refuse or parse (a size
+With these limits a request costs at most 10-20 ms of CPU to refuse or parse (a size
 or nesting refusal well under 1 ms; the slowest is a dense flow sequence on one line,
 where PyYAML scans up to 1024 characters ahead for a possible mapping key before it
 yields the first node; a fault entry has about 15 nodes and 4 levels), and a 1 MB file

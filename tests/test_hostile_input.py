@@ -61,10 +61,16 @@ HOSTILE_REQUESTS = {
 # ------------------------------------------------------------------ bounded documents
 @pytest.mark.parametrize('text, why', HOSTILE_REQUESTS.values(), ids=HOSTILE_REQUESTS.keys())
 def test_hostile_request_is_refused_in_milliseconds_naming_the_limit(text, why):
-    started = time.thread_time()         # CPU time: what the executor thread would lose
-    with pytest.raises(DocumentError) as info:
-        bounded_yaml.parse_request(text, '~/inject_fault')
-    elapsed = time.thread_time() - started
+    import gc
+    gc.collect()                         # not a collection of this test session's garbage
+    gc.disable()
+    try:
+        started = time.thread_time()     # CPU time: what the executor thread would lose
+        with pytest.raises(DocumentError) as info:
+            bounded_yaml.parse_request(text, '~/inject_fault')
+        elapsed = time.thread_time() - started
+    finally:
+        gc.enable()
     message = str(info.value)
     assert message.startswith('~/inject_fault: ') and why in message, message
     assert '\n' not in message and len(message) < 300

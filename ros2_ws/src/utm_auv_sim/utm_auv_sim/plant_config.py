@@ -108,7 +108,8 @@ def _specs() -> dict:
         P('faults_file', '', "YAML with a 'faults' list (e.g. the mission file); '' = none"),
         P('wait_for_commands', 0.0, 'realtime/sim: before the clock starts, wait up to this '
           'long (wall time) until every controlled channel has a matched command '
-          'publisher (lockstep always waits, lockstep_timeout)', 's', 0.0, 3600.0),
+          'publisher; lockstep: the first instant waits up to this long (at least '
+          'lockstep_timeout) for its commands, while the matches complete', 's', 0.0, 3600.0),
         P('command_sources', ['cmd/propeller=speed_controller', 'cmd/rudder=heading_controller',
                               'cmd/stern_plane=depth_controller',
                               'cmd/bow_planes=depth_controller'],

@@ -146,6 +146,7 @@ class PlantNode(Node):
             self.create_subscription(Clock, ack_topic, self._on_recorder_ack, ACK_QOS)
         self.publishers_seen = None
         self.publishers_wait_start = None
+        self.first_instant_timeout = cfg.wait_for_commands
         if self.lockstep:
             self.command_wait = tuple(self.barrier.divisors)
             self.command_wait_timeout = self.lockstep_timeout
@@ -420,14 +421,20 @@ class PlantNode(Node):
             self.recorder_acked_ns = self.recorder_wait_started = None
             self._advance_lockstep()
             return
-        if time.monotonic() - self.wait_started < self.lockstep_timeout:
+        # The first instant also waits for the graph's start-up: a controller's command
+        # writer may match the plant's reader seconds after the clock started on a
+        # loaded machine (its transient-local command then arrives); later instants
+        # wait lockstep_timeout.
+        timeout = self.lockstep_timeout if b.waiting_for_ns else \
+            max(self.lockstep_timeout, self.first_instant_timeout)
+        if time.monotonic() - self.wait_started < timeout:
             return
         due = b.due(self.plant.step_index)
         missing = b.missing(due, b.waiting_for_ns)
         for c in missing:
             b.timeouts[c] += 1
         text = (f'lockstep: no {", ".join(missing)} command stamped '
-                f'{b.waiting_for_ns * 1e-9:.3f} s within {self.lockstep_timeout:g} s: going on '
+                f'{b.waiting_for_ns * 1e-9:.3f} s within {timeout:g} s: going on '
                 f'with the last command (timeouts so far: {b.timeouts})')
         self.get_logger().error(text)
         self.diagnose(DiagnosticStatus.ERROR, 'lockstep', text,

@@ -95,3 +95,67 @@ def test_trust_entries_are_checked():
     with pytest.raises(ValueError, match="must be 'topic=node"):
         trusted_map(['cmd/rudder'], '/auv')
     assert trusted_map(['a=/x|y'], '/auv') == {'a': ('/x', '/auv/y')}
+
+
+def test_a_flooded_topic_is_read_in_bursts_and_loses_no_trusted_message(monkeypatch):
+    """An untrusted publisher floods a topic (one message per executor turn), the trusted
+    one sends 40 messages at 200 Hz: the 40 arrive, in order; the refusals park the topic (out of the
+    wait set for PARK_S), so the node takes that topic far less often than once per
+    message."""
+    import rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import String
+    from ros_helpers import fresh_domain_id
+    from utm_auv_common.message_source import SourceAwareExecutor, TrustedSubscriber
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(fresh_domain_id()))
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        node = rclpy.create_node('listener', namespace='/t', context=context)
+        talker = rclpy.create_node('talker', namespace='/t', context=context)
+        rogue = rclpy.create_node('rogue', context=context)
+        reports = []
+        trusted = TrustedSubscriber(node, SourcePolicy({'x': ('/t/talker',)}, max_rate_hz=1e6,
+                                                       burst=1e6),
+                                    lambda error, text: reports.append(text))
+        got = []
+        qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+        sub = trusted.subscribe(String, 'x', '/t/x', lambda m: got.append(m.data), qos)
+        takes = []
+
+        class Counting(SourceAwareExecutor):
+            def _take_subscription(self, s):
+                task = super()._take_subscription(s)
+                if s is sub and task is not None:
+                    takes.append(time.monotonic())
+                return task
+        ex = Counting(context=context)
+        for n in (node, talker, rogue):
+            ex.add_node(n)
+        pubs = {'talker': talker.create_publisher(String, '/t/x', qos),
+                'rogue': rogue.create_publisher(String, '/t/x', qos)}
+        deadline = time.monotonic() + 30
+        def named():
+            return {i.node_name for i in node.get_publishers_info_by_topic('/t/x')}
+        while not all(p.get_subscription_count() >= 1 for p in pubs.values()) or \
+                not {'talker', 'rogue'} <= named():
+            assert time.monotonic() < deadline
+            ex.spin_once(timeout_sec=0.05)
+        sent = 0
+        for k in range(40):               # one rogue message per executor turn
+            pubs['talker'].publish(String(data=f'ok {k}'))
+            until = time.monotonic() + 0.005
+            while time.monotonic() < until:
+                pubs['rogue'].publish(String(data='rogue'))
+                sent += 1
+                ex.spin_once(timeout_sec=0.0)
+        while len(got) < 40:
+            assert time.monotonic() < deadline, (len(got), len(takes), reports, trusted.policy.rejected)
+            ex.spin_once(timeout_sec=0.05)
+        ex.shutdown()
+    finally:
+        rclpy.try_shutdown(context=context)
+    assert got == [f'ok {k}' for k in range(40)]
+    assert any('/rogue' in r and 'not a trusted source' in r for r in reports), reports
+    # Taken in at most a tenth as many wake-ups of that topic as messages.
+    assert sent > 200 and len(takes) <= (sent + 40) / 10, (sent, len(takes))

@@ -79,57 +79,80 @@ def test_plant_publishes_every_sensor_at_its_rate_and_obeys_fin_signs(procs):
     assert odom[-1].pose.pose.position.z < -12.0      # ENU z up: deeper than 12 m
 
 
+# The intruder: another process on the domain (its own GIL and core share, as a peer on
+# the network would be) that floods cmd/rudder at up to 2 kHz with +20 deg, stamped with the
+# plant's newest instant so only the source check can refuse it. It counts what it sent.
+def _flooder_source() -> str:
+    return '''
+import math, sys, time
+import rclpy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from utm_auv_msgs.msg import FinAngles, FinCommand
+rclpy.init()
+node = rclpy.create_node('intruder')
+qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+newest = {}
+node.create_subscription(FinAngles, '/auv/ground_truth/fins',
+                         lambda m: newest.__setitem__('stamp', m.header.stamp), qos)
+pub = node.create_publisher(FinCommand, '/auv/cmd/rudder', qos)
+msg = FinCommand(angle=math.radians(20.0))
+sent = 0
+while rclpy.ok():
+    rclpy.spin_once(node, timeout_sec=0.0)
+    if 'stamp' in newest:
+        msg.header.stamp = newest['stamp']
+        pub.publish(msg)
+        sent += 1
+        if sent % 500 == 0:
+            print('sent', sent, flush=True)
+    time.sleep(0.0005)
+'''
+
+
 def test_commands_only_from_trusted_publishers_with_plausible_stamps(procs):
     """A second publisher on cmd/rudder (another node on the domain) is ignored and named
-    in an ERROR on /diagnostics; its 2 kHz flood does not delay the trusted stern-plane
-    commands; a trusted command with an implausible stamp is refused with the reason."""
-    import threading
+    in an ERROR on /diagnostics; its flood (up to 2 kHz) does not delay the trusted
+    stern-plane commands on the vehicle's clock; a trusted command with an implausible
+    stamp is refused with the reason."""
+    import sys
 
     from diagnostic_msgs.msg import DiagnosticArray
     from utm_auv_msgs.msg import FinAngles, FinCommand
-    with Probe(procs.domain_id, name='depth_controller') as trusted, \
-            Probe(procs.domain_id, name='intruder') as rogue:
+    with Probe(procs.domain_id, name='depth_controller') as trusted:
         trusted.subscribe(FinAngles, '/auv/ground_truth/fins')
         trusted.subscribe(DiagnosticArray, '/diagnostics')
         stern = trusted.publisher(FinCommand, '/auv/cmd/stern_plane')
-        rudder_rogue = rogue.publisher(FinCommand, '/auv/cmd/rudder')
         procs.start('plant', 'plant.py', '--ros-args', '-p', 'time_mode:=sim',
-                    '-p', 'real_time_factor:=2.0', '-p', 'duration:=40.0',
+                    '-p', 'real_time_factor:=2.0', '-p', 'duration:=60.0',
                     '-p', 'environment_file:=ideal', '-p', 'wait_for_subscribers.all:=0',
                     '-p', 'command_timeout:=0.0',
                     '-p', 'command_sources:=[cmd/stern_plane=/depth_controller,'
                           'cmd/rudder=heading_controller]')
         fins = trusted.received['/auv/ground_truth/fins']
         assert trusted.spin_for(30.0, until=lambda: len(fins) >= 5), procs.log('plant')
-        stop = threading.Event()
-
-        def flood():
-            m = FinCommand(angle=math.radians(20.0))
-            while not stop.is_set():
-                m.header.stamp = fins[-1].header.stamp
-                rudder_rogue.publish(m)
-                time.sleep(0.0005)
-
-        flooder = threading.Thread(target=flood, daemon=True)
-        flooder.start()
-        try:
-            # The trusted stern-plane command is applied within a few steps despite the
-            # flood; a far-future and a stale one are refused.
-            future = FinCommand(angle=math.radians(-10.0))
-            future.header.stamp.sec = fins[-1].header.stamp.sec + 100
-            stern.publish(future)
-            cmd = FinCommand(angle=math.radians(8.0))
-            cmd.header.stamp = fins[-1].header.stamp
-            sent_at = time.monotonic()
-            stern.publish(cmd)
-            assert trusted.spin_for(20.0, until=lambda: fins[-1].stern_plane > math.radians(7.5))
-            delay = time.monotonic() - sent_at
-            trusted.spin_for(3.0)
-        finally:
-            stop.set()
-            flooder.join()
+        procs.spawn('intruder', [sys.executable, '-c', _flooder_source()])
+        # The flood is on: the intruder has sent its first 500 commands.
+        assert trusted.spin_for(30.0, until=lambda: 'sent 500' in procs.log('intruder')), \
+            procs.log('intruder')
+        # A far-future stern-plane command is refused; a trusted one with the plant's
+        # newest stamp is applied within the fin lag despite the flood.
+        future = FinCommand(angle=math.radians(-10.0))
+        future.header.stamp.sec = fins[-1].header.stamp.sec + 100
+        stern.publish(future)
+        cmd = FinCommand(angle=math.radians(8.0))
+        cmd.header.stamp = fins[-1].header.stamp
+        stern.publish(cmd)
+        assert trusted.spin_for(30.0, until=lambda: fins[-1].stern_plane > math.radians(7.5))
+        applied = next(f for f in fins if f.stern_plane > math.radians(7.5))
+        trusted.spin_for(2.0)
+        sent_during = procs.log('intruder').count('sent ')
+    delay = stamp_s(applied) - stamp_s(cmd)
     diags = [s for arr in trusted.received['/diagnostics'] for s in arr.status]
-    assert delay < 1.5, delay                     # 0.8 s of fin lag at x2, plus transport
+    assert sent_during >= 2                       # >= 1000 rogue commands around the test
+    # On the vehicle's clock: 0.28 s for the fin's first-order lag (0.1 s) to reach 7.5 of
+    # 8 deg, the rest is the command's way to the plant (0.2 s unflooded, at x2 and 10 Hz).
+    print(f'trusted command applied {delay:.2f} s after its stamp, flood on')
+    assert 0.28 <= delay < 1.0, delay
     assert max(abs(f.rudder) for f in fins) < 1e-9   # the intruder never moved the rudder
     assert min(f.stern_plane for f in fins) > math.radians(-0.5)  # the future one was refused
     untrusted = [s for s in diags if s.name == 'plant: command sources']

@@ -23,6 +23,7 @@ from __future__ import annotations
 import ctypes
 from dataclasses import dataclass
 
+from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.serialization import deserialize_message
 
@@ -144,25 +145,39 @@ def subscribe_with_source(node, msg_type, topic: str, callback, qos, *, raw: boo
 
 class SourceAwareExecutor(SingleThreadedExecutor):
     """rclpy's SingleThreadedExecutor, taking :func:`subscribe_with_source` subscriptions
-    with their source; every other entity is served as usual."""
+    with their source; every other entity is served as usual.
+
+    One wake-up takes every message waiting on such a subscription (at most
+    ``DRAIN_MAX``), in arrival order: rclpy rebuilds its wait set (about 1 ms of Python for
+    a node of the plant's size) for every wake-up, so a peer flooding one topic would
+    otherwise cost that per message and starve the node's timers and other topics. A
+    flood now costs the take and the source check per message (tens of us); the wait
+    is paid once per burst."""
+
+    DRAIN_MAX = 256
 
     def _take_subscription(self, sub):
         callback = getattr(sub, 'utm_source_callback', None)
         if callback is None:
             return super()._take_subscription(sub)
-        try:
-            taken = sub.utm_source_taker.take(sub)
-        except Exception:                     # destroyed meanwhile (InvalidHandle)
-            if sub.handle is None:
-                return None
-            raise
-        if taken is None:
+        taken = []
+        while len(taken) < self.DRAIN_MAX:
+            try:
+                one = sub.utm_source_taker.take(sub)
+            except Exception:                     # destroyed meanwhile (InvalidHandle)
+                if sub.handle is None:
+                    break
+                raise
+            if one is None:
+                break
+            taken.append(one)
+        if not taken:
             return None
-        data, source = taken
-        msg = data if sub.utm_source_raw else deserialize_message(data, sub.msg_type)
+        raw = sub.utm_source_raw
 
         async def _execute():
-            callback(msg, source)
+            for data, source in taken:
+                callback(data if raw else deserialize_message(data, sub.msg_type), source)
         return _execute
 
 
@@ -211,10 +226,19 @@ class TrustedSubscriber:
     information trails the publisher's by moments: a latched message arrives at once) is
     held, at most ``NAME_GRACE_S`` and ``MAX_HELD`` messages, and decided when the name
     is known (looked up again whenever a message arrives); past that it counts as an
-    unnamed, untrusted publisher."""
+    unnamed, untrusted publisher.
+
+    A topic on which a message was refused (untrusted, unnamed past the grace, above the
+    rate) is not read for ``PARK_S`` of wall time: its subscription leaves the wait set
+    (:class:`_ParkableGroup`) and its messages wait in the reader's history (commands and
+    sensors keep 100, i.e. a flood of up to 10 kHz loses no trusted message in that time).
+    A flood on one topic then wakes the node at most every ``PARK_S`` s instead of once per
+    message, so it cannot starve the node's timers and other topics; the trusted messages
+    of the flooded topic itself are delayed by up to ``PARK_S``."""
 
     NAME_GRACE_S = 5.0
     MAX_HELD = 50
+    PARK_S = 0.01
 
     def __init__(self, node, policy, on_report, clock=None):
         """``clock()``: s on the clock the rates are counted in (default: the node's ROS
@@ -228,6 +252,8 @@ class TrustedSubscriber:
         self.registry = SourceRegistry(node, refresh_s=0.05)
         self._on_report = on_report
         self._held: list = []          # (deadline, key, topic, source, callback, msg)
+        self._parked: set = set()      # _ParkableGroup parked now
+        self._unpark_timer = None      # steady clock, runs only while a topic is parked
 
     def admit(self, key: str, topic: str, source: MessageSource | None,
               name: str | None = None) -> bool:
@@ -246,6 +272,8 @@ class TrustedSubscriber:
 
     def subscribe(self, msg_type, key: str, topic: str, callback, qos):
         """``callback(msg)`` for the admitted messages of ``topic``."""
+        group = _ParkableGroup()
+
         def on_message(msg, source):
             if self._held:
                 self._decide_held()
@@ -256,7 +284,26 @@ class TrustedSubscriber:
                     return
             if self.admit(key, topic, source):
                 callback(msg)
-        return subscribe_with_source(self._node, msg_type, topic, on_message, qos)
+            else:
+                self._park(group)
+        return subscribe_with_source(self._node, msg_type, topic, on_message, qos,
+                                     callback_group=group)
+
+    def _park(self, group: '_ParkableGroup'):
+        group.parked_until = self._now() + self.PARK_S
+        self._parked.add(group)
+        if self._unpark_timer is None:
+            from rclpy.clock import Clock, ClockType
+            self._unpark_timer = self._node.create_timer(
+                self.PARK_S, self._unpark, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        elif self._unpark_timer.is_canceled():
+            self._unpark_timer.reset()
+
+    def _unpark(self):
+        now = self._now()
+        self._parked = {g for g in self._parked if g.parked_until > now}
+        if not self._parked:
+            self._unpark_timer.cancel()
 
     def _decide_held(self):
         now, held, self._held = self._now(), self._held, []
@@ -267,3 +314,16 @@ class TrustedSubscriber:
                 self._held.append(item)
             elif self.admit(key, topic, source, name):
                 callback(msg)
+
+
+class _ParkableGroup(ReentrantCallbackGroup):
+    """A subscription's callback group that keeps it out of the executor's wait set until
+    ``parked_until`` (monotonic s): rclpy waits only on entities whose group can execute."""
+
+    def __init__(self):
+        super().__init__()
+        self.parked_until = 0.0
+
+    def can_execute(self, entity) -> bool:
+        import time
+        return time.monotonic() >= self.parked_until

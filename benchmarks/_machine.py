@@ -54,3 +54,15 @@ def wait_quiet(max_wait: float, limit: float = 25.0) -> float | None:
         busy = 100.0 * (sum(machine_ticks()) - a) / CLK_TCK / (time.monotonic() - t)
         if busy < limit or time.monotonic() >= deadline:
             return busy
+
+
+def measured_utc() -> str:
+    """When a result was measured (UTC, ISO 8601): the README tables show the date."""
+    from datetime import datetime, timezone
+    return datetime.now(timezone.utc).isoformat(timespec='seconds')
+
+
+def process_cpu_s(pid: int) -> float:
+    """CPU time (user + system) of process ``pid`` so far, s."""
+    fields = read(Path(f'/proc/{pid}/stat')).rsplit(b')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / CLK_TCK

@@ -79,43 +79,11 @@ def test_plant_publishes_every_sensor_at_its_rate_and_obeys_fin_signs(procs):
     assert odom[-1].pose.pose.position.z < -12.0      # ENU z up: deeper than 12 m
 
 
-# The intruder: another process on the domain (its own GIL and core share, as a peer on
-# the network would be) that floods cmd/rudder at up to 2 kHz with +20 deg, stamped with the
-# plant's newest instant so only the source check can refuse it. It counts what it sent.
-def _flooder_source() -> str:
-    return '''
-import math, sys, time
-import rclpy
-from rclpy.qos import QoSProfile, ReliabilityPolicy
-from utm_auv_msgs.msg import FinAngles, FinCommand
-rclpy.init()
-node = rclpy.create_node('intruder')
-qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-newest = {}
-node.create_subscription(FinAngles, '/auv/ground_truth/fins',
-                         lambda m: newest.__setitem__('stamp', m.header.stamp), qos)
-pub = node.create_publisher(FinCommand, '/auv/cmd/rudder', qos)
-msg = FinCommand(angle=math.radians(20.0))
-sent = 0
-while rclpy.ok():
-    rclpy.spin_once(node, timeout_sec=0.0)
-    if 'stamp' in newest:
-        msg.header.stamp = newest['stamp']
-        pub.publish(msg)
-        sent += 1
-        if sent % 500 == 0:
-            print('sent', sent, flush=True)
-    time.sleep(0.0005)
-'''
-
-
 def test_commands_only_from_trusted_publishers_with_plausible_stamps(procs):
     """A second publisher on cmd/rudder (another node on the domain) is ignored and named
     in an ERROR on /diagnostics; its flood (up to 2 kHz) does not delay the trusted
     stern-plane commands on the vehicle's clock; a trusted command with an implausible
     stamp is refused with the reason."""
-    import sys
-
     from diagnostic_msgs.msg import DiagnosticArray
     from utm_auv_msgs.msg import FinAngles, FinCommand
     with Probe(procs.domain_id, name='depth_controller') as trusted:
@@ -130,7 +98,9 @@ def test_commands_only_from_trusted_publishers_with_plausible_stamps(procs):
                           'cmd/rudder=heading_controller]')
         fins = trusted.received['/auv/ground_truth/fins']
         assert trusted.spin_for(30.0, until=lambda: len(fins) >= 5), procs.log('plant')
-        procs.spawn('intruder', [sys.executable, '-c', _flooder_source()])
+        # Another process on the domain (its own GIL and core share, as a peer on the
+        # network would be) floods cmd/rudder at up to 2 kHz with +20 deg.
+        procs.start('intruder', 'intruder.py')
         # The flood is on: the intruder has sent its first 500 commands.
         assert trusted.spin_for(30.0, until=lambda: 'sent 500' in procs.log('intruder')), \
             procs.log('intruder')

@@ -1,6 +1,6 @@
-"""Lockstep: the paper mission gives complete, byte-identical bag files run after run --
-also with a controller process repeatedly frozen (SIGSTOP/SIGCONT) and both cores busy
-with other work -- and a missing controller makes the plant report timeouts instead of
+"""Lockstep: a mission gives complete, byte-identical bag files run after run -- also
+with a controller process repeatedly frozen (SIGSTOP/SIGCONT) and both cores busy with
+other work -- and a missing controller makes the plant report timeouts instead of
 advancing silently."""
 import hashlib
 import json
@@ -100,8 +100,8 @@ class BusyCores:
             p.join()
 
 
-# Periodic topics and their periods: a message at every instant of the 350 s mission,
-# t = 0 included. (control/speed/state is not periodic: the speed loop skips its 5 Hz
+# Periodic topics and their periods: a message at every instant of the mission, t = 0
+# included. (control/speed/state is not periodic: the speed loop skips its 5 Hz
 # update when the DVL sample is a dropout, which the default sensor errors include.)
 PERIODIC = {t: 100_000_000 for t in (
     'sensors/compass', 'sensors/gyro', 'sensors/inclinometer', 'sensors/pressure',
@@ -110,13 +110,26 @@ PERIODIC = {t: 100_000_000 for t in (
     'setpoint/depth', 'control/heading/state', 'control/depth/state', 'mission/status')}
 
 
-def assert_complete(bag: Path):
-    """A message at every sample instant on every periodic topic, nothing lost or late
-    by the recorder's own account."""
+# The three steps of the paper mission, each 20 s: what the repeated runs fly (the paper
+# mission takes 2 to 5 minutes of wall time per run on this machine, under the load).
+THREE_STEPS = """
+name: three_steps
+legs:
+  - {name: speed_step, speed: {m_s: 1.5}, heading: {deg: 0}, depth: {m: 10},
+     end: {duration_s: 20}}
+  - {name: heading_change, speed: hold, heading: {deg: 10}, depth: hold, end: {duration_s: 20}}
+  - {name: depth_change, speed: hold, heading: hold, depth: {m: 12}, end: {duration_s: 20}}
+"""
+END_S = 60
+
+
+def assert_complete(bag: Path, end_s: int):
+    """A message at every sample instant from 0 to ``end_s`` on every periodic topic,
+    nothing lost or late by the recorder's own account."""
     msgs = messages(bag)
     for topic, period in PERIODIC.items():
         stamps = sorted({t for t, _ in msgs[f'/auv/{topic}']})
-        assert stamps == list(range(0, 350_000_000_001, period)), topic
+        assert stamps == list(range(0, end_s * 1_000_000_000 + 1, period)), topic
     # No instant flown without its commands (a lockstep timeout: the plant went on with
     # the last command, so the run is no longer the deterministic one).
     store = mission_report.typestore()
@@ -130,15 +143,20 @@ def assert_complete(bag: Path):
     assert report['complete'] and report['canonical'], report
 
 
-def test_paper_runs_are_complete_and_byte_identical_with_both_cores_busy(paper_flight,
-                                                                        tmp_path):
-    """Three lockstep runs of the paper mission (the session's ./auv run, then two at
-    once while two other processes keep both cores busy, one of them with the heading
-    controller frozen for 0.3 s every 0.7 s) give the same bag file, byte for byte."""
-    first = paper_flight[0] / 'bag'
-    assert_complete(first)
-    # The two runs fly at the same time (each on its own domain), so each is also the
-    # other's load, on top of the two busy processes.
+def test_paper_run_is_complete(paper_flight):
+    """The session's ./auv run (the paper mission): a message at every instant of its
+    350 s on every periodic topic, no lockstep timeout, a complete canonical bag."""
+    assert_complete(paper_flight[0] / 'bag', 350)
+
+
+def test_runs_are_byte_identical_with_both_cores_busy(tmp_path):
+    """Three lockstep runs of the paper's three steps (20 s each), flown at the same time
+    while two other processes keep both cores busy, one of them with the heading
+    controller frozen for 0.3 s every 0.7 s, give the same bag file, byte for byte."""
+    mission = tmp_path / 'three_steps.yaml'
+    mission.write_text(THREE_STEPS)
+    # The runs fly at the same time (each on its own domain), so each is also the
+    # others' load, on top of the two busy processes.
     errors = []
 
     def flight(*args, **kwargs):
@@ -147,8 +165,9 @@ def test_paper_runs_are_complete_and_byte_identical_with_both_cores_busy(paper_f
         except BaseException as exc:        # re-raised below, in the test's thread
             errors.append(exc)
     with BusyCores():
-        runs = [threading.Thread(target=flight, args=(tmp_path / 'run2',)),
-                threading.Thread(target=flight, args=(tmp_path / 'run3',),
+        runs = [threading.Thread(target=flight, args=(tmp_path / 'run1', mission)),
+                threading.Thread(target=flight, args=(tmp_path / 'run2', mission)),
+                threading.Thread(target=flight, args=(tmp_path / 'run3', mission),
                                  kwargs={'disturb': freeze_heading_controller})]
         for t in runs:
             t.start()
@@ -156,9 +175,11 @@ def test_paper_runs_are_complete_and_byte_identical_with_both_cores_busy(paper_f
             t.join()
     if errors:
         raise errors[0]
+    first = tmp_path / 'run1' / 'bag'
+    assert_complete(first, END_S)
     for run in ('run2', 'run3'):
         bag = tmp_path / run / 'bag'
-        assert_complete(bag)
+        assert_complete(bag, END_S)
         for name in ('bag.mcap', 'metadata.yaml'):
             if sha256(bag / name) != sha256(first / name):
                 ours, theirs = messages(bag), messages(first)

@@ -315,6 +315,11 @@ def record_canonical(procs, bag: Path, order_seed: int, instants=150):
         held = []
         for i in range(instants):
             stamp = i * 100_000_000
+            # As the lockstep plant does (recorder_max_lag 1 s): instant i only once the
+            # recorder has taken the /clock of i - 10, so no message can trail the
+            # recorder's 2 s window, however late the machine delivers it.
+            behind = stamp - 1_000_000_000
+            assert behind < 0 or probe.spin_for(30, until=lambda: acks and acks[-1] >= behind)
             batch = [(t, pressure(i * (1 + (t == '/probe/b')), stamp)) for t in pubs]
             rng.shuffle(batch)
             for topic, msg in batch:

@@ -240,7 +240,9 @@ def test_abort_service_aborts_with_the_reason_in_the_status(killed):
     aborted = [m for m in bag['/auv/mission/status'] if m.state_name == 'aborted']
     assert aborted and aborted[0].message == 'abort requested (mission/abort service)'
     assert 45.0 <= aborted[0].mission_time <= 46.0
-    # From then on the depth setpoint ramps towards the surface.
-    sp = [(stamp(m), m.value) for m in bag['/auv/setpoint/depth'] if stamp(m) >= stamp(
-        aborted[0]) + 1.0]
+    # From then on the depth setpoint ramps towards the surface: in stamp order (each
+    # setpoint is stamped with the sample it answers; on a loaded machine a pressure
+    # sample can arrive after the clock-driven check has published a newer one).
+    sp = sorted((stamp(m), m.value) for m in bag['/auv/setpoint/depth'] if stamp(m) >= stamp(
+        aborted[0]) + 1.0)
     assert sp and sp[-1][1] < 10.0 and all(b <= a for (_, a), (_, b) in zip(sp, sp[1:]))

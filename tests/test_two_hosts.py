@@ -29,7 +29,10 @@ from test_safety_graph import diagnostics, read_bag, stamp
 REASON = netns.unavailable()
 pytestmark = pytest.mark.skipif(REASON is not None, reason=REASON or '')
 
-FACTOR = '2'
+# The vehicle in sim time at x1: the run lasts until the station's abort (wall time, the
+# same at any factor), and x1 keeps the free-running graph on its clock with both cores
+# busy (at x2 its commands lagged up to 1.1 s there, and the propeller watchdog tripped).
+FACTOR = '1'
 MISSION = """\
 name: two_hosts
 legs:

@@ -772,7 +772,7 @@ REFUSED = [
     # (loop, name, value, what the reason says)
     ('heading', 'kp', 'fast', 'must be a number'),            # string for a float
     ('heading', 'kd', True, 'must be a number'),              # bool for a number
-    ('heading', 'lockstep', 1, 'must be a bool'),             # int for a bool
+    ('heading', 'lockstep', 1, 'must be true or false'),      # int for a bool
     ('speed', 'max_rpm', [1.0, 2.0], 'must be a number'),     # array for a float
     ('speed', 'ki', NAN, 'must be finite'),
     ('depth', 'kp', INF, 'must be finite'),

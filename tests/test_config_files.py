@@ -40,5 +40,5 @@ def test_controller_yaml_matches_declared_defaults():
         assert set(params) == set(specs) | set(NODE_PARAMETERS), node
         for name, spec in specs.items():
             assert params[name] == spec.default, (node, name)
-        for name, (default, _) in NODE_PARAMETERS.items():
-            assert params[name] == default, (node, name)
+        for name, spec in NODE_PARAMETERS.items():
+            assert params[name] == spec.default, (node, name)

@@ -17,7 +17,8 @@ import pytest
 from utm_auv_control import depth_controller, heading_controller, speed_controller
 from utm_auv_control.depth_controller import DepthController
 from utm_auv_control.heading_controller import HeadingController, wrap_angle
-from utm_auv_control.parameters import RPM_TO_RAD_S, ParamSpec, validate
+from utm_auv_common.parameters import Param
+from utm_auv_control.parameters import RPM_TO_RAD_S, validate
 from utm_auv_control.speed_controller import SpeedController
 from utm_auv_sim import vehicle_model as vm
 
@@ -58,8 +59,8 @@ def test_parameter_specs_are_complete_and_consistent(specs):
         assert spec.name == name
         assert spec.description
         assert validate(specs, name, spec.default) is None
-        assert type(spec.default) is spec.type
-        if spec.type is not bool:
+        assert type(spec.default).__name__ == spec.type
+        if spec.type != 'bool':
             assert spec.unit
             assert spec.minimum < spec.maximum
 
@@ -84,9 +85,9 @@ def test_validate_rejects_wrong_types():
     assert 'kp' in validate(HEADING, 'kp', True)           # a bool is not a number
     assert validate(HEADING, 'kp', 2) is None              # an int is a float
     assert 'feedforward' in validate(SPEED, 'feedforward', 1)
-    assert 'bool' in validate(SPEED, 'feedforward', 'yes')
+    assert 'true or false' in validate(SPEED, 'feedforward', 'yes')
     assert validate(SPEED, 'feedforward', False) is None
-    counts = {'count': ParamSpec('count', 3, 0, 10, '1', 'an integer', type=int)}
+    counts = {'count': Param('count', 3, 'an integer', unit='1', minimum=0, maximum=10)}
     assert 'integer' in validate(counts, 'count', 2.0)
     assert 'integer' in validate(counts, 'count', True)
     assert validate(counts, 'count', 7) is None
@@ -102,18 +103,19 @@ def test_validate_rejects_out_of_range_naming_parameter_value_and_range():
     spec = HEADING['max_rudder']
     reason = validate(HEADING, 'max_rudder', 2.0)
     assert 'max_rudder' in reason and '2.0' in reason
-    assert repr(spec.minimum) in reason and repr(spec.maximum) in reason and 'rad' in reason
+    assert spec.range_text in reason and 'rad' in reason
     assert 'out of range' in validate(SPEED, 'kp', -1.0)
     assert validate(HEADING, 'max_rudder', spec.maximum) is None   # bounds are inclusive
     assert 'unknown' in validate(HEADING, 'k_p', 1.0)
 
 
-def test_param_spec_checks_its_own_default():
+def test_param_checks_its_own_default():
     with pytest.raises(ValueError, match='gain'):
-        ParamSpec('gain', 5.0, 0.0, 1.0)
+        Param('gain', 5.0, 'a gain', minimum=0.0, maximum=1.0)
     with pytest.raises(TypeError):
-        ParamSpec('name', 'x', type=str)
-    assert type(ParamSpec('gain', 1, 0, 2).default) is float
+        Param('name', 'x', 'a name', type='text')
+    assert type(Param('gain', 1, 'a gain', minimum=0, maximum=2, type='float').default) \
+        is float
 
 
 def test_constructor_overrides_are_validated():

@@ -602,8 +602,8 @@ def test_station_names_an_unknown_parameter_and_sends_the_declared_type(procs):
 
 # ------------------------------------- parameter cross-checks, at start and on set
 def test_parameter_checks_beyond_one_value():
-    from utm_auv_control.parameters import (check_number, declaration_error, fixed_at_start,
-                                            safe_output_direction, watchdog_timing)
+    from utm_auv_control.parameters import (fixed_at_start, safe_output_direction,
+                                            watchdog_timing)
     assert fixed_at_start('use_sim_time', False, False) is None
     assert fixed_at_start('use_sim_time', True, False) == (
         'parameter use_sim_time cannot change at run time (it is False): the node clock '
@@ -619,17 +619,6 @@ def test_parameter_checks_beyond_one_value():
     assert 'would dive' in safe_output_direction('depth', 5e-324)
     assert 'would drive astern' in safe_output_direction('speed', -1.0)
     assert safe_output_direction('heading', -0.3) is None
-    assert check_number('max_depth', math.nan, 0.0, 1000.0, 'm', low_open=True) == (
-        'parameter max_depth must be finite, got nan')
-    assert check_number('max_depth', 0.0, 0.0, 1000.0, 'm', low_open=True) == (
-        'parameter max_depth = 0.0 m is out of range (0.0, 1000.0] m')
-    assert check_number('max_depth', True, 0.0, 1000.0) == (
-        'parameter max_depth must be a number, got True')
-    assert check_number('max_depth', 50.0, 0.0, 1000.0, 'm', low_open=True) is None
-    error = declaration_error('seed', Exception("Trying to set parameter 'seed' to 'x' of "
-                                                "type 'STRING', expecting type 'INTEGER'"))
-    assert str(error) == ("parameter seed: Trying to set parameter 'seed' to 'x' of type "
-                          "'STRING', expecting type 'INTEGER'")
 
 
 @pytest.fixture(scope='module')

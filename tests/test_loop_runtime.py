@@ -72,7 +72,7 @@ def test_for_loop_builds_each_loop_from_the_node_parameter_specs():
     ('heading', {'control_period': 0.6}, 'control_period 0.6 s must be at most half'),
     ('heading', {'kp': -1.0}, 'parameter kp = -1.0 rad/rad is out of range'),
     ('heading', {'kpp': 1.0}, "unknown parameter 'kpp'"),
-    ('speed', {'lockstep': 1}, 'lockstep must be a bool'),
+    ('speed', {'lockstep': 1}, 'lockstep: must be true or false'),
     ('heading', {'safe_output': 0.5}, 'safe output must be a finite number within +-0.349'),
     ('rudder', {}, "unknown loop 'rudder'"),
 ])
@@ -370,7 +370,7 @@ def test_lockstep_pairs_each_sample_with_the_setpoint_of_its_stamp_in_any_order(
 def test_parameter_sets_are_checked_as_a_whole_and_applied_at_the_next_sample():
     rt = LoopRuntime.for_loop('heading')
     assert rt.check_parameters({'kp': 1.0, 'ki': math.nan}) == \
-        'parameter ki must be finite, got nan'
+        'parameter ki: must be finite, got nan'
     assert rt.check_parameters({'lockstep': True}).startswith(
         'parameter lockstep cannot change at run time (it is False)')
     assert rt.check_parameters({'control_period': 0.6}).startswith(

@@ -356,18 +356,19 @@ def test_parameters_one_declaration_defaults_from_the_envelope_and_abort_plan():
     for name, spec in PARAMETERS.items():
         assert spec.description, name
     assert check_parameters(defaults()) is None
-    assert check_parameters({'max_depth': math.nan}) == 'parameter max_depth must be finite, got nan'
+    assert check_parameters({'max_depth': math.nan}) == \
+        'parameter max_depth: must be finite, got nan'
     assert check_parameters({'water_density': 0.0}) == (
-        'parameter water_density = 0.0 kg/m^3 is out of range [990.0, 1050.0] kg/m^3')
+        'parameter water_density = 0.0 kg/m^3 is out of range [990, 1050] kg/m^3')
     assert check_parameters({'check_period': 1.5}) == (
         'check_period 1.5 s must be at most half of max_sensor_age 2.0 s')
     assert check_parameters({'min_depth': 50.0, 'max_depth': 20.0}) == (
         'min_depth 50.0 m must not exceed max_depth 20.0 m')
     assert check_parameters({'abort_action': 'dive'}) == (
-        "parameter abort_action: 'dive' is not one of surface, surface_now")
+        "parameter abort_action: must be one of 'surface', 'surface_now', got 'dive'")
     assert check_parameters({'supervised_sensors': ['pressure', 'sonar']}) == (
-        "parameter supervised_sensors: 'sonar' is not one of pressure, compass, gyro, "
-        'inclinometer, dvl')
+        "parameter supervised_sensors: element 1 must be one of 'pressure', 'compass', "
+        "'gyro', 'inclinometer', 'dvl', got 'sonar'")
     with pytest.raises(ValueError, match='max_depth'):
         RuntimeConfig.from_parameters({'max_depth': 0.5})
 

@@ -1,7 +1,6 @@
 """The plant node as its own process: every sensor topic at its configured rate, and
 the documented reaction to fin commands."""
 import math
-import time
 
 import pytest
 

@@ -34,9 +34,11 @@ MAX_STRING = 4096
 @dataclass(frozen=True)
 class Param:
     """One node parameter. ``minimum``/``maximum`` are inclusive (None: unbounded) and
-    apply to each element of a float array; ``choices`` lists the allowed strings;
-    ``length`` the length of an array; ``read_only`` False makes it settable at run
-    time. ``type`` is inferred from the default when not given."""
+    apply to each element of a float array; ``choices`` lists the allowed strings (of
+    each element of a string array); ``max_length`` bounds a string (each element) to
+    that many printable characters (otherwise MAX_STRING, any characters); ``length``
+    the length of an array; ``read_only`` False makes it settable at run time. ``type``
+    is inferred from the default when not given."""
 
     name: str
     default: object
@@ -45,6 +47,7 @@ class Param:
     minimum: float | None = None
     maximum: float | None = None
     choices: tuple = ()
+    max_length: int | None = None
     length: int | None = None
     read_only: bool = True
     type: str = ''
@@ -126,6 +129,19 @@ def check(spec: Param, value) -> str | None:
         f'parameter {spec.name}: {reason}'
 
 
+def _text(spec: Param, value) -> str | None:
+    if not isinstance(value, str):
+        return f'must be a string, got {value!r:.80}'
+    if spec.max_length is not None:
+        if len(value) > spec.max_length or not value.isprintable():
+            return f'must be at most {spec.max_length} printable characters'
+    elif len(value) > MAX_STRING:
+        return f'must be at most {MAX_STRING} characters, got {len(value)}'
+    if spec.choices and value not in spec.choices:
+        return f'must be one of {", ".join(map(repr, spec.choices))}, got {value!r:.80}'
+    return None
+
+
 def _check(spec: Param, value) -> str | None:
     kind = spec.type
     if kind == 'bool':
@@ -133,25 +149,13 @@ def _check(spec: Param, value) -> str | None:
     if kind in ('int', 'float'):
         return _number(spec, value, kind == 'int')
     if kind == 'str':
-        if not isinstance(value, str):
-            return f'must be a string, got {value!r}'
-        if len(value) > MAX_STRING:
-            return f'must be at most {MAX_STRING} characters, got {len(value)}'
-        if spec.choices and value not in spec.choices:
-            return f'must be one of {", ".join(map(repr, spec.choices))}, got {value!r}'
-        return None
+        return _text(spec, value)
     if not isinstance(value, (list, tuple)):
-        return f'must be an array, got {value!r}'
+        return f'must be an array, got {value!r:.80}'
     if spec.length is not None and len(value) != spec.length:
         return f'must have {spec.length} elements, got {len(value)}'
     for i, v in enumerate(value):
-        if kind == 'float_array':
-            reason = _number(spec, v, False)
-        elif not isinstance(v, str):
-            reason = f'must be a string, got {v!r}'
-        else:
-            reason = (f'must be at most {MAX_STRING} characters, got {len(v)}'
-                      if len(v) > MAX_STRING else None)
+        reason = _number(spec, v, False) if kind == 'float_array' else _text(spec, v)
         if reason is not None:
             return f'element {i} {reason}'
     return None
@@ -172,7 +176,8 @@ def descriptor(spec: Param):
                                             to_value=int(spec.maximum))]
     constraints = []
     if spec.choices:
-        constraints.append('one of ' + ', '.join(spec.choices))
+        constraints.append(('each ' if spec.type == 'str_array' else '') + 'one of '
+                           + ', '.join(spec.choices))
     if spec.length is not None:
         constraints.append(f'{spec.length} elements')
     if spec.type == 'float_array' and spec.range_text:

@@ -17,7 +17,8 @@ The node turns messages into values and back, nothing more:
   diagnostics one diagnostic_msgs/DiagnosticStatus '<node>: <loop> loop' on /diagnostics
               per ``loop_runtime.Report`` (every ``diagnostics_period`` s and at every
               watchdog transition; ``health.py`` for the levels)
-  parameters  declared from the loop's ParamSpecs (range descriptors); a run-time set is
+  parameters  declared from the loop's Params (``utm_auv_common.parameters.declare``:
+              range descriptors, start values checked); a run-time set is
               checked in the on-set callback (``runtime.check_parameters``, all or
               nothing, with the reason) and applied in the post-set callback
               (``runtime.set_parameters``), so a refused set changes nothing
@@ -28,48 +29,35 @@ The node turns messages into values and back, nothing more:
 from __future__ import annotations
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                SetParametersResult)
-from rclpy.exceptions import ParameterException
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import UInt8
 from utm_auv_msgs.msg import ControllerState, Setpoint
 
 from utm_auv_common.message_source import TrustedSubscriber
+from utm_auv_common.parameters import Param, declare
 from utm_auv_common.stamps import set_stamp, stamp_ns  # noqa: F401 (stamp_ns: used by the nodes)
 from utm_auv_common.node_runtime import run_node  # noqa: F401 (the nodes' main)
 from utm_auv_common.trusted_sources import SourcePolicy, trusted_map
 
 from .loop_runtime import COMMON_SPECS, LoopRuntime  # noqa: F401 (COMMON_SPECS: the specs)
-from .parameters import ParamSpec, declaration_error, fixed_at_start
+from .parameters import fixed_at_start
 from utm_auv_common.qos import (DIAGNOSTICS_QOS, INPUT_QOS_BEST_EFFORT, SENSOR_QOS,
                                 SETPOINT_QOS, STATE_QOS)
 
-NODE_PARAMETERS = {
-    'topic_namespace': ('', 'prefix for all topics; empty = the node namespace'),
-    'trusted_sources': (['sensors/*=plant', 'setpoint/*=mission', 'safety/stage=mission'],
-                        "the only publishers whose inputs are used, 'topic=node[|node]' "
-                        "('*' at the end: every topic with that prefix; node names relative "
-                        "to the node's namespace unless they start with '/'; a topic without "
-                        'an entry takes any publisher); others are reported as an ERROR on '
-                        '/diagnostics and ignored'),
-}
+NODE_PARAMETERS = {s.name: s for s in (
+    Param('topic_namespace', '', 'prefix for all topics; empty = the node namespace'),
+    Param('trusted_sources', ['sensors/*=plant', 'setpoint/*=mission', 'safety/stage=mission'],
+          "the only publishers whose inputs are used, 'topic=node[|node]' ('*' at the end: "
+          "every topic with that prefix; node names relative to the node's namespace unless "
+          "they start with '/'; a topic without an entry takes any publisher); others are "
+          'reported as an ERROR on /diagnostics and ignored'),
+)}
+"""Read at start, the same for every loop."""
 MAX_INPUT_RATE_HZ = 1000.0
 """Inputs per publisher and topic above this average rate (burst 100) are dropped."""
 
-
-
-def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
-    unit = f' [{spec.unit}]' if spec.unit else ''
-    d = ParameterDescriptor(description=spec.description + unit)
-    if spec.type is float and spec.minimum is not None and spec.maximum is not None:
-        d.floating_point_range = [FloatingPointRange(from_value=float(spec.minimum),
-                                                     to_value=float(spec.maximum))]
-    elif spec.type is int and spec.minimum is not None and spec.maximum is not None:
-        d.integer_range = [IntegerRange(from_value=int(spec.minimum),
-                                        to_value=int(spec.maximum))]
-    return d
 
 
 class ControllerNode(Node):
@@ -82,17 +70,10 @@ class ControllerNode(Node):
     def __init__(self, node_name: str, runtime_class: type[LoopRuntime], **kwargs):
         super().__init__(node_name, **kwargs)
         specs = runtime_class.parameter_specs()
-        declared = [(name, spec.default, _descriptor(spec)) for name, spec in specs.items()]
-        declared += [(name, default, ParameterDescriptor(description=description,
-                                                         read_only=True))
-                     for name, (default, description) in NODE_PARAMETERS.items()]
-        for name, default, descriptor in declared:
-            try:
-                self.declare_parameter(name, default, descriptor)
-            except ParameterException as exc:     # e.g. -p kp:=fast (a string)
-                raise declaration_error(name, exc) from exc
-        # Values given with --ros-args / --params-file go through the same checks.
-        self.runtime = runtime_class({name: self.get_parameter(name).value for name in specs})
+        # Values given with --ros-args / --params-file go through the same checks
+        # (ValueError naming the parameter), then the runtime's checks across them.
+        values = declare(self, {**specs, **NODE_PARAMETERS})
+        self.runtime = runtime_class({name: values[name] for name in specs})
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._on_parameters_set)
         ns = self.get_parameter('topic_namespace').value.rstrip('/')

@@ -24,29 +24,26 @@ from __future__ import annotations
 
 import math
 
+from utm_auv_common.parameters import Param
 from utm_auv_control.parameters import (
-    ControlOutput, Controller, ParamSpec, clamp, common_parameters,
+    ControlOutput, Controller, clamp, common_parameters,
     integrate_with_clamping, require_finite)
 
-PARAMETERS: dict[str, ParamSpec] = {
-    'kp': ParamSpec(
-        'kp', 0.12, 0.0, 10.0, 'rad/m',
-        'outer loop proportional gain: pitch command per depth error'),
-    'ki': ParamSpec(
-        'ki', 0.002, 0.0, 10.0, 'rad/(m s)',
-        'outer loop integral gain: pitch command per integrated depth error'),
-    'max_pitch': ParamSpec(
-        'max_pitch', math.radians(15.0), 0.001, math.radians(45.0), 'rad',
-        'pitch command limit (symmetric)'),
-    'k_theta': ParamSpec(
-        'k_theta', 2.0, 0.0, 100.0, 'rad/rad',
-        'inner loop gain: stern plane per pitch error'),
-    'k_q': ParamSpec(
-        'k_q', 2.0, 0.0, 1000.0, 'rad/(rad/s)',
-        'inner loop damping gain: stern plane per gyro pitch rate'),
-    'max_stern_plane': ParamSpec(
-        'max_stern_plane', math.radians(20.0), 0.001, math.pi / 2.0, 'rad',
-        'stern plane command limit (symmetric)'),
+PARAMETERS: dict[str, Param] = {
+    'kp': Param('kp', 0.12, 'outer loop proportional gain: pitch command per depth error',
+                unit='rad/m', minimum=0.0, maximum=10.0, read_only=False),
+    'ki': Param('ki', 0.002,
+                'outer loop integral gain: pitch command per integrated depth error',
+                unit='rad/(m s)', minimum=0.0, maximum=10.0, read_only=False),
+    'max_pitch': Param('max_pitch', math.radians(15.0), 'pitch command limit (symmetric)',
+                       unit='rad', minimum=0.001, maximum=math.radians(45.0), read_only=False),
+    'k_theta': Param('k_theta', 2.0, 'inner loop gain: stern plane per pitch error',
+                     unit='rad/rad', minimum=0.0, maximum=100.0, read_only=False),
+    'k_q': Param('k_q', 2.0, 'inner loop damping gain: stern plane per gyro pitch rate',
+                 unit='rad/(rad/s)', minimum=0.0, maximum=1000.0, read_only=False),
+    'max_stern_plane': Param('max_stern_plane', math.radians(20.0),
+                             'stern plane command limit (symmetric)', unit='rad',
+                             minimum=0.001, maximum=math.pi / 2.0, read_only=False),
     **common_parameters(control_period=0.1, max_dt=1.0),
 }
 ABORT_GAINS = {'kp': 0.1, 'ki': 0.0, 'k_theta': 2.0, 'k_q': 2.0,

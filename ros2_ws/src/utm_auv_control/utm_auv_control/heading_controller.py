@@ -28,26 +28,23 @@ import math
 
 from utm_auv_common.units import wrap_pi
 
+from utm_auv_common.parameters import Param
 from utm_auv_control.parameters import (
-    ControlOutput, Controller, ParamSpec, clamp, common_parameters,
+    ControlOutput, Controller, clamp, common_parameters,
     integrate_with_clamping, require_finite)
 
-PARAMETERS: dict[str, ParamSpec] = {
-    'kp': ParamSpec(
-        'kp', 1.5, 0.0, 100.0, 'rad/rad',
-        'proportional gain: rudder per heading error'),
-    'ki': ParamSpec(
-        'ki', 0.02, 0.0, 100.0, 'rad/(rad s)',
-        'integral gain: rudder per integrated heading error'),
-    'kd': ParamSpec(
-        'kd', 10.0, 0.0, 1000.0, 'rad/(rad/s)',
-        'yaw-rate damping gain: rudder per gyro yaw rate'),
-    'integral_band': ParamSpec(
-        'integral_band', math.radians(3.0), 0.0, math.pi, 'rad',
-        'the integrator only runs while |heading error| <= integral_band (pi: always)'),
-    'max_rudder': ParamSpec(
-        'max_rudder', math.radians(20.0), 0.001, math.pi / 2.0, 'rad',
-        'rudder command limit (symmetric)'),
+PARAMETERS: dict[str, Param] = {
+    'kp': Param('kp', 1.5, 'proportional gain: rudder per heading error', unit='rad/rad',
+                minimum=0.0, maximum=100.0, read_only=False),
+    'ki': Param('ki', 0.02, 'integral gain: rudder per integrated heading error',
+                unit='rad/(rad s)', minimum=0.0, maximum=100.0, read_only=False),
+    'kd': Param('kd', 10.0, 'yaw-rate damping gain: rudder per gyro yaw rate',
+                unit='rad/(rad/s)', minimum=0.0, maximum=1000.0, read_only=False),
+    'integral_band': Param('integral_band', math.radians(3.0),
+                           'the integrator only runs while |heading error| <= integral_band (pi: always)',
+                           unit='rad', minimum=0.0, maximum=math.pi, read_only=False),
+    'max_rudder': Param('max_rudder', math.radians(20.0), 'rudder command limit (symmetric)',
+                        unit='rad', minimum=0.001, maximum=math.pi / 2.0, read_only=False),
     **common_parameters(control_period=0.1, max_dt=1.0),
 }
 ABORT_GAINS = {'kp': 1.0, 'ki': 0.0, 'kd': 10.0}

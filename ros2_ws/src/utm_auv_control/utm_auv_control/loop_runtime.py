@@ -8,7 +8,7 @@ only turn messages into these values and back.
 One runtime per loop: ``SpeedLoop`` (DVL forward velocity -> propeller), ``HeadingLoop``
 (compass heading and gyro yaw rate r = -gyro z, FLU -> rudder), ``DepthLoop`` (pressure
 -> depth, inclinometer pitch, gyro pitch rate q = -gyro y -> stern plane), built with
-``LoopRuntime.for_loop(name, params, lockstep=...)`` from the same ParamSpecs the nodes
+``LoopRuntime.for_loop(name, params, lockstep=...)`` from the same Params the nodes
 declare (``parameter_specs()``; missing values take the defaults).
 
 The rules (the nodes' behaviour; times in ns on the caller's clock, ``now_ns``: the node
@@ -81,7 +81,9 @@ from .depth_controller import DepthController
 from .health import Health
 from .heading_controller import HeadingController
 from .input_sync import StampSync
-from .parameters import (RPM_TO_RAD_S, ControlOutput, ParamSpec, fixed_at_start,
+from utm_auv_common.parameters import Param
+
+from .parameters import (RPM_TO_RAD_S, ControlOutput, fixed_at_start,
                          safe_output_direction, validate, watchdog_timing)
 from .plausibility import Limits, Plausibility
 from .speed_controller import SpeedController
@@ -89,51 +91,62 @@ from .supervisor import STAGE_NAMES, LoopStage
 from .watchdog import LoopGuard
 
 # ------------------------------------------------------------------- parameters
-SYNC_SLOP = ParamSpec('sync_slop', 0.025, 0.0, 1.0, 's',
-                      'largest stamp difference between paired inputs (0 = exact)')
-LOCKSTEP = ParamSpec('lockstep', False, type=bool,
-                     description='pair each sample with the setpoint of the same stamp')
-INPUT_TIMEOUT = ParamSpec('input_timeout', 1.0, 0.05, 60.0, 's',
-                          'an input with no valid sample for this long is stale: the loop '
-                          'flies safe_output until every input is fresh again')
-FROZEN_TIMEOUT = ParamSpec('frozen_timeout', 2.0, 0.0, 60.0, 's',
-                           'an input whose value has not changed at all for this long is '
-                           'frozen, hence stale (0 = no frozen check)')
-SATURATION_WARN_TIME = ParamSpec('saturation_warn_time', 5.0, 0.1, 3600.0, 's',
-                                 'output saturated for longer than this is a WARN diagnostic')
-BEST_EFFORT_INPUTS = ParamSpec('best_effort_inputs', False, type=bool,
-                               description='subscribe sensors and setpoints BEST_EFFORT '
-                               '(across a lossy link: no waiting for repairs; read at start)')
-DIAGNOSTICS_PERIOD = ParamSpec('diagnostics_period', 1.0, 0.05, 60.0, 's',
-                               'time between /diagnostics reports (node clock)')
+SYNC_SLOP = Param('sync_slop', 0.025,
+                  'largest stamp difference between paired inputs (0 = exact)', unit='s',
+                  minimum=0.0, maximum=1.0, read_only=False)
+LOCKSTEP = Param('lockstep', False, 'pair each sample with the setpoint of the same stamp',
+                 type='bool', read_only=False)
+INPUT_TIMEOUT = Param('input_timeout', 1.0,
+                      'an input with no valid sample for this long is stale: the loop '
+                      'flies safe_output until every input is fresh again',
+                      unit='s', minimum=0.05, maximum=60.0, read_only=False)
+FROZEN_TIMEOUT = Param('frozen_timeout', 2.0,
+                       'an input whose value has not changed at all for this long is '
+                       'frozen, hence stale (0 = no frozen check)',
+                       unit='s', minimum=0.0, maximum=60.0, read_only=False)
+SATURATION_WARN_TIME = Param('saturation_warn_time', 5.0,
+                             'output saturated for longer than this is a WARN diagnostic',
+                             unit='s', minimum=0.1, maximum=3600.0, read_only=False)
+BEST_EFFORT_INPUTS = Param('best_effort_inputs', False,
+                           'subscribe sensors and setpoints BEST_EFFORT '
+                           '(across a lossy link: no waiting for repairs; read at start)',
+                           type='bool', read_only=False)
+DIAGNOSTICS_PERIOD = Param('diagnostics_period', 1.0,
+                           'time between /diagnostics reports (node clock)', unit='s',
+                           minimum=0.05, maximum=60.0, read_only=False)
 
 COMMON_SPECS = (SYNC_SLOP, LOCKSTEP, INPUT_TIMEOUT, FROZEN_TIMEOUT, SATURATION_WARN_TIME,
                 DIAGNOSTICS_PERIOD, BEST_EFFORT_INPUTS)
 """Node parameters of every loop (each loop adds its own, e.g. safe_output)."""
 
 SPEED_SPECS = (
-    ParamSpec('safe_output', 1000.0 * RPM_TO_RAD_S, -3000.0 * RPM_TO_RAD_S,
-              3000.0 * RPM_TO_RAD_S, 'rad/s',
-              'propeller command while the DVL is stale (keeps way on so the fins '
-              'still steer; 1000 rpm); within +-max_rpm'),
+    Param('safe_output', 1000.0 * RPM_TO_RAD_S,
+          'propeller command while the DVL is stale (keeps way on so the fins '
+          'still steer; 1000 rpm); within +-max_rpm',
+          unit='rad/s', minimum=-3000.0 * RPM_TO_RAD_S, maximum=3000.0 * RPM_TO_RAD_S,
+          read_only=False),
 )
 HEADING_SPECS = (
-    ParamSpec('safe_output', 0.0, -math.pi / 2, math.pi / 2, 'rad',
-              'rudder command while the compass or gyro is stale (0 = neutral); '
-              'within +-max_rudder'),
+    Param('safe_output', 0.0,
+          'rudder command while the compass or gyro is stale (0 = neutral); '
+          'within +-max_rudder',
+          unit='rad', minimum=-math.pi / 2, maximum=math.pi / 2, read_only=False),
 )
 DEPTH_SPECS = (
-    ParamSpec('water_density', 1025.0, 990.0, 1050.0, 'kg/m^3',
-              'density of the water column above the vehicle'),
-    ParamSpec('atmospheric_pressure', 101325.0, 80000.0, 110000.0, 'Pa',
-              'atmospheric pressure at the surface'),
-    ParamSpec('gravity', 9.81, 9.7, 9.9, 'm/s^2', 'local gravity'),
-    ParamSpec('safe_output', math.radians(-5.0), -math.pi / 2, math.pi / 2, 'rad',
-              'stern plane command while pressure, inclinometer or gyro is stale: '
-              'negative = nose up, so the vehicle rises (-5 deg); within +-max_stern_plane'),
-    ParamSpec('max_depth', 100.0, 0.0, 1000.0, 'm',
-              'depth setpoints deeper than this are refused (the supervisor envelope: keep '
-              "it equal to the mission node's max_depth)"),
+    Param('water_density', 1025.0, 'density of the water column above the vehicle',
+          unit='kg/m^3', minimum=990.0, maximum=1050.0, read_only=False),
+    Param('atmospheric_pressure', 101325.0, 'atmospheric pressure at the surface', unit='Pa',
+          minimum=80000.0, maximum=110000.0, read_only=False),
+    Param('gravity', 9.81, 'local gravity', unit='m/s^2', minimum=9.7, maximum=9.9,
+          read_only=False),
+    Param('safe_output', math.radians(-5.0),
+          'stern plane command while pressure, inclinometer or gyro is stale: '
+          'negative = nose up, so the vehicle rises (-5 deg); within +-max_stern_plane',
+          unit='rad', minimum=-math.pi / 2, maximum=math.pi / 2, read_only=False),
+    Param('max_depth', 100.0,
+          'depth setpoints deeper than this are refused (the supervisor envelope: keep '
+          "it equal to the mission node's max_depth)",
+          unit='m', minimum=0.0, maximum=1000.0, read_only=False),
 )
 
 # ----------------------------------------------------------------- plain results
@@ -285,7 +298,7 @@ class LoopRuntime:
 
     @classmethod
     def parameter_specs(cls) -> dict:
-        """name -> ParamSpec of every parameter of the loop: the controller's, then
+        """name -> Param of every parameter of the loop: the controller's, then
         COMMON_SPECS and the loop's own (the order the nodes declare them)."""
         return {**cls.controller_class.PARAMETERS,
                 **{s.name: s for s in (*COMMON_SPECS, *cls.LOOP_SPECS)}}
@@ -587,7 +600,7 @@ class LoopRuntime:
             if name in self.specs:
                 self.controller.set_parameter(name, value)
                 self._controller_values[name] = \
-                    float(value) if self.specs[name].type is float else value
+                    float(value) if self.specs[name].type == 'float' else value
                 continue
             self.node_values[name] = value
             if name == 'input_timeout':

@@ -52,8 +52,7 @@ import uuid
 from pathlib import Path
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.exceptions import ParameterException
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from sensor_msgs.msg import FluidPressure, Imu
 from std_msgs.msg import UInt8
@@ -64,44 +63,34 @@ from utm_auv_msgs.msg import (CompassHeading, DvlVelocity, Inclinometer, Mission
 from utm_auv_common.stamps import set_stamp, stamp_ns
 from utm_auv_common.message_source import TrustedSubscriber
 from utm_auv_common.node_runtime import run_node
+from utm_auv_common.parameters import Param, declare
 from utm_auv_common.qos import DIAGNOSTICS_QOS, SENSOR_QOS, SETPOINT_QOS
 from utm_auv_common.trusted_sources import SourcePolicy, trusted_map
 
-from .controller_node import MAX_INPUT_RATE_HZ, _descriptor
+from .controller_node import MAX_INPUT_RATE_HZ
 from .mission import load_mission
 from .mission_runtime import (PARAMETERS as RUNTIME_PARAMETERS, RUNTIME_SETTABLE,
                               DiagnosticsOut, Event, MissionRuntime, RuntimeConfig,
-                              SetpointsOut, StageOut, StatusOut, TextParam, check_parameters)
-from .parameters import ParamSpec, declaration_error, fixed_at_start
+                              SetpointsOut, StageOut, StatusOut, check_parameters)
+from .parameters import fixed_at_start
 
 DEFAULT_MISSION = Path(__file__).resolve().parent / 'missions' / 'paper.yaml'
 
 NODE_PARAMETERS = {s.name: s for s in (
-    TextParam('mission_file', '',
-              'mission YAML; empty = the design study mission (missions/paper.yaml)'),
-    TextParam('topic_namespace', '', 'prefix for all topics; empty = the node namespace'),
-    TextParam('run_id', '', "the run this mission belongs to, in every MissionStatus "
-                            "(run_mission.py sets it); '' = a random one", max_length=64),
-    TextParam('trusted_sources', ('sensors/*=plant', 'cmd/propeller=speed_controller'),
-              "the only publishers whose messages the supervisor uses, 'topic=node[|node]' "
-              "(as the controllers' trusted_sources)"),
+    Param('mission_file', '',
+          'mission YAML; empty = the design study mission (missions/paper.yaml)'),
+    Param('topic_namespace', '', 'prefix for all topics; empty = the node namespace'),
+    Param('run_id', '',
+          "the run this mission belongs to, in every MissionStatus "
+          "(run_mission.py sets it); '' = a random one", max_length=64),
+    Param('trusted_sources', ('sensors/*=plant', 'cmd/propeller=speed_controller'),
+          "the only publishers whose messages the supervisor uses, 'topic=node[|node]' "
+          "(as the controllers' trusted_sources)"),
 )}
 PARAMETERS = {**NODE_PARAMETERS, **RUNTIME_PARAMETERS}
-"""Every parameter of the mission node: name -> ParamSpec or TextParam."""
+"""Every parameter of the mission node: name -> Param."""
 
 _LEVELS = {0: DiagnosticStatus.OK, 1: DiagnosticStatus.WARN, 2: DiagnosticStatus.ERROR}
-
-
-def descriptor(spec: ParamSpec | TextParam) -> ParameterDescriptor:
-    """The ROS descriptor: description with the unit, range, read-only unless the
-    parameter may change at run time."""
-    d = _descriptor(spec) if isinstance(spec, ParamSpec) else \
-        ParameterDescriptor(description=spec.description)
-    if isinstance(spec, TextParam) and spec.choices:
-        d.additional_constraints = ('each ' if spec.array else '') + \
-            'one of ' + ', '.join(spec.choices)
-    d.read_only = spec.name not in RUNTIME_SETTABLE
-    return d
 
 
 def _stamped(msg, t_ns: int):
@@ -153,24 +142,12 @@ class MissionNode(Node):
 
     # ------------------------------------------------------------ parameters
     def _declare_parameters(self) -> dict:
-        """Declare every parameter (typed), check the start-up values (ValueError with
-        the reason), then give each its full descriptor (range, read-only)."""
-        for name, spec in PARAMETERS.items():
-            default = list(spec.default) if isinstance(spec, TextParam) and spec.array \
-                else spec.default
-            try:
-                self.declare_parameter(name, default,
-                                       ParameterDescriptor(description=spec.description))
-            except ParameterException as exc:      # e.g. -p max_depth:=50 (an integer)
-                raise declaration_error(name, exc) from exc
-        values = {name: self.get_parameter(name).value for name in PARAMETERS}
+        """Declare every parameter (typed, range, read-only unless RUNTIME_SETTABLE), check
+        the start-up values each and as a set (ValueError with the reason)."""
+        values = declare(self, PARAMETERS)
         reason = check_parameters(values, PARAMETERS)
         if reason:
             raise ValueError(reason)
-        for name, spec in PARAMETERS.items():
-            d = descriptor(spec)
-            d.type = self.describe_parameter(name).type
-            self.set_descriptor(name, d)
         return values
 
     def _check_set(self, params) -> SetParametersResult:

@@ -70,9 +70,10 @@ import math
 from dataclasses import dataclass, fields
 from typing import Mapping
 
+from utm_auv_common.parameters import Param, check
+
 from .input_sync import StampSync
 from .mission import STATE_NAMES, Measurement, Mission, MissionRunner, check_depth_limits
-from .parameters import ParamSpec, validate
 from .plausibility import Limits, Plausibility
 from .supervisor import (ABORT_ACTIONS, SUPERVISED_SENSORS, AbortPlan, Envelope, Reading,
                          Supervisor)
@@ -86,116 +87,98 @@ OK, WARN, ERROR = 0, 1, 2            # diagnostic_msgs/DiagnosticStatus levels
 
 
 # ------------------------------------------------------------------- parameters
-@dataclass(frozen=True)
-class TextParam:
-    """A string (or, with a tuple default, string-array) parameter: ``choices`` (if any)
-    are the allowed values (of each element), ``max_length`` bounds a string."""
-
-    name: str
-    default: str | tuple
-    description: str = ''
-    choices: tuple = ()
-    max_length: int | None = None
-
-    def __post_init__(self):
-        reason = check_value(self, list(self.default) if self.array else self.default)
-        if reason:
-            raise ValueError(f'invalid default: {reason}')
-
-    @property
-    def array(self) -> bool:
-        return isinstance(self.default, tuple)
-
-
-def check_value(spec: ParamSpec | TextParam, value) -> str | None:
+def check_value(spec: Param, value) -> str | None:
     """Why ``value`` is not acceptable for ``spec`` (type, finite, range, choices), or
     None."""
-    if isinstance(spec, ParamSpec):
-        return validate({spec.name: spec}, spec.name, value)
-    items = value if spec.array else [value]
-    if spec.array and not isinstance(value, (list, tuple)):
-        return f'parameter {spec.name} must be a list of strings, got {value!r:.80}'
-    for item in items:
-        if not isinstance(item, str):
-            return f'parameter {spec.name} must be a string, got {item!r:.80}'
-        if spec.choices and item not in spec.choices:
-            return (f'parameter {spec.name}: {item!r:.80} is not one of '
-                    f'{", ".join(spec.choices)}')
-        if spec.max_length is not None and (len(item) > spec.max_length
-                                            or not item.isprintable()):
-            return (f'parameter {spec.name} must be at most {spec.max_length} printable '
-                    'characters')
-    return None
+    return check(spec, value)
 
 
 _E, _A = Envelope(), AbortPlan()
 _SPECS = (
-    ParamSpec('start_time', 0.0, 0.0, 1.0e6, 's',
-              'mission start on the node clock (sim time from 0 in sim mode); the mission '
-              'starts at the first pressure sample at or after it'),
-    ParamSpec('autostart', True, type=bool,
-              description='start at start_time; false: wait for the mission/start service '
-                          '(std_srvs/Trigger), e.g. from the station'),
-    ParamSpec('water_density', 1025.0, 990.0, 1050.0, 'kg/m^3', 'for depth from pressure'),
-    ParamSpec('atmospheric_pressure', 101325.0, 80000.0, 110000.0, 'Pa',
-              'for depth from pressure'),
-    ParamSpec('gravity', 9.81, 9.7, 9.9, 'm/s^2', 'for depth from pressure'),
-    ParamSpec('sync_slop', 0.025, 0.0, 1.0, 's',
-              'largest stamp difference between paired sensor samples'),
+    Param('start_time', 0.0,
+          'mission start on the node clock (sim time from 0 in sim mode); the mission '
+          'starts at the first pressure sample at or after it',
+          unit='s', minimum=0.0, maximum=1.0e6, read_only=True),
+    Param('autostart', True,
+          'start at start_time; false: wait for the mission/start service '
+          '(std_srvs/Trigger), e.g. from the station',
+          type='bool', read_only=True),
+    Param('water_density', 1025.0, 'for depth from pressure', unit='kg/m^3', minimum=990.0,
+          maximum=1050.0, read_only=True),
+    Param('atmospheric_pressure', 101325.0, 'for depth from pressure', unit='Pa',
+          minimum=80000.0, maximum=110000.0, read_only=True),
+    Param('gravity', 9.81, 'for depth from pressure', unit='m/s^2', minimum=9.7, maximum=9.9,
+          read_only=True),
+    Param('sync_slop', 0.025, 'largest stamp difference between paired sensor samples',
+          unit='s', minimum=0.0, maximum=1.0, read_only=False),
     # Safety supervisor (see supervisor.py); SI units, depth positive down.
-    ParamSpec('supervisor', True, type=bool,
-              description='check the envelope and abort on a violation'),
-    ParamSpec('max_depth', _E.max_depth, 1.0, 1000.0, 'm',
-              'abort deeper than this; a mission leg deeper is refused'),
-    ParamSpec('min_depth', 0.0, 0.0, 1000.0, 'm',
-              'a mission leg shallower than this is refused (the abort still surfaces to '
-              '0 m)'),
-    ParamSpec('min_altitude', _E.min_altitude, 0.1, 1000.0, 'm',
-              'over the sea floor (DVL with bottom lock), abort below'),
-    ParamSpec('max_pitch', _E.max_pitch, 0.01, math.pi / 2, 'rad', 'abort beyond |pitch|'),
-    ParamSpec('max_roll', _E.max_roll, 0.01, math.pi, 'rad', 'abort beyond |roll|'),
-    ParamSpec('max_mission_time', _E.max_mission_time, 1.0, 1.0e6, 's',
-              'abort when the mission runs longer'),
-    ParamSpec('max_sensor_age', _E.max_sensor_age, 0.01, 60.0, 's',
-              'abort when a supervised sensor gave no valid sample for longer'),
-    ParamSpec('frozen_timeout', _E.frozen_timeout, 0.0, 60.0, 's',
-              'a supervised sensor repeating exactly the same value this long is frozen '
-              '(0 = no check)'),
-    ParamSpec('min_speed', _E.min_speed, 0.0, 3.0, 'm/s',
-              'abort when the DVL speed stays below this (0 = off) ...'),
-    ParamSpec('min_speed_time', _E.min_speed_time, 0.1, 3600.0, 's',
-              '... for longer than this'),
-    ParamSpec('propeller_tolerance', _E.propeller_tolerance, 0.0, 10.0, '',
-              'abort when the shaft speed differs from its command by more than this '
-              'fraction + 5 rad/s (0 = off) ...'),
-    ParamSpec('propeller_time', _E.propeller_time, 0.1, 3600.0, 's',
-              '... for longer than this'),
-    ParamSpec('escalation_time', _E.escalation_time, 0.1, 3600.0, 's',
-              'during an abort: attitude beyond max_pitch/max_roll this long after a stage '
-              'began, or sinking this long, escalates'),
-    ParamSpec('sink_margin', _E.sink_margin, 0.1, 100.0, 'm',
-              'during an abort: deeper than the shallowest depth of the stage by more than '
-              'this is sinking'),
-    TextParam('supervised_sensors', SUPERVISED_SENSORS,
-              'sensors whose age (max_sensor_age) is supervised', choices=SUPERVISED_SENSORS),
-    TextParam('abort_action', _A.action,
-              "'surface' (climb at abort_pitch) or 'surface_now' (depth setpoint 0 at once)",
-              choices=ABORT_ACTIONS),
-    ParamSpec('abort_speed', _A.abort_speed, 0.0, 3.0, 'm/s', 'speed setpoint after an abort'),
-    ParamSpec('abort_pitch', _A.abort_pitch, 0.01, math.pi / 4, 'rad',
-              'climb pitch of the surface ramp after an abort'),
-    ParamSpec('check_period', 0.1, 0.001, 10.0, 's',
-              'node clock between sensor-age checks (at most max_sensor_age / 2)'),
-    ParamSpec('lockstep', False, type=bool,
-              description='lockstep sim time: the periodic diagnostics follow the sample '
-                          'stamps and carry no arrival-time values, so that a run is '
-                          'reproducible to the byte'),
+    Param('supervisor', True, 'check the envelope and abort on a violation', type='bool',
+          read_only=True),
+    Param('max_depth', _E.max_depth,
+          'abort deeper than this; a mission leg deeper is refused', unit='m', minimum=1.0,
+          maximum=1000.0, read_only=True),
+    Param('min_depth', 0.0,
+          'a mission leg shallower than this is refused (the abort still surfaces to '
+          '0 m)',
+          unit='m', minimum=0.0, maximum=1000.0, read_only=True),
+    Param('min_altitude', _E.min_altitude,
+          'over the sea floor (DVL with bottom lock), abort below', unit='m', minimum=0.1,
+          maximum=1000.0, read_only=True),
+    Param('max_pitch', _E.max_pitch, 'abort beyond |pitch|', unit='rad', minimum=0.01,
+          maximum=math.pi / 2, read_only=True),
+    Param('max_roll', _E.max_roll, 'abort beyond |roll|', unit='rad', minimum=0.01,
+          maximum=math.pi, read_only=True),
+    Param('max_mission_time', _E.max_mission_time, 'abort when the mission runs longer',
+          unit='s', minimum=1.0, maximum=1.0e6, read_only=True),
+    Param('max_sensor_age', _E.max_sensor_age,
+          'abort when a supervised sensor gave no valid sample for longer', unit='s',
+          minimum=0.01, maximum=60.0, read_only=True),
+    Param('frozen_timeout', _E.frozen_timeout,
+          'a supervised sensor repeating exactly the same value this long is frozen '
+          '(0 = no check)',
+          unit='s', minimum=0.0, maximum=60.0, read_only=True),
+    Param('min_speed', _E.min_speed,
+          'abort when the DVL speed stays below this (0 = off) ...', unit='m/s', minimum=0.0,
+          maximum=3.0, read_only=True),
+    Param('min_speed_time', _E.min_speed_time, '... for longer than this', unit='s',
+          minimum=0.1, maximum=3600.0, read_only=True),
+    Param('propeller_tolerance', _E.propeller_tolerance,
+          'abort when the shaft speed differs from its command by more than this '
+          'fraction + 5 rad/s (0 = off) ...',
+          unit='', minimum=0.0, maximum=10.0, read_only=True),
+    Param('propeller_time', _E.propeller_time, '... for longer than this', unit='s',
+          minimum=0.1, maximum=3600.0, read_only=True),
+    Param('escalation_time', _E.escalation_time,
+          'during an abort: attitude beyond max_pitch/max_roll this long after a stage '
+          'began, or sinking this long, escalates',
+          unit='s', minimum=0.1, maximum=3600.0, read_only=False),
+    Param('sink_margin', _E.sink_margin,
+          'during an abort: deeper than the shallowest depth of the stage by more than '
+          'this is sinking',
+          unit='m', minimum=0.1, maximum=100.0, read_only=False),
+    Param('supervised_sensors', SUPERVISED_SENSORS,
+          'sensors whose age (max_sensor_age) is supervised', choices=SUPERVISED_SENSORS,
+          read_only=True),
+    Param('abort_action', _A.action,
+          "'surface' (climb at abort_pitch) or 'surface_now' (depth setpoint 0 at once)",
+          choices=ABORT_ACTIONS, read_only=False),
+    Param('abort_speed', _A.abort_speed, 'speed setpoint after an abort', unit='m/s',
+          minimum=0.0, maximum=3.0, read_only=False),
+    Param('abort_pitch', _A.abort_pitch, 'climb pitch of the surface ramp after an abort',
+          unit='rad', minimum=0.01, maximum=math.pi / 4, read_only=False),
+    Param('check_period', 0.1,
+          'node clock between sensor-age checks (at most max_sensor_age / 2)', unit='s',
+          minimum=0.001, maximum=10.0, read_only=False),
+    Param('lockstep', False,
+          'lockstep sim time: the periodic diagnostics follow the sample '
+          'stamps and carry no arrival-time values, so that a run is '
+          'reproducible to the byte',
+          type='bool', read_only=True),
 )
-PARAMETERS: dict[str, ParamSpec | TextParam] = {s.name: s for s in _SPECS}
+PARAMETERS: dict[str, Param] = {s.name: s for s in _SPECS}
 """The runtime's parameters (the mission node declares them, and its own)."""
 
-RUNTIME_SETTABLE = frozenset({'sync_slop', 'check_period', 'escalation_time', 'sink_margin',
-                              'abort_action', 'abort_speed', 'abort_pitch'})
+RUNTIME_SETTABLE = frozenset(n for n, s in PARAMETERS.items() if not s.read_only)
 """May change while the mission flies (none of them can loosen the envelope or abort a
 mission that is within it); the others are read at start. An abort plan changed during
 an abort continues from the depth setpoint reached."""
@@ -203,7 +186,7 @@ an abort continues from the depth setpoint reached."""
 
 def defaults() -> dict:
     """Parameter name -> default value (string arrays as lists, as ROS holds them)."""
-    return {n: list(s.default) if isinstance(s, TextParam) and s.array else s.default
+    return {n: list(s.default) if s.type == 'str_array' else s.default
             for n, s in PARAMETERS.items()}
 
 
@@ -716,5 +699,5 @@ class MissionRuntime:
 
 __all__ = ['INPUTS', 'PARAMETERS', 'RUNTIME_SETTABLE', 'SENSORS', 'DiagnosticsOut', 'Event',
            'MissionRuntime', 'Output', 'RuntimeConfig', 'ServiceResult', 'SetpointsOut',
-           'StageOut', 'StatusOut', 'TextParam', 'check_parameters', 'check_value',
+           'StageOut', 'StatusOut', 'check_parameters', 'check_value',
            'defaults']

@@ -1,8 +1,9 @@
 """The contract shared by the three control loops and their ROS node adapters.
 
-* ``ParamSpec`` describes one tunable parameter (default, range, unit, type). Each
-  controller module has a ``PARAMETERS`` dict of them; it is the single source of the
-  default values (the nodes declare their ROS parameters and YAML defaults from it).
+* Each controller module has a ``PARAMETERS`` dict of ``utm_auv_common.parameters.Param``
+  (default, range, unit, type: the one parameter declaration of every node); it is the
+  single source of the default values (the nodes declare their ROS parameters and YAML
+  defaults from it).
 * ``validate`` says why a value is not acceptable for a parameter (or ``None``); the
   nodes call it from their on-set-parameters callback, the controllers on every change.
 * ``fixed_at_start``, ``watchdog_timing`` and ``safe_output_direction`` are the checks
@@ -22,64 +23,19 @@ import math
 from dataclasses import dataclass
 from typing import Mapping
 
+from utm_auv_common.parameters import Param, check
 from utm_auv_common.units import RPM_TO_RAD_S  # noqa: E402,F401
 
 
-@dataclass(frozen=True)
-class ParamSpec:
-    """One controller parameter. ``minimum``/``maximum`` are inclusive; ``None`` means
-    unbounded. ``type`` is ``float``, ``int`` or ``bool``."""
-
-    name: str
-    default: float | int | bool
-    minimum: float | None = None
-    maximum: float | None = None
-    unit: str = ''
-    description: str = ''
-    type: type = float
-
-    def __post_init__(self):
-        if self.type not in (float, int, bool):
-            raise TypeError(f'parameter {self.name}: type must be float, int or bool')
-        reason = _check(self, self.default)
-        if reason is not None:
-            raise ValueError(f'invalid default: {reason}')
-        if self.type is float:
-            # A ROS parameter declared with an int default would be an INTEGER one.
-            object.__setattr__(self, 'default', float(self.default))
-
-
-def validate(specs: Mapping[str, ParamSpec], name: str, value) -> str | None:
-    """The reason ``value`` is not acceptable for parameter ``name``, or ``None``.
-
-    Rejected: unknown names; a wrong type (a bool is not a number; an int is accepted
-    for a float, a float is not accepted for an int); NaN or infinite numbers; values
-    outside [minimum, maximum].
-    """
+def validate(specs: Mapping[str, Param], name: str, value) -> str | None:
+    """The reason ``value`` is not acceptable for parameter ``name``, or ``None``: an
+    unknown name, or what ``utm_auv_common.parameters.check`` refuses (a wrong type -- a
+    bool is not a number, an int is accepted for a float, a float is not an int --, NaN or
+    infinite numbers, values outside [minimum, maximum])."""
     spec = specs.get(name)
     if spec is None:
         return f'unknown parameter {name!r} (known: {", ".join(sorted(specs))})'
-    return _check(spec, value)
-
-
-def _check(spec: ParamSpec, value) -> str | None:
-    if spec.type is bool:
-        if not isinstance(value, bool):
-            return f'parameter {spec.name} must be a bool (true/false), got {value!r}'
-        return None
-    allowed = (int,) if spec.type is int else (int, float)
-    if isinstance(value, bool) or not isinstance(value, allowed):
-        kind = 'an integer' if spec.type is int else 'a number'
-        return f'parameter {spec.name} must be {kind}, got {value!r}'
-    if not math.isfinite(value):
-        return f'parameter {spec.name} must be finite, got {value!r}'
-    low = -math.inf if spec.minimum is None else spec.minimum
-    high = math.inf if spec.maximum is None else spec.maximum
-    if not low <= value <= high:
-        unit = f' {spec.unit}' if spec.unit else ''
-        return (f'parameter {spec.name} = {value!r}{unit} is out of range '
-                f'[{low!r}, {high!r}]{unit}')
-    return None
+    return check(spec, value)
 
 
 @dataclass(frozen=True)
@@ -151,7 +107,7 @@ class Controller:
     inputs). Outputs are therefore a pure function of the sequence of (t, inputs).
     """
 
-    PARAMETERS: Mapping[str, ParamSpec] = {}
+    PARAMETERS: Mapping[str, Param] = {}
 
     def __init__(self, **overrides):
         self._params = {name: spec.default for name, spec in self.PARAMETERS.items()}
@@ -171,7 +127,7 @@ class Controller:
         if reason is not None:
             raise ValueError(reason)
         spec = self.PARAMETERS[name]
-        self._params[name] = float(value) if spec.type is float else value
+        self._params[name] = float(value) if spec.type == 'float' else value
 
     def reset(self) -> None:
         """Forget the time of the previous update (the integrators are reset by the
@@ -218,30 +174,6 @@ def fixed_at_start(name: str, value, current, fixed: Mapping[str, str] = FIXED_A
             f'{fixed[name]}; restart the node with -p {name}:=... instead')
 
 
-def declaration_error(name: str, exc: Exception) -> ValueError:
-    """A clear error for a start-up value rclpy refused to declare (wrong type)."""
-    text = ' '.join(str(exc).split())
-    if "of type 'INTEGER', expecting type 'DOUBLE'" in text:
-        text += ' (write it with a decimal point, e.g. 2.0)'
-    return ValueError(f'parameter {name}: {text}')
-
-
-def check_number(name: str, value, low: float, high: float, unit: str = '', *,
-                 low_open: bool = False) -> str | None:
-    """Why ``value`` is not a finite number in [low, high] ((low, high] with
-    ``low_open``), or None; for parameters without a ParamSpec."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        return f'parameter {name} must be a number, got {value!r}'
-    if not math.isfinite(value):
-        return f'parameter {name} must be finite, got {value!r}'
-    if value < low or (low_open and value == low) or value > high:
-        unit = f' {unit}' if unit else ''
-        bracket = '(' if low_open else '['
-        return (f'parameter {name} = {value!r}{unit} is out of range '
-                f'{bracket}{low!r}, {high!r}]{unit}')
-    return None
-
-
 def watchdog_timing(control_period: float, input_timeout: float) -> str | None:
     """Why a control period / input timeout pair is refused, or None.
 
@@ -270,14 +202,14 @@ def safe_output_direction(loop: str, value: float) -> str | None:
     return None
 
 
-def common_parameters(control_period: float, max_dt: float) -> dict[str, ParamSpec]:
+def common_parameters(control_period: float, max_dt: float) -> dict[str, Param]:
     """The timing parameters every loop has."""
     return {
-        'control_period': ParamSpec(
-            'control_period', control_period, 0.001, 10.0, 's',
-            'time between updates (the node decimates its input samples to it)'),
-        'max_dt': ParamSpec(
-            'max_dt', max_dt, 0.001, 60.0, 's',
-            'longest gap between input stamps still integrated; longer gaps (stale '
-            'inputs) integrate nothing'),
+        'control_period': Param('control_period', control_period,
+                                'time between updates (the node decimates its input samples to it)',
+                                unit='s', minimum=0.001, maximum=10.0, read_only=False),
+        'max_dt': Param('max_dt', max_dt,
+                        'longest gap between input stamps still integrated; longer gaps (stale '
+                        'inputs) integrate nothing',
+                        unit='s', minimum=0.001, maximum=60.0, read_only=False),
     }

@@ -18,26 +18,27 @@ from __future__ import annotations
 
 import math
 
+from utm_auv_common.parameters import Param
 from utm_auv_control.parameters import (
-    RPM_TO_RAD_S, ControlOutput, Controller, ParamSpec, clamp, common_parameters,
+    RPM_TO_RAD_S, ControlOutput, Controller, clamp, common_parameters,
     integrate_with_clamping, require_finite)
 
-PARAMETERS: dict[str, ParamSpec] = {
-    'kp': ParamSpec(
-        'kp', 500.0, 0.0, 1.0e4, '(rad/s)/(m/s)',
-        'proportional gain: shaft speed per surge speed error'),
-    'ki': ParamSpec(
-        'ki', 20.0, 0.0, 1.0e4, '(rad/s)/m',
-        'integral gain: shaft speed per integrated surge speed error'),
-    'feedforward': ParamSpec(
-        'feedforward', True, unit='', description='add n_ff = u_setpoint / '
-        'feedforward_coefficient to the command', type=bool),
-    'feedforward_coefficient': ParamSpec(
-        'feedforward_coefficient', 0.012, 1.0e-4, 1.0, 'm/rad',
-        'straight-run steady-state speed per shaft speed, u = c * n'),
-    'max_rpm': ParamSpec(
-        'max_rpm', 1500.0, 1.0, 3000.0, 'rpm',
-        'shaft speed command limit (symmetric); the command itself is in rad/s'),
+PARAMETERS: dict[str, Param] = {
+    'kp': Param('kp', 500.0, 'proportional gain: shaft speed per surge speed error',
+                unit='(rad/s)/(m/s)', minimum=0.0, maximum=1.0e4, read_only=False),
+    'ki': Param('ki', 20.0, 'integral gain: shaft speed per integrated surge speed error',
+                unit='(rad/s)/m', minimum=0.0, maximum=1.0e4, read_only=False),
+    'feedforward': Param('feedforward', True,
+                         'add n_ff = u_setpoint / '
+                         'feedforward_coefficient to the command',
+                         unit='', type='bool', read_only=False),
+    'feedforward_coefficient': Param('feedforward_coefficient', 0.012,
+                                     'straight-run steady-state speed per shaft speed, u = c * n',
+                                     unit='m/rad', minimum=1.0e-4, maximum=1.0,
+                                     read_only=False),
+    'max_rpm': Param('max_rpm', 1500.0,
+                     'shaft speed command limit (symmetric); the command itself is in rad/s',
+                     unit='rpm', minimum=1.0, maximum=3000.0, read_only=False),
     **common_parameters(control_period=0.2, max_dt=1.0),
 }
 ABORT_GAINS = {'kp': 200.0, 'ki': 0.0, 'feedforward': True}

@@ -28,13 +28,14 @@ The node turns messages into values and back, nothing more:
 
 from __future__ import annotations
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import UInt8
 from utm_auv_msgs.msg import ControllerState, Setpoint
 
+from utm_auv_common.diagnostics import diagnostic_array
 from utm_auv_common.message_source import TrustedSubscriber
 from utm_auv_common.parameters import Param, declare
 from utm_auv_common.stamps import set_stamp, stamp_ns  # noqa: F401 (stamp_ns: used by the nodes)
@@ -184,13 +185,9 @@ class ControllerNode(Node):
         return m
 
     def _publish_report(self, report):
-        arr = DiagnosticArray()
-        set_stamp(arr.header.stamp, report.t_ns)
-        arr.status = [DiagnosticStatus(
-            level=bytes([report.level]), name=f'{self.get_name()}: {self.loop_name} loop',
-            message=report.message, hardware_id='utm_auv_control',
-            values=[KeyValue(key=k, value=str(v)) for k, v in report.values.items()])]
-        self.diag_pub.publish(arr)
+        self.diag_pub.publish(diagnostic_array(
+            report.t_ns, report.level, f'{self.get_name()}: {self.loop_name} loop',
+            report.message, report.values, 'utm_auv_control'))
 
     def publish_diagnostics(self, t_ns: int):
         """One report now (stamped t_ns)."""

@@ -82,6 +82,7 @@ from .health import Health
 from .heading_controller import HeadingController
 from .input_sync import StampSync
 from utm_auv_common.parameters import Param
+from utm_auv_common.periodic import Periodic
 
 from .parameters import (RPM_TO_RAD_S, ControlOutput, fixed_at_start,
                          safe_output_direction, validate, watchdog_timing)
@@ -348,8 +349,8 @@ class LoopRuntime:
         self.last_sent_ns = None        # clock time of the last command for a sample
         self.updates = 0
         self.skipped = 0
-        self.next_tick_ns = None
-        self.next_diagnostics_ns = None
+        self.tick_schedule = Periodic()
+        self.diagnostics_schedule = Periodic(aligned=self.lockstep)
         self._latched_setpoint = None
         self._saturation_reported = False
         self._events: list = []
@@ -488,12 +489,8 @@ class LoopRuntime:
         if now_ns <= 0:
             return None
         period_s = self.controller._params['control_period']
-        period_ns = int(period_s * 1e9)
-        if self.next_tick_ns is None or now_ns < self.next_tick_ns - 10 * period_ns:
-            self.next_tick_ns = now_ns            # first call, or the clock jumped back
-        if now_ns < self.next_tick_ns:
+        if not self.tick_schedule.due(now_ns, int(period_s * 1e9)):
             return None
-        self.next_tick_ns = now_ns + period_ns
         # Commands are flowing: nothing to do. They stop when the primary input stops,
         # and also when a paired input stops (the primary samples then wait in the
         # pairing for their partner): either way the loop flies its safe output while
@@ -540,11 +537,7 @@ class LoopRuntime:
     def _periodic(self, t_ns: int) -> Report | None:
         """The report every diagnostics_period: on the clock, or in lockstep at the
         first sample instant of each period (independent of the clock messages)."""
-        period_ns = int(self.node_values['diagnostics_period'] * 1e9)
-        nxt = self.next_diagnostics_ns
-        if nxt is None or t_ns >= nxt or t_ns < nxt - 2 * period_ns:
-            self.next_diagnostics_ns = (t_ns // period_ns + 1) * period_ns if self.lockstep \
-                else t_ns + period_ns
+        if self.diagnostics_schedule.due(t_ns, int(self.node_values['diagnostics_period'] * 1e9)):
             return self.report(t_ns)
         return None
 

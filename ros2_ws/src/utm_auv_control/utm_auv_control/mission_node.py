@@ -51,7 +51,7 @@ import sys
 import uuid
 from pathlib import Path
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from sensor_msgs.msg import FluidPressure, Imu
@@ -61,6 +61,7 @@ from utm_auv_msgs.msg import (CompassHeading, DvlVelocity, Inclinometer, Mission
                               PropellerCommand, PropellerSpeed, Setpoint)
 
 from utm_auv_common.stamps import set_stamp, stamp_ns
+from utm_auv_common.diagnostics import diagnostic_array
 from utm_auv_common.message_source import TrustedSubscriber
 from utm_auv_common.node_runtime import run_node
 from utm_auv_common.parameters import Param, declare
@@ -90,7 +91,6 @@ NODE_PARAMETERS = {s.name: s for s in (
 PARAMETERS = {**NODE_PARAMETERS, **RUNTIME_PARAMETERS}
 """Every parameter of the mission node: name -> Param."""
 
-_LEVELS = {0: DiagnosticStatus.OK, 1: DiagnosticStatus.WARN, 2: DiagnosticStatus.ERROR}
 
 
 def _stamped(msg, t_ns: int):
@@ -234,12 +234,9 @@ class MissionNode(Node):
             self.get_logger().info(event.text)
 
     def _publish_diagnostics(self, d: DiagnosticsOut):
-        arr = _stamped(DiagnosticArray(), d.stamp_ns)
-        arr.status = [DiagnosticStatus(
-            level=_LEVELS[d.level], name=f'{self.get_name()}: supervisor', message=d.message,
-            hardware_id='utm_auv_control',
-            values=[KeyValue(key=k, value=v) for k, v in d.values])]
-        self.diag_pub.publish(arr)
+        self.diag_pub.publish(diagnostic_array(
+            d.stamp_ns, d.level, f'{self.get_name()}: supervisor', d.message, d.values,
+            'utm_auv_control'))
 
 
 

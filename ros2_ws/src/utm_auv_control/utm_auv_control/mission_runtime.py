@@ -71,6 +71,7 @@ from dataclasses import dataclass, fields
 from typing import Mapping
 
 from utm_auv_common.parameters import Param, check
+from utm_auv_common.periodic import Periodic
 
 from .input_sync import StampSync
 from .mission import STATE_NAMES, Measurement, Mission, MissionRunner, check_depth_limits
@@ -396,8 +397,8 @@ class MissionRuntime:
         self.abort_depth = None         # m, where the abort ramp starts
         self.abort_heading = 0.0
         self.last_t_ns = None           # newest pressure-update stamp
-        self.next_check_ns = None
-        self.next_diag_ns = None
+        self.check_schedule = Periodic()
+        self.diagnostics_schedule = Periodic(aligned=self.lockstep)
         self.setpoints = None           # the SetpointsOut published last
 
     # ---------------------------------------------------------------- inputs
@@ -448,10 +449,7 @@ class MissionRuntime:
         out = Output()
         if now_ns <= 0:
             return out          # sim time before the first /clock
-        if self.next_check_ns is None or now_ns < self.next_check_ns - 10 * self.check_period_ns:
-            self.next_check_ns = now_ns              # first call, or the clock jumped back
-        if now_ns >= self.next_check_ns:
-            self.next_check_ns = now_ns + self.check_period_ns
+        if self.check_schedule.due(now_ns, self.check_period_ns):
             if self.last_t_ns is None or now_ns - self.last_t_ns > 2 * self.check_period_ns:
                 self._supervise(now_ns, now_ns, out)
                 if self.abort_t is not None:
@@ -671,10 +669,7 @@ class MissionRuntime:
     def _periodic_diagnostics(self, t_ns: int, out: Output) -> None:
         """The report once a second: on the node clock, or in lockstep at the first
         sample instant of each second."""
-        nxt = self.next_diag_ns
-        if nxt is None or t_ns >= nxt or t_ns < nxt - 2_000_000_000:
-            self.next_diag_ns = (t_ns // 1_000_000_000 + 1) * 1_000_000_000 if self.lockstep \
-                else t_ns + 1_000_000_000
+        if self.diagnostics_schedule.due(t_ns, 1_000_000_000):
             out.append(self.diagnostics(t_ns))
 
     def diagnostics(self, t_ns: int) -> DiagnosticsOut:

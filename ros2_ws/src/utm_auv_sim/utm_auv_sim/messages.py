@@ -16,13 +16,14 @@ from __future__ import annotations
 import math
 
 from builtin_interfaces.msg import Time
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import FluidPressure, Imu
 from utm_auv_msgs.msg import (CompassHeading, DvlVelocity, FinAngles, Inclinometer,
                               PropellerSpeed)
 
+from utm_auv_common.diagnostics import diagnostic_array
 from utm_auv_common.stamps import set_stamp
 
 from . import frames
@@ -149,10 +150,5 @@ def fin_angles(state, stamp_ns: int, frame_id: str) -> FinAngles:
 
 def diagnostics(stamp_ns: int, level: bytes, name: str, message: str, values: dict,
                 hardware_id: str = HARDWARE_ID) -> DiagnosticArray:
-    """One DiagnosticStatus in a DiagnosticArray; values as strings."""
-    arr = DiagnosticArray()
-    arr.header.stamp = stamp(stamp_ns)
-    arr.status = [DiagnosticStatus(
-        level=level, name=name, message=message, hardware_id=hardware_id,
-        values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])]
-    return arr
+    """The plant's report (``utm_auv_common.diagnostics``, hardware_id utm_auv_sim)."""
+    return diagnostic_array(stamp_ns, level, name, message, values, hardware_id)

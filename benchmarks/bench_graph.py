@@ -68,12 +68,6 @@ legs:
     depth: {m: 14}
     end: {duration_s: 30}
 """
-SPEED_RE = re.compile(r'([\d.]+) s simulated in ([\d.]+) s wall')
-LAG_RE = re.compile(r'largest command lag ([\d.]+) s')
-WARN_LAG_RE = re.compile(r'command computed from samples ([\d.]+) s old')
-CLOCK_RE = re.compile(r'\[INFO\] \[([\d.]+)\] \[[^\]]*plant\]: subscribers ready: clock started')
-PLANT_UP_RE = re.compile(r'\[INFO\] \[([\d.]+)\] \[[^\]]*plant\]: plant: ')
-END_RE = re.compile(r'\[INFO\] \[([\d.]+)\] \[[^\]]*plant\]: duration reached')
 
 
 # ----------------------------------------------------------------- processes
@@ -242,6 +236,7 @@ def fly(out: Path, domain: int, *extra: str, bag: bool = True, timeout: float = 
         mission: Path | None = None, abort_behind: float = 0.0,
         with_metrics: bool = True) -> dict:
     """Run run_mission.py once; return what was measured."""
+    from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from utm_auv_msgs.msg import FinCommand
     out.mkdir(parents=True, exist_ok=True)
@@ -263,6 +258,15 @@ def fly(out: Path, domain: int, *extra: str, bag: bool = True, timeout: float = 
         if 'rudder' not in first:
             first['rudder'] = time.monotonic()
 
+    plant_lag = [0.0]        # the plant's largest command lag so far, from its status
+
+    def on_diagnostics(msg):
+        for status in msg.status:
+            if status.name.endswith('plant: status'):
+                for kv in status.values:
+                    if kv.key == 'largest_command_lag_s':
+                        plant_lag[0] = max(plant_lag[0], float(kv.value))
+
     subscribed = False
     # run_mission in its own session, SIGINT then SIGKILL after 15 s when stopped early.
     group = ProcessGroup(out, ros_env(domain), stop_timeout=15.0)
@@ -271,24 +275,21 @@ def fly(out: Path, domain: int, *extra: str, bag: bool = True, timeout: float = 
     proc = group.spawn('run_mission', cmd, log=out / 'run_mission.out')
     leftovers = []
     aborted = False
-    plant_log_path = out / 'run' / 'logs' / 'plant.log'
+    if abort_behind:
+        probe.node.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, qos)
     try:
-        next_sample = next_log_check = t_launch
+        next_sample = t_launch
         while proc.poll() is None:
             now = time.monotonic()
             if now - t_launch > timeout:
                 raise TimeoutError(f'run_mission did not finish within {timeout:g} s')
-            if abort_behind and now >= next_log_check:
-                # The plant warns (at most every 5 s) when a command lags by > 0.5 s;
-                # once one lags by more than a 0.25 s wall-clock stall would explain, the
-                # graph is falling behind for good: stop early.
-                next_log_check = now + 1.0
-                lags = [float(x) for x in WARN_LAG_RE.findall(
-                    read(plant_log_path).decode(errors='replace'))]
-                if lags and max(lags) >= abort_behind:
-                    aborted = True
-                    sampler.sample(now)
-                    break
+            if abort_behind and plant_lag[0] >= abort_behind:
+                # The plant's status (every 1 s of plant time) gives its largest command
+                # lag; once one lags by more than a 0.25 s wall-clock stall would explain,
+                # the graph is falling behind for good: stop early.
+                aborted = True
+                sampler.sample(now)
+                break
             if not subscribed and (not bag or probe.node.count_subscribers('/auv/cmd/rudder') >= 1):
                 probe.node.create_subscription(FinCommand, '/auv/cmd/rudder', on_rudder, qos)
                 subscribed = True
@@ -301,25 +302,31 @@ def fly(out: Path, domain: int, *extra: str, bag: bool = True, timeout: float = 
         group.stop()
         leftovers = kill_leftovers(domain)
         probe.close()
-    logs = out / 'run' / 'logs'
-    plant_log = read(logs / 'plant.log').decode(errors='replace')
     text = group.log('run_mission')
     summary = run_summary(out / 'run')
     result = {'returncode': proc.returncode, 'leftover_processes': leftovers,
               'completed': summary.get('result') == 'completed' and not aborted,
               'aborted_falling_behind': aborted}
-    speeds = SPEED_RE.findall(plant_log)
-    if speeds:
-        sim, wall = (float(v) for v in speeds[-1])
-        result.update(sim_s=sim, wall_s=wall, speed=sim / wall if wall > 0 else None)
-    lag = LAG_RE.findall(plant_log)
-    result['max_command_lag_s'] = float(lag[-1]) if lag else None
-    result['lag_warnings'] = plant_log.count('falling behind the clock')
-    result['lockstep_timeouts'] = plant_log.count('lockstep: no ')
-    for key, regex in (('plant_up_s', PLANT_UP_RE), ('clock_started_s', CLOCK_RE),
-                       ('duration_reached_s', END_RE)):
-        m = regex.search(plant_log)     # log stamps are wall clock: relative to the launch
-        result[key] = float(m.group(1)) - t_launch_wall if m else None
+    # The plant's own summary file (schema utm_auv.plant_summary; run_mission passes
+    # summary_file): times *_unix_s are wall clock, made relative to the launch.
+    try:
+        plant = json.loads(read(out / 'run' / 'plant_summary.json'))
+    except ValueError:
+        plant = {}
+    run = plant.get('run') or {}
+    if run.get('wall_time_s'):
+        result.update(sim_s=run['sim_time_s'], wall_s=run['wall_time_s'],
+                      speed=run['sim_time_s'] / run['wall_time_s'])
+    result['max_command_lag_s'] = run.get('largest_command_lag_s')
+    result['lockstep_timeouts'] = sum((run.get('lockstep_timeouts') or {}).values())
+    result['overruns'] = run.get('overruns')
+
+    def since_launch(key):
+        return plant[key] - t_launch_wall if plant.get(key) is not None else None
+    result['plant_up_s'] = since_launch('node_up_unix_s')
+    result['clock_started_s'] = since_launch('clock_started_unix_s')
+    result['duration_reached_s'] = since_launch('ended_unix_s') \
+        if plant.get('ended') == 'duration' else None
     result['first_rudder_s'] = first['rudder'] - t_launch if 'rudder' in first else None
     result['run_mission_wall_s'] = summary.get('wall_time_s')
     plant_alive = sampler.alive_until('plant')

@@ -41,7 +41,6 @@ import argparse
 import json
 import os
 import platform
-import re
 import signal
 import sys
 import time
@@ -138,6 +137,16 @@ def timer_pub(node, rate_hz: float = 50.0):
 
 
 # ----------------------------------------------------------------- processes
+
+def plant_summary(path: Path) -> dict:
+    """The plant's own summary of its run (its summary_file: schema utm_auv.plant_summary,
+    the "run" values), {} when it wrote none."""
+    try:
+        doc = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return {}
+    return doc.get('run') or {}
+
 
 class Processes(ProcessGroup):
     """Child processes of one phase on one domain (scripts/process_group.py: each in its
@@ -327,7 +336,8 @@ def phase_graph(domain, work, seconds, warmup, sensor_probe=True):
         wait_for = [a for t, n in consumers.items()
                     for a in ('-p', f'wait_for_subscribers.{t.replace("/", ".")}:={n}')]
         procs.script('plant', 'plant.py', '-p', 'time_mode:=realtime',
-                     '-p', f'duration:={warmup + seconds + 0.5}', *wait_for)
+                     '-p', f'duration:={warmup + seconds + 0.5}', *wait_for,
+                     '-p', f'summary_file:={work / "graph" / "plant_summary.json"}')
         if not probe.spin(60.0, lambda: procs.dead() or any(got.values())):
             raise RuntimeError('no command within 60 s of starting the plant:\n'
                                + procs.log('plant')[-1000:])
@@ -344,12 +354,11 @@ def phase_graph(domain, work, seconds, warmup, sensor_probe=True):
     finally:
         procs.stop()
         probe.close()
-    plant_log = procs.log('plant')
+    plant = plant_summary(work / 'graph' / 'plant_summary.json')
     first = min(s for v in got.values() for _, s in v)
     t0 = first + int(warmup * 1e9)
     lat = {c: [(r - s) * 1e-6 for r, s in v if s >= t0] for c, v in got.items()}
     instants = {s for v in got.values() for _, s in v if s >= t0}
-    lag = re.findall(r'largest command lag ([\d.]+) s', plant_log)
     return {
         'cpu': usage,
         'all_ms': percentiles([x for c in COMMANDS for x in lat[c]]),
@@ -357,8 +366,8 @@ def phase_graph(domain, work, seconds, warmup, sensor_probe=True):
         'counts': {c: len(lat[c]) for c in COMMANDS}, 'instants': len(instants),
         'compass_stamp_to_receipt_ms': percentiles(
             [(r - s) * 1e-6 for r, s in compass if s >= t0]),
-        'plant_largest_command_lag_s': float(lag[-1]) if lag else None,
-        'plant_summary': (plant_log.strip().splitlines() or [''])[-1][-400:],
+        'plant_largest_command_lag_s': plant.get('largest_command_lag_s'),
+        'plant_summary': plant,
         'commands_before_warmup_max_ms': max(
             [(r - s) * 1e-6 for v in got.values() for r, s in v if s < t0], default=None)}
 
@@ -400,14 +409,15 @@ def phase_plant_jitter(domain, work, seconds, warmup, rate_hz):
                      '-p', f'compass_rate_hz:={float(rate_hz)!r}',
                      '-p', f'gyro_rate_hz:={float(rate_hz)!r}',
                      '-p', f'duration:={float(warmup + seconds + 2)!r}',
-                     '-p', 'wait_for_subscribers.sensors.compass:=1')
+                     '-p', 'wait_for_subscribers.sensors.compass:=1',
+                     '-p', f'summary_file:={work / "plant_jitter" / "plant_summary.json"}')
         recv, usage = _measure_arrivals(probe, f'{NS}/sensors/compass', CompassHeading,
                                         warmup + seconds, procs, 'plant')
     finally:
         procs.stop()
         probe.close()
     out = _jitter_result(recv, warmup, 1000.0 / rate_hz) | {'cpu': usage}
-    out['plant_summary'] = (procs.log('plant').strip().splitlines() or [''])[-1][-300:]
+    out['plant_summary'] = plant_summary(work / 'plant_jitter' / 'plant_summary.json')
     return out
 
 

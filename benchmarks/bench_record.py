@@ -22,7 +22,6 @@ import json
 import multiprocessing
 import os
 import platform
-import re
 import statistics
 import sys
 import tempfile
@@ -68,9 +67,7 @@ def fly(out: Path, domain: int, bag: bool) -> dict:
                          + group.tail('run_mission', 40))
     result = {'wall_s': wall, 'rtf': MISSION_S / wall,
               'lockstep_timeout_reports': run['lockstep_timeout_reports']}
-    plant_log = (out / 'logs' / 'plant.log').read_text()
-    m = re.search(r'waited for the recorder (\d+) times', plant_log)
-    result['recorder_waits'] = int(m.group(1)) if m else 0
+    result['recorder_waits'] = run['plant']['recorder_waits']     # the plant's own summary
     if bag:
         result['sha256'] = {name: hashlib.sha256((out / 'bag' / name).read_bytes()).hexdigest()
                             for name in ('bag.mcap', 'metadata.yaml')}

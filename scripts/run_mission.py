@@ -58,6 +58,12 @@ before that, exit 2, writes none), then on every change of `state`, of
     recorder         null with --no-bag, else {"exit_code", "bag_complete", "repaired",
                      "report": the recorder's own account from metadata.yaml (complete,
                      canonical, totals, incomplete_topics {topic: {lost, late, ...}}) or null}
+    plant            the plant's own summary (<output>/plant_summary.json, schema
+                     utm_auv.plant_summary v1, its "run"): sim_time_s, wall_time_s,
+                     real_time_factor, clipped_commands, rejected_commands,
+                     lockstep_timeouts, stale_commands ({channel: n}, null unless
+                     lockstep), recorder_waits, commands_lost, largest_command_lag_s,
+                     overruns; null when the plant wrote none (killed)
 """
 from __future__ import annotations
 
@@ -95,6 +101,7 @@ NAMESPACE = '/auv'
 
 GO_TOPIC = 'ground_truth/fins'     # this script subscribes to it when the plant may start
 RECORDER_ACK = '/bag_recorder/ack'  # lockstep: the recorder acknowledges each instant here
+PLANT_SUMMARY = 'plant_summary.json'  # the plant writes its run summary here (summary_file)
 EXIT_RECORDING_INCOMPLETE = 3
 EXIT_PROCESS_DIED = 4
 CONTROLLERS = ('speed', 'heading', 'depth')
@@ -500,6 +507,7 @@ class Run:
                     f'{len(users) + (0 if args.no_bag else 1) + (topic == GO_TOPIC)}'
                     for topic, users in CONSUMERS.items()]
         params = ['-p', f'time_mode:={plan.time_mode}',
+                  '-p', f'summary_file:={self.out / PLANT_SUMMARY}',
                   '-p', f'wait_for_commands:={args.start_timeout}',
                   '-p', f'real_time_factor:={plan.factor}',
                   '-p', 'duration:=' + str(
@@ -851,8 +859,18 @@ class Run:
                    interrupted=self.interrupted if done else None,
                    exit_code=final.get('exit_code'),
                    wall_time_s=round(self.wall, 3) if done else None,
-                   recorder=self.recorder if done else None)
+                   recorder=self.recorder if done else None,
+                   plant=self.plant_summary() if done else None)
         return doc
+
+    def plant_summary(self) -> dict | None:
+        """The plant's own summary of the run (its summary_file), or None when it wrote
+        none (it was killed, or never started)."""
+        try:
+            doc = json.loads((self.out / PLANT_SUMMARY).read_text())
+        except (OSError, ValueError):
+            return None
+        return doc.get('run') if doc.get('schema') == 'utm_auv.plant_summary' else None
 
 
 def recording_report(bag: Path) -> dict | None:

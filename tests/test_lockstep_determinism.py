@@ -187,7 +187,8 @@ def test_missing_controller_is_reported_not_skipped(tmp_path):
                     '-p', 'duration:=1.0', '-p', 'lockstep_timeout:=0.2',
                     '-p', 'wait_for_subscribers.sensors.compass:=2',
                     '-p', 'wait_for_subscribers.sensors.pressure:=3',
-                    '-p', 'wait_for_subscribers.sensors.gyro:=2')
+                    '-p', 'wait_for_subscribers.sensors.gyro:=2',
+                    '-p', f'summary_file:={tmp_path / "plant_summary.json"}')
         assert probe.spin_for(60.0, until=lambda: group.procs['plant'].poll() is not None)
         assert group.wait('plant', 10) == 0
         probe.spin_for(0.5)
@@ -205,4 +206,5 @@ def test_missing_controller_is_reported_not_skipped(tmp_path):
     # commands of the last instant too), and the summary counts them.
     assert 'lockstep: no publisher of [\'propeller\'] commands after 0.2 s' in log
     assert log.count('lockstep: no propeller command') == 11
-    assert "lockstep timeouts {'propeller': 11, 'rudder': 0, 'stern_plane': 0}" in log
+    run = json.loads((tmp_path / 'plant_summary.json').read_text())['run']
+    assert run['lockstep_timeouts'] == {'propeller': 11, 'rudder': 0, 'stern_plane': 0}

@@ -1,5 +1,6 @@
 """Nodes as processes: parameter sets (accepted at once / refused with a reason), a bad
 mission file stops the mission node before it publishes, bad commands to the plant."""
+import json
 import math
 
 import pytest
@@ -119,7 +120,8 @@ def test_plant_rejects_nan_and_clips_out_of_range_commands(procs):
                     '-p', 'real_time_factor:=5.0', '-p', 'duration:=40.0',
                     '-p', 'wait_for_subscribers.ground_truth.fins:=1',
                     '-p', 'command_sources:=[cmd/*=/test_probe]',   # the probe commands
-                    '-p', 'command_timeout:=0.0')     # single commands held
+                    '-p', 'command_timeout:=0.0',     # single commands held
+                    '-p', f'summary_file:={procs.log_dir / "plant_summary.json"}')
         assert probe.spin_for(20.0, until=lambda: len(fins) > 5 and probe.node.count_subscribers(
             '/auv/cmd/rudder') > 0)
 
@@ -141,4 +143,5 @@ def test_plant_rejects_nan_and_clips_out_of_range_commands(procs):
     assert 'rudder command nan is not finite: rejected' in log
     assert 'propeller command inf is not finite: rejected' in log
     assert 'rudder command 1 outside +-0.3491: clipped to 0.3491' in log
-    assert "clipped commands {'rudder': 1" in log and "rejected {'rudder': 1," in log
+    run = json.loads((procs.log_dir / 'plant_summary.json').read_text())['run']
+    assert run['clipped_commands']['rudder'] == 1 and run['rejected_commands']['rudder'] == 1

@@ -255,7 +255,7 @@ def test_rogue_commands_cannot_satisfy_the_lockstep_barrier(tmp_path):
         run['recorder']
     plant_log = (tmp_path / 'attacked' / 'logs' / 'plant.log').read_text()
     assert 'cmd/rudder: messages from /rogue ignored: not a trusted source' in plant_log
-    assert "lockstep timeouts {'propeller': 0, 'rudder': 0, 'stern_plane': 0}" in plant_log
+    assert run['plant']['lockstep_timeouts'] == {'propeller': 0, 'rudder': 0, 'stern_plane': 0}
     from test_lockstep_determinism import messages
     truth = [messages(tmp_path / run / 'bag')['/auv/ground_truth/odometry']
              for run in ('clean', 'attacked')]

@@ -152,6 +152,9 @@ def _specs() -> dict:
         P('topic_namespace', '', 'prefix for all topics; empty = the node namespace'),
         P('world_frame', 'map', 'frame of ground-truth odometry (ENU)'),
         P('base_frame', 'base_link', 'vehicle body frame (FLU)'),
+        P('summary_file', '', 'when the run ends (duration reached, or stopped by a '
+          'signal): write its summary there as JSON (schema utm_auv.plant_summary v1, see '
+          "plant_node.py); '' = none"),
     ]
     return {s.name: s for s in specs}
 
@@ -240,6 +243,7 @@ class PlantConfig:
     topic_namespace: str
     world_frame: str
     base_frame: str
+    summary_file: str = ''
     watched: tuple = field(default=WATCHED_CHANNELS)
 
     @property
@@ -319,7 +323,8 @@ class PlantConfig:
             command_max_age_ns=int(float(v['command_max_age']) * 1e9),
             best_effort_commands=bool(v['best_effort_commands']),
             topic_namespace=v['topic_namespace'].rstrip('/'),
-            world_frame=v['world_frame'], base_frame=v['base_frame'])
+            world_frame=v['world_frame'], base_frame=v['base_frame'],
+            summary_file=v['summary_file'])
 
     def runtime(self):
         """The vehicle, its sensors and faults of this configuration (plant_runtime)."""

@@ -154,6 +154,8 @@ class PlantNode(Node):
             self.command_wait_timeout = cfg.wait_for_commands
             self.command_wait = self.plant.watched if self.command_wait_timeout > 0 else ()
         self.wall_start = None
+        self.clock_started_unix_s = None
+        self.node_up_unix_s = time.time()
         self.stamp_base_ns = 0
         # The main loop calls _on_tick at next_tick_time() (wall clock); not a ROS timer,
         # which the EventsExecutor of this rclpy sometimes never fires.
@@ -403,6 +405,7 @@ class PlantNode(Node):
         if self.duration_ns and self.plant.time_ns >= self.duration_ns and not self.done:
             self.done = True
             self.get_logger().info('duration reached: ' + self.summary())
+            self.write_summary('duration')
         return self.done
 
     def _check_lockstep_timeout(self):
@@ -464,6 +467,7 @@ class PlantNode(Node):
             if not self._subscribers_ready():
                 return
             self.wall_start = now
+            self.clock_started_unix_s = time.time()
             self.stamp_base_ns = 0 if self.sim_mode else self.get_clock().now().nanoseconds
             self.get_logger().info('subscribers ready: clock started')
             self._publish_instant(self.runtime.instant())
@@ -598,30 +602,68 @@ class PlantNode(Node):
         return response
 
     # ---------------------------------------------------------------- end
-    def summary(self) -> str:
-        """The run summary: simulated and wall time, clipped/rejected commands, lockstep
-        timeouts or the largest command lag."""
+    def summary_values(self) -> dict:
+        """The run summary as data (the summary file's ``run``): simulated and wall time,
+        clipped/rejected commands, lockstep timeouts and stale commands, recorder waits,
+        commands lost, the largest command lag."""
         sim = self.plant.time_ns * 1e-9
         wall = time.monotonic() - self.wall_start if self.wall_start is not None else 0.0
-        text = (f'{sim:g} s simulated in {wall:.2f} s wall'
-                + (f' ({sim / wall:.1f}x)' if wall > 0 else '')
-                + f'; clipped commands {self.plant.clipped_count}, '
-                f'rejected {self.plant.rejected_count}')
+        return {
+            'sim_time_s': sim, 'wall_time_s': wall,
+            'real_time_factor': sim / wall if wall > 0 else None,
+            'clipped_commands': self.plant.clipped_count,
+            'rejected_commands': self.plant.rejected_count,
+            'lockstep_timeouts': dict(self.barrier.timeouts) if self.barrier else None,
+            'stale_commands': dict(self.barrier.stale) if self.barrier else None,
+            'recorder_waits': self.recorder_waits,
+            'commands_lost': dict(self.plant.commands_lost_count),
+            'largest_command_lag_s': self.max_lag,
+            'overruns': self.overruns,
+        }
+
+    def summary(self) -> str:
+        """The run summary as one line (the log's)."""
+        v = self.summary_values()
+        text = (f"{v['sim_time_s']:g} s simulated in {v['wall_time_s']:.2f} s wall"
+                + (f" ({v['real_time_factor']:.1f}x)" if v['real_time_factor'] else '')
+                + f"; clipped commands {v['clipped_commands']}, "
+                f"rejected {v['rejected_commands']}")
         if self.barrier is not None:
-            text += (f'; lockstep timeouts {self.barrier.timeouts}, '
-                     f'stale commands {self.barrier.stale}')
-        if self.recorder_waits:
-            text += f'; waited for the recorder {self.recorder_waits} times'
-        if any(self.plant.commands_lost_count.values()):
-            text += f'; commands lost (safe values applied) {self.plant.commands_lost_count}'
+            text += (f"; lockstep timeouts {v['lockstep_timeouts']}, "
+                     f"stale commands {v['stale_commands']}")
+        if v['recorder_waits']:
+            text += f"; waited for the recorder {v['recorder_waits']} times"
+        if any(v['commands_lost'].values()):
+            text += f"; commands lost (safe values applied) {v['commands_lost']}"
         else:
-            text += f'; largest command lag {self.max_lag:.3f} s'
+            text += f"; largest command lag {v['largest_command_lag_s']:.3f} s"
         return text
+
+    def write_summary(self, ended: str):
+        """The summary file (if ``summary_file``): written whole (a temporary file renamed
+        over it), so a reader never sees half of it. Times ``*_unix_s`` are wall clock
+        (time.time) of: the node up, the clock started, the run ended."""
+        path = self.config.summary_file
+        if not path:
+            return
+        import json
+        import os
+        doc = {'schema': 'utm_auv.plant_summary', 'version': 1, 'ended': ended,
+               'time_mode': self.config.time_mode,
+               'node_up_unix_s': self.node_up_unix_s,
+               'clock_started_unix_s': self.clock_started_unix_s,
+               'ended_unix_s': time.time(), 'run': self.summary_values()}
+        tmp = f'{path}.{os.getpid()}.tmp'
+        with open(tmp, 'w') as f:
+            json.dump(doc, f, indent=2)
+            f.write('\n')
+        os.replace(tmp, path)
 
     def finish(self, signal_name: str | None):
         """Stopped before the end of the run (a signal): say where."""
         if not self.done:
             print(f'plant: stopped: {self.summary()}', flush=True)
+            self.write_summary(f'signal {signal_name}' if signal_name else 'stopped')
 
 
 def main(args=None):

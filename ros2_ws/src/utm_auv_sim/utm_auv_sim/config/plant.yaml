@@ -67,3 +67,4 @@
     topic_namespace: ""                           # prefix for all topics; empty = the node namespace
     world_frame: "map"                            # frame of ground-truth odometry (ENU)
     base_frame: "base_link"                       # vehicle body frame (FLU)
+    summary_file: ""                              # when the run ends (duration reached, or stopped by a signal): write its summary there as JSON (schema utm_auv.plant_summary v1, see plant_node.py); '' = none

@@ -1,10 +1,14 @@
-"""What the benchmarks read from /proc: other processes' DDS domains, machine CPU
-ticks (busy and steal), and a wait for an idle machine. Shared by bench_graph.py and
-bench_realtime.py."""
+"""What the benchmarks share: the project environment for a benchmark that runs nodes
+(``ros_benchmark``), what they read from /proc (other processes' DDS domains, machine and
+process CPU ticks, busy and steal), a wait for an idle machine, the measurement date."""
 import os
 import re
+import sys
 import time
 from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPTS = ROOT / 'scripts'
 
 CLK_TCK = os.sysconf('SC_CLK_TCK')
 
@@ -66,3 +70,52 @@ def process_cpu_s(pid: int) -> float:
     """CPU time (user + system) of process ``pid`` so far, s."""
     fields = read(Path(f'/proc/{pid}/stat')).rsplit(b')', 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / CLK_TCK
+
+
+def local_discovery() -> None:
+    """This process and its children talk DDS only on this machine (no static peers)."""
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    os.environ.pop('ROS_STATIC_PEERS', None)
+
+
+def ros_benchmark() -> None:
+    """For a benchmark that starts nodes: scripts/ importable (process_group, ...), the
+    project environment ensured (scripts/_auv_env.py), DDS on this machine only."""
+    if str(SCRIPTS) not in sys.path:
+        sys.path.insert(0, str(SCRIPTS))
+    import _auv_env
+    _auv_env.ensure()
+    local_discovery()
+
+
+class Probe:
+    """An rclpy node of this script on one domain (own context), persistent
+    EventsExecutor driven by spin_once."""
+
+    def __init__(self, domain: int, name: str):
+        import rclpy
+        from rclpy.experimental import EventsExecutor
+        self.rclpy = rclpy
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx, domain_id=domain)
+        self.node = rclpy.create_node(name, context=self.ctx)
+        self.executor = EventsExecutor(context=self.ctx)
+        self.executor.add_node(self.node)
+
+    def spin_once(self, timeout: float):
+        self.executor.spin_once(timeout_sec=timeout)
+
+    def spin(self, seconds: float, until=None) -> bool:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=min(0.1, max(0.0, end - time.monotonic())))
+            if until is not None and until():
+                return True
+        return until() if until is not None else True
+
+    def close(self):
+        try:
+            self.executor.shutdown()
+            self.node.destroy_node()
+        finally:
+            self.rclpy.try_shutdown(context=self.ctx)

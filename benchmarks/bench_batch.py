@@ -36,6 +36,7 @@ import numpy as np  # noqa: E402
 
 from utm_auv_sim.batch import BatchModel  # noqa: E402
 from utm_auv_sim.vehicle_model import RPM_TO_RAD_S, NpsAuv2Model, load_vehicle  # noqa: E402
+from _machine import measured_utc  # noqa: E402  (benchmarks/ is on sys.path: the script's folder)
 
 H = 0.01
 CURRENT = (0.2, 0.5, 0.0)
@@ -43,10 +44,6 @@ TARGET = 1_000_000.0
 
 
 
-def measured_utc() -> str:
-    """When the result was measured (UTC, ISO 8601): the README table shows the date."""
-    from datetime import datetime, timezone
-    return datetime.now(timezone.utc).isoformat(timespec='seconds')
 
 def fleet(n: int, seed: int = 0):
     """n different vehicles: speeds, depths, headings, shaft speeds and commands."""

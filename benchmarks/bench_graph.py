@@ -40,18 +40,12 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-SCRIPTS = ROOT / 'scripts'
-sys.path.insert(0, str(SCRIPTS))
+import _machine
+from _machine import ROOT, SCRIPTS, CLK_TCK, Probe, free_domain, machine_ticks, measured_utc, \
+    read, wait_quiet
 
-import _auv_env  # noqa: E402
-from _machine import CLK_TCK, free_domain, machine_ticks, read, wait_quiet  # noqa: E402
+_machine.ros_benchmark()
 from process_group import ProcessGroup  # noqa: E402
-
-_auv_env.ensure()
-
-os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-os.environ.pop('ROS_STATIC_PEERS', None)
 
 DOMAINS = range(150, 175)
 # argv[1] basename -> label of the process in the tables
@@ -73,10 +67,6 @@ legs:
 # ----------------------------------------------------------------- processes
 
 
-def measured_utc() -> str:
-    """When the result was measured (UTC, ISO 8601): the README table shows the date."""
-    from datetime import datetime, timezone
-    return datetime.now(timezone.utc).isoformat(timespec='seconds')
 
 def domain_processes(domain: int) -> dict:
     """pid -> label of the project's processes (scripts/*.py, benchmark roles) whose
@@ -206,31 +196,6 @@ class Sampler:
                 'others_pct': max(0.0, pct['_machine'] - pct['_self'] - run)}
 
 
-class Probe:
-    """An rclpy node of this script on one domain (own context), persistent
-    EventsExecutor driven by spin_once."""
-
-    def __init__(self, domain: int):
-        import rclpy
-        from rclpy.experimental import EventsExecutor
-        self.rclpy = rclpy
-        self.ctx = rclpy.Context()
-        rclpy.init(context=self.ctx, domain_id=domain)
-        self.node = rclpy.create_node('bench_graph_probe', context=self.ctx)
-        self.executor = EventsExecutor(context=self.ctx)
-        self.executor.add_node(self.node)
-
-    def spin_once(self, timeout: float):
-        self.executor.spin_once(timeout_sec=timeout)
-
-    def close(self):
-        try:
-            self.executor.shutdown()
-            self.node.destroy_node()
-        finally:
-            self.rclpy.try_shutdown(context=self.ctx)
-
-
 # ----------------------------------------------------------------- one run
 def fly(out: Path, domain: int, *extra: str, bag: bool = True, timeout: float = 300.0,
         mission: Path | None = None, abort_behind: float = 0.0,
@@ -249,7 +214,7 @@ def fly(out: Path, domain: int, *extra: str, bag: bool = True, timeout: float = 
     expected = {'run_mission', 'plant', 'speed', 'heading', 'depth', 'mission'} | (
         {'recorder'} if bag else set())
     sampler = Sampler(domain, expected)
-    probe = Probe(domain)
+    probe = Probe(domain, 'bench_graph_probe')
     first = {}
     qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.VOLATILE)

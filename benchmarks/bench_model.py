@@ -20,13 +20,10 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / 'ros2_ws/src/utm_auv_sim'))
 
 from utm_auv_sim.vehicle_model import NpsAuv2Model, RPM_TO_RAD_S, load_vehicle  # noqa: E402
+from _machine import measured_utc  # noqa: E402  (benchmarks/ is on sys.path: the script's folder)
 
 
 
-def measured_utc() -> str:
-    """When the result was measured (UTC, ISO 8601): the README table shows the date."""
-    from datetime import datetime, timezone
-    return datetime.now(timezone.utc).isoformat(timespec='seconds')
 
 def run(steps: int, model: NpsAuv2Model) -> float:
     x = model.initial_state(u=1.5, depth=10.0, rpm=1200.0)

@@ -46,18 +46,12 @@ import sys
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-SCRIPTS = ROOT / 'scripts'
-sys.path.insert(0, str(SCRIPTS))
+import _machine
+from _machine import ROOT, CLK_TCK, Probe, free_domain, machine_ticks, measured_utc, read, \
+    wait_quiet
 
-import _auv_env  # noqa: E402
-from _machine import CLK_TCK, free_domain, machine_ticks, read, wait_quiet  # noqa: E402
+_machine.ros_benchmark()
 from process_group import ProcessGroup  # noqa: E402
-
-_auv_env.ensure()
-
-os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-os.environ.pop('ROS_STATIC_PEERS', None)
 
 DOMAINS = range(175, 200)
 NS = '/auv'
@@ -68,10 +62,6 @@ COMMANDS = ('propeller', 'rudder', 'stern_plane')
 
 
 
-def measured_utc() -> str:
-    """When the result was measured (UTC, ISO 8601): the README table shows the date."""
-    from datetime import datetime, timezone
-    return datetime.now(timezone.utc).isoformat(timespec='seconds')
 
 def qos():
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -204,36 +194,6 @@ class CpuWindow:
         return {'window_s': dt, 'nodes_pct': nodes, 'nodes_total_pct': mine,
                 'bench_script_pct': me, 'machine_pct': machine, 'steal_pct': steal,
                 'others_pct': max(0.0, machine - me - mine)}
-
-
-class Probe:
-    """An rclpy node of this script on one domain (own context), persistent
-    EventsExecutor driven by spin_once."""
-
-    def __init__(self, domain: int, name: str):
-        import rclpy
-        from rclpy.experimental import EventsExecutor
-        self.rclpy = rclpy
-        self.ctx = rclpy.Context()
-        rclpy.init(context=self.ctx, domain_id=domain)
-        self.node = rclpy.create_node(name, context=self.ctx)
-        self.executor = EventsExecutor(context=self.ctx)
-        self.executor.add_node(self.node)
-
-    def spin(self, seconds: float, until=None) -> bool:
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            self.executor.spin_once(timeout_sec=min(0.1, max(0.0, end - time.monotonic())))
-            if until is not None and until():
-                return True
-        return until() if until is not None else True
-
-    def close(self):
-        try:
-            self.executor.shutdown()
-            self.node.destroy_node()
-        finally:
-            self.rclpy.try_shutdown(context=self.ctx)
 
 
 # ----------------------------------------------------------------- statistics

@@ -31,17 +31,13 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(ROOT / 'scripts'))
-from _machine import free_domain  # noqa: E402
+from _machine import free_domain, measured_utc  # noqa: E402
 from process_group import ProcessGroup  # noqa: E402
 
 MISSION_S = 350.0
 
 
 
-def measured_utc() -> str:
-    """When the result was measured (UTC, ISO 8601): the README table shows the date."""
-    from datetime import datetime, timezone
-    return datetime.now(timezone.utc).isoformat(timespec='seconds')
 
 def _spin(stop_at):
     while time.monotonic() < stop_at:

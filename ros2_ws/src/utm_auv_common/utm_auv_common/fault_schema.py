@@ -66,7 +66,8 @@ import math
 from dataclasses import dataclass
 from numbers import Real
 from typing import Any
-from .validation import EXPONENT_READ_AS_TEXT, YAML_FLOAT_EXPONENT, ShortRepr, number, show
+from .validation import (EXPONENT_READ_AS_TEXT, YAML_FLOAT_EXPONENT, ShortRepr, Where, number,
+                         show)
 
 from .units import GRAVITY, SEA_WATER_DENSITY
 
@@ -336,16 +337,10 @@ def _fmt(v, scale: float, unit: str) -> str:
 
 # --------------------------------------------------------------------------- validation
 
-class _Where:
+class _Where(Where):
     """Where a value sits: the source, optionally the entry; builds FaultError messages."""
 
-    def __init__(self, source: str, entry: str | None = None):
-        self.source = str(source)
-        self.entry = entry
-
-    def error(self, field: str | None, text: str) -> FaultError:
-        parts = [self.source, self.entry, field, text]
-        return FaultError(': '.join(p for p in parts if p))
+    error_type = FaultError
 
 
 _ShortRepr, _show = ShortRepr, show

@@ -54,3 +54,20 @@ def number(value: Any, where, field: str) -> float:
     if not math.isfinite(result):
         raise where.error(field, f'must be finite, got {show(value)}')
     return result
+
+
+class Where:
+    """Where a value of a document sits: its source (the file), optionally the part (a
+    mission leg, a fault entry); ``error(field, text)`` builds the error
+    '<source>: <part>: <field>: <text>' (the empty ones left out) of ``error_type``.
+    Each schema subclasses it with its own error type."""
+
+    error_type: type = ValueError
+
+    def __init__(self, source: str, part: str | None = None):
+        self.source = str(source)
+        self.part = part
+
+    def error(self, field: str | None, text: str) -> Exception:
+        parts = [self.source, self.part, field, text]
+        return self.error_type(': '.join(p for p in parts if p))

@@ -59,7 +59,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 from utm_auv_common.validation import (EXPONENT_READ_AS_TEXT, YAML_FLOAT_EXPONENT, ShortRepr,
-                                       number, show)
+                                       Where, number, show)
 
 from utm_auv_common import bounded_yaml
 
@@ -210,16 +210,10 @@ def _faults(raw: Any, where: _Where, source: str) -> tuple:
 
 # --------------------------------------------------------------------------- validation
 
-class _Where:
+class _Where(Where):
     """Where a value sits: the file, optionally the leg; builds MissionError messages."""
 
-    def __init__(self, source: str, leg: str | None = None):
-        self.source = source
-        self.leg = leg
-
-    def error(self, field: str | None, text: str) -> MissionError:
-        parts = [self.source, self.leg, field, text]
-        return MissionError(': '.join(p for p in parts if p))
+    error_type = MissionError
 
 
 _ShortRepr, _show = ShortRepr, show

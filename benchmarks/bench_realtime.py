@@ -41,24 +41,17 @@ import argparse
 import json
 import os
 import platform
-import re
 import signal
 import sys
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-SCRIPTS = ROOT / 'scripts'
-sys.path.insert(0, str(SCRIPTS))
+import _machine
+from _machine import ROOT, CLK_TCK, Probe, free_domain, machine_ticks, measured_utc, read, \
+    wait_quiet
 
-import _auv_env  # noqa: E402
-from _machine import CLK_TCK, free_domain, machine_ticks, read, wait_quiet  # noqa: E402
+_machine.ros_benchmark()
 from process_group import ProcessGroup  # noqa: E402
-
-_auv_env.ensure()
-
-os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-os.environ.pop('ROS_STATIC_PEERS', None)
 
 DOMAINS = range(175, 200)
 NS = '/auv'
@@ -69,10 +62,6 @@ COMMANDS = ('propeller', 'rudder', 'stern_plane')
 
 
 
-def measured_utc() -> str:
-    """When the result was measured (UTC, ISO 8601): the README table shows the date."""
-    from datetime import datetime, timezone
-    return datetime.now(timezone.utc).isoformat(timespec='seconds')
 
 def qos():
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -139,6 +128,16 @@ def timer_pub(node, rate_hz: float = 50.0):
 
 # ----------------------------------------------------------------- processes
 
+def plant_summary(path: Path) -> dict:
+    """The plant's own summary of its run (its summary_file: schema utm_auv.plant_summary,
+    the "run" values), {} when it wrote none."""
+    try:
+        doc = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return {}
+    return doc.get('run') or {}
+
+
 class Processes(ProcessGroup):
     """Child processes of one phase on one domain (scripts/process_group.py: each in its
     own session with its log, SIGINT then SIGKILL after 10 s on stop)."""
@@ -195,36 +194,6 @@ class CpuWindow:
         return {'window_s': dt, 'nodes_pct': nodes, 'nodes_total_pct': mine,
                 'bench_script_pct': me, 'machine_pct': machine, 'steal_pct': steal,
                 'others_pct': max(0.0, machine - me - mine)}
-
-
-class Probe:
-    """An rclpy node of this script on one domain (own context), persistent
-    EventsExecutor driven by spin_once."""
-
-    def __init__(self, domain: int, name: str):
-        import rclpy
-        from rclpy.experimental import EventsExecutor
-        self.rclpy = rclpy
-        self.ctx = rclpy.Context()
-        rclpy.init(context=self.ctx, domain_id=domain)
-        self.node = rclpy.create_node(name, context=self.ctx)
-        self.executor = EventsExecutor(context=self.ctx)
-        self.executor.add_node(self.node)
-
-    def spin(self, seconds: float, until=None) -> bool:
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            self.executor.spin_once(timeout_sec=min(0.1, max(0.0, end - time.monotonic())))
-            if until is not None and until():
-                return True
-        return until() if until is not None else True
-
-    def close(self):
-        try:
-            self.executor.shutdown()
-            self.node.destroy_node()
-        finally:
-            self.rclpy.try_shutdown(context=self.ctx)
 
 
 # ----------------------------------------------------------------- statistics
@@ -327,7 +296,8 @@ def phase_graph(domain, work, seconds, warmup, sensor_probe=True):
         wait_for = [a for t, n in consumers.items()
                     for a in ('-p', f'wait_for_subscribers.{t.replace("/", ".")}:={n}')]
         procs.script('plant', 'plant.py', '-p', 'time_mode:=realtime',
-                     '-p', f'duration:={warmup + seconds + 0.5}', *wait_for)
+                     '-p', f'duration:={warmup + seconds + 0.5}', *wait_for,
+                     '-p', f'summary_file:={work / "graph" / "plant_summary.json"}')
         if not probe.spin(60.0, lambda: procs.dead() or any(got.values())):
             raise RuntimeError('no command within 60 s of starting the plant:\n'
                                + procs.log('plant')[-1000:])
@@ -344,12 +314,11 @@ def phase_graph(domain, work, seconds, warmup, sensor_probe=True):
     finally:
         procs.stop()
         probe.close()
-    plant_log = procs.log('plant')
+    plant = plant_summary(work / 'graph' / 'plant_summary.json')
     first = min(s for v in got.values() for _, s in v)
     t0 = first + int(warmup * 1e9)
     lat = {c: [(r - s) * 1e-6 for r, s in v if s >= t0] for c, v in got.items()}
     instants = {s for v in got.values() for _, s in v if s >= t0}
-    lag = re.findall(r'largest command lag ([\d.]+) s', plant_log)
     return {
         'cpu': usage,
         'all_ms': percentiles([x for c in COMMANDS for x in lat[c]]),
@@ -357,8 +326,8 @@ def phase_graph(domain, work, seconds, warmup, sensor_probe=True):
         'counts': {c: len(lat[c]) for c in COMMANDS}, 'instants': len(instants),
         'compass_stamp_to_receipt_ms': percentiles(
             [(r - s) * 1e-6 for r, s in compass if s >= t0]),
-        'plant_largest_command_lag_s': float(lag[-1]) if lag else None,
-        'plant_summary': (plant_log.strip().splitlines() or [''])[-1][-400:],
+        'plant_largest_command_lag_s': plant.get('largest_command_lag_s'),
+        'plant_summary': plant,
         'commands_before_warmup_max_ms': max(
             [(r - s) * 1e-6 for v in got.values() for r, s in v if s < t0], default=None)}
 
@@ -400,14 +369,15 @@ def phase_plant_jitter(domain, work, seconds, warmup, rate_hz):
                      '-p', f'compass_rate_hz:={float(rate_hz)!r}',
                      '-p', f'gyro_rate_hz:={float(rate_hz)!r}',
                      '-p', f'duration:={float(warmup + seconds + 2)!r}',
-                     '-p', 'wait_for_subscribers.sensors.compass:=1')
+                     '-p', 'wait_for_subscribers.sensors.compass:=1',
+                     '-p', f'summary_file:={work / "plant_jitter" / "plant_summary.json"}')
         recv, usage = _measure_arrivals(probe, f'{NS}/sensors/compass', CompassHeading,
                                         warmup + seconds, procs, 'plant')
     finally:
         procs.stop()
         probe.close()
     out = _jitter_result(recv, warmup, 1000.0 / rate_hz) | {'cpu': usage}
-    out['plant_summary'] = (procs.log('plant').strip().splitlines() or [''])[-1][-300:]
+    out['plant_summary'] = plant_summary(work / 'plant_jitter' / 'plant_summary.json')
     return out
 
 

@@ -22,7 +22,6 @@ import json
 import multiprocessing
 import os
 import platform
-import re
 import statistics
 import sys
 import tempfile
@@ -32,17 +31,13 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(ROOT / 'scripts'))
-from _machine import free_domain  # noqa: E402
+from _machine import free_domain, measured_utc  # noqa: E402
 from process_group import ProcessGroup  # noqa: E402
 
 MISSION_S = 350.0
 
 
 
-def measured_utc() -> str:
-    """When the result was measured (UTC, ISO 8601): the README table shows the date."""
-    from datetime import datetime, timezone
-    return datetime.now(timezone.utc).isoformat(timespec='seconds')
 
 def _spin(stop_at):
     while time.monotonic() < stop_at:
@@ -68,9 +63,7 @@ def fly(out: Path, domain: int, bag: bool) -> dict:
                          + group.tail('run_mission', 40))
     result = {'wall_s': wall, 'rtf': MISSION_S / wall,
               'lockstep_timeout_reports': run['lockstep_timeout_reports']}
-    plant_log = (out / 'logs' / 'plant.log').read_text()
-    m = re.search(r'waited for the recorder (\d+) times', plant_log)
-    result['recorder_waits'] = int(m.group(1)) if m else 0
+    result['recorder_waits'] = run['plant']['recorder_waits']     # the plant's own summary
     if bag:
         result['sha256'] = {name: hashlib.sha256((out / 'bag' / name).read_bytes()).hexdigest()
                             for name in ('bag.mcap', 'metadata.yaml')}

@@ -22,6 +22,12 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 import pytest  # noqa: E402
 
 
+def pytest_configure(config):
+    config.addinivalue_line(
+        'markers', 'serial: a free-running graph whose timing is what the test checks; '
+        "./auv test runs these alone, after the others (which run on two workers)")
+
+
 @pytest.fixture
 def procs(tmp_path):
     """Processes of one test in their own DDS domain, all stopped when it ends."""
@@ -33,12 +39,22 @@ def procs(tmp_path):
 
 @pytest.fixture(scope='session')
 def paper_flight(tmp_path_factory):
-    """The design study's mission flown once per session by run_mission.py, as
+    """The design study's mission flown once per test run by run_mission.py, as
     `./auv run` flies it (lockstep, default sensor errors, bag and figures):
-    (output folder, what it printed). Exit code 0 asserted."""
+    (output folder, what it printed). Exit code 0 asserted. With pytest-xdist the
+    workers share it: the first one to ask flies it (the others wait on a file lock),
+    so it is flown once, not once per worker."""
+    import fcntl
     from ros_helpers import MissionRun, fresh_domain_id
-    out = tmp_path_factory.mktemp('paper')
-    proc = MissionRun(out, fresh_domain_id(), '--progress-every', '50')
-    stdout = proc.finish(600)
-    assert proc.returncode == 0, stdout
-    return out, stdout
+    base = tmp_path_factory.getbasetemp()
+    shared = base.parent if os.environ.get('PYTEST_XDIST_WORKER') else base
+    out, printed = shared / 'paper_flight', shared / 'paper_flight.stdout'
+    with open(shared / 'paper_flight.lock', 'w') as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if printed.exists():
+            return out, printed.read_text()
+        proc = MissionRun(out, fresh_domain_id(), '--progress-every', '50')
+        stdout = proc.finish(600)
+        assert proc.returncode == 0, stdout
+        printed.write_text(stdout)
+        return out, stdout

@@ -28,8 +28,14 @@ import process_group  # noqa: E402
 
 def fresh_domain_id() -> int:
     """A domain id in 101..200 not shared with other tests of this run (or, with high
-    probability, of another run on this machine)."""
-    return 101 + (os.getpid() * 7 + next(_domains)) % 100
+    probability, of another run on this machine). With pytest-xdist each worker draws from
+    its own block of the range (``gw0`` the first 50 of two workers, ...), so tests running
+    at the same time on different workers never share a domain."""
+    workers = int(os.environ.get('PYTEST_XDIST_WORKER_COUNT', '1') or 1)
+    worker = os.environ.get('PYTEST_XDIST_WORKER', 'gw0')
+    index = int(worker[2:]) if worker[2:].isdigit() else 0
+    block = 100 // max(1, workers)
+    return 101 + index % workers * block + (os.getpid() * 7 + next(_domains)) % block
 
 
 def ros_env(domain_id: int) -> dict:

@@ -12,6 +12,9 @@ import mission_report
 from ros_helpers import MissionRun, Probe, fresh_domain_id
 from test_run_mission import finish
 
+# serial: free-running graphs at x2 and x4, run after the parallel part (conftest.py)
+pytestmark = pytest.mark.serial
+
 FACTOR = '4'
 MISSION = """\
 name: safety
@@ -200,14 +203,17 @@ def test_killed_controller_is_restarted_and_flies_on(killed):
     events = [(e['event'], e['process']) for e in killed['run']['events']]
     assert events == [('killed', 'depth'), ('restarted', 'depth')], out
     assert killed['run']['events'][0]['restart_after_s'] == 3
-    # The plant noticed the missing stern-plane commands within command_timeout (2 s).
+    # The plant noticed the missing stern-plane commands command_timeout (2 s) after the
+    # last one arrived: at least 2 s after its stamp, at most 1 s of lag more (the kill
+    # comes at mission time 10 s; on a loaded machine the last command can be older).
+    cmds = [stamp(m) for m in bag['/auv/cmd/stern_plane']]
+    last = max(t for t in cmds if t <= 10.5)
     lost = [t for t, s in diagnostics(bag, 'command watchdog', 2)
             if 'stern_plane' in s.message]
     assert lost, out
-    assert 10.0 + 2.0 <= lost[0] <= 10.0 + 3.0
+    assert 9.0 <= last and last + 2.0 - 1e-6 <= lost[0] <= last + 3.0, (last, lost[0])
     # No stern-plane command in the outage, commands again after the restart (process
     # start and discovery: up to 8 s of wall time, 16 s of sim time at x2).
-    cmds = [stamp(m) for m in bag['/auv/cmd/stern_plane']]
     gap = [t for t in cmds if 10.5 < t < 13.0]
     assert not gap
     after = [t for t in cmds if t >= 13.0]

@@ -27,7 +27,8 @@ from ros_helpers import wait_run_json
 from test_safety_graph import diagnostics, read_bag, stamp
 
 REASON = netns.unavailable()
-pytestmark = pytest.mark.skipif(REASON is not None, reason=REASON or '')
+# serial: free-running graphs on the wall clock, run after the parallel part (conftest.py)
+pytestmark = [pytest.mark.skipif(REASON is not None, reason=REASON or ''), pytest.mark.serial]
 
 # The vehicle in sim time at x1: the run lasts until the station's abort (wall time, the
 # same at any factor), and x1 keeps the free-running graph on its clock with both cores

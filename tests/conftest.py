@@ -22,6 +22,20 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 import pytest  # noqa: E402
 
 
+# The longest modules first, so that the two workers end at about the same time (xdist
+# hands out whole modules, in collection order).
+LONGEST_FIRST = ('test_lockstep_determinism.py', 'test_process_death.py',
+                 'test_offline_matches_nodes.py', 'test_fault_reactions.py', 'test_mission.py',
+                 'test_hostile_input.py', 'test_recorder_safety.py', 'test_run_mission.py')
+
+
+def pytest_collection_modifyitems(config, items):
+    def rank(item):
+        name = item.path.name
+        return LONGEST_FIRST.index(name) if name in LONGEST_FIRST else len(LONGEST_FIRST)
+    items.sort(key=rank)                  # stable: the order within a module is kept
+
+
 def pytest_configure(config):
     config.addinivalue_line(
         'markers', 'serial: a free-running graph whose timing is what the test checks; '

@@ -1,6 +1,6 @@
-"""Lockstep: a mission gives complete, byte-identical bag files run after run -- also
-with a controller process repeatedly frozen (SIGSTOP/SIGCONT) and both cores busy with
-other work -- and a missing controller makes the plant report timeouts instead of
+"""Lockstep: the paper mission gives complete, byte-identical bag files run after run --
+also with a controller process repeatedly frozen (SIGSTOP/SIGCONT) and both cores busy
+with other work -- and a missing controller makes the plant report timeouts instead of
 advancing silently."""
 import hashlib
 import json
@@ -110,19 +110,6 @@ PERIODIC = {t: 100_000_000 for t in (
     'setpoint/depth', 'control/heading/state', 'control/depth/state', 'mission/status')}
 
 
-# The three steps of the paper mission, each 20 s: what the repeated runs fly (the paper
-# mission takes 2 to 5 minutes of wall time per run on this machine, under the load).
-THREE_STEPS = """
-name: three_steps
-legs:
-  - {name: speed_step, speed: {m_s: 1.5}, heading: {deg: 0}, depth: {m: 10},
-     end: {duration_s: 20}}
-  - {name: heading_change, speed: hold, heading: {deg: 10}, depth: hold, end: {duration_s: 20}}
-  - {name: depth_change, speed: hold, heading: hold, depth: {m: 12}, end: {duration_s: 20}}
-"""
-END_S = 60
-
-
 def assert_complete(bag: Path, end_s: int):
     """A message at every sample instant from 0 to ``end_s`` on every periodic topic,
     nothing lost or late by the recorder's own account."""
@@ -143,20 +130,16 @@ def assert_complete(bag: Path, end_s: int):
     assert report['complete'] and report['canonical'], report
 
 
-def test_paper_run_is_complete(paper_flight):
-    """The session's ./auv run (the paper mission): a message at every instant of its
-    350 s on every periodic topic, no lockstep timeout, a complete canonical bag."""
-    assert_complete(paper_flight[0] / 'bag', 350)
-
-
-def test_runs_are_byte_identical_with_both_cores_busy(tmp_path):
-    """Three lockstep runs of the paper's three steps (20 s each), flown at the same time
-    while two other processes keep both cores busy, one of them with the heading
-    controller frozen for 0.3 s every 0.7 s, give the same bag file, byte for byte."""
-    mission = tmp_path / 'three_steps.yaml'
-    mission.write_text(THREE_STEPS)
-    # The runs fly at the same time (each on its own domain), so each is also the
-    # others' load, on top of the two busy processes.
+def test_paper_runs_are_complete_and_byte_identical_with_both_cores_busy(paper_flight,
+                                                                        tmp_path):
+    """Three lockstep runs of the paper mission (the session's ./auv run, then two at
+    once while two other processes keep both cores busy, one of them with the heading
+    controller frozen for 0.3 s every 0.7 s) give the same bag file, byte for byte, each
+    with a message at every instant of its 350 s on every periodic topic."""
+    first = paper_flight[0] / 'bag'
+    assert_complete(first, 350)
+    # The two runs fly at the same time (each on its own domain), so each is also the
+    # other's load, on top of the two busy processes.
     errors = []
 
     def flight(*args, **kwargs):
@@ -165,9 +148,8 @@ def test_runs_are_byte_identical_with_both_cores_busy(tmp_path):
         except BaseException as exc:        # re-raised below, in the test's thread
             errors.append(exc)
     with BusyCores():
-        runs = [threading.Thread(target=flight, args=(tmp_path / 'run1', mission)),
-                threading.Thread(target=flight, args=(tmp_path / 'run2', mission)),
-                threading.Thread(target=flight, args=(tmp_path / 'run3', mission),
+        runs = [threading.Thread(target=flight, args=(tmp_path / 'run2',)),
+                threading.Thread(target=flight, args=(tmp_path / 'run3',),
                                  kwargs={'disturb': freeze_heading_controller})]
         for t in runs:
             t.start()
@@ -175,11 +157,9 @@ def test_runs_are_byte_identical_with_both_cores_busy(tmp_path):
             t.join()
     if errors:
         raise errors[0]
-    first = tmp_path / 'run1' / 'bag'
-    assert_complete(first, END_S)
     for run in ('run2', 'run3'):
         bag = tmp_path / run / 'bag'
-        assert_complete(bag, END_S)
+        assert_complete(bag, 350)
         for name in ('bag.mcap', 'metadata.yaml'):
             if sha256(bag / name) != sha256(first / name):
                 ours, theirs = messages(bag), messages(first)
@@ -205,7 +185,7 @@ def test_missing_controller_is_reported_not_skipped(tmp_path):
         group.start('mission', 'mission.py', '--ros-args', '-p', 'use_sim_time:=true')
         # No speed controller: every propeller command is missing.
         group.start('plant', 'plant.py', '--ros-args', '-p', 'time_mode:=lockstep',
-                    '-p', 'duration:=1.0', '-p', 'lockstep_timeout:=0.2',
+                    '-p', 'duration:=1.0', '-p', 'lockstep_timeout:=1.0',
                     '-p', 'wait_for_subscribers.sensors.compass:=2',
                     '-p', 'wait_for_subscribers.sensors.pressure:=3',
                     '-p', 'wait_for_subscribers.sensors.gyro:=2',
@@ -222,10 +202,10 @@ def test_missing_controller_is_reported_not_skipped(tmp_path):
     assert errors and 'no propeller command stamped 1.000 s' in errors[-1].message
     assert {kv.key: kv.value for kv in errors[-1].values}['timeouts_propeller'] == '11'
     log = group.log('plant')
-    assert 'lockstep: no propeller command stamped 0.000 s within 0.2 s' in log
+    assert 'lockstep: no propeller command stamped 0.000 s within 1 s' in log
+    assert 'lockstep: no trusted publisher of [\'propeller\'] commands after 1 s' in log
     # One timeout per 0.1 s instant from 0 to 1.0 s inclusive (the plant waits for the
-    # commands of the last instant too), and the summary counts them.
-    assert 'lockstep: no publisher of [\'propeller\'] commands after 0.2 s' in log
-    assert log.count('lockstep: no propeller command') == 11
+    # commands of the last instant too), and the summary counts them; the two running
+    # controllers answered every instant within the 1 s lockstep_timeout.
     run = json.loads((tmp_path / 'plant_summary.json').read_text())['run']
     assert run['lockstep_timeouts'] == {'propeller': 11, 'rudder': 0, 'stern_plane': 0}

@@ -54,13 +54,13 @@ from utm_auv_msgs.msg import (CompassHeading, DvlVelocity, FinAngles, FinCommand
                               Inclinometer, PropellerCommand, PropellerSpeed)
 
 from utm_auv_common import bounded_yaml
-from utm_auv_common.message_source import TrustedSubscriber
+from utm_auv_common.message_source import UNKNOWN_NODE_NAME, TrustedSubscriber
 from utm_auv_common.node_runtime import run_node
 from utm_auv_common.stamps import stamp_ns
 from utm_auv_common.parameters import declare, refusal
 from utm_auv_common.qos import (ACK_QOS, CLOCK_QOS, COMMAND_QOS, COMMAND_QOS_BEST_EFFORT,
                                 COMMAND_QOS_VOLATILE, SENSOR_QOS)
-from utm_auv_common.trusted_sources import SourcePolicy, trusted_map
+from utm_auv_common.trusted_sources import SourcePolicy, trusted_for, trusted_map
 
 from . import messages
 from .faults import FaultError, describe, parse_fault
@@ -226,13 +226,14 @@ class PlantNode(Node):
     def _command_publishers_ready(self) -> bool:
         """A command published before the plant's subscription is matched would be lost
         (lockstep) or the vehicle would run without control (the other modes), so wait
-        until every channel in ``command_wait`` has a publisher (then 0.5 s more for the
-        match to complete both ways), or ``command_wait_timeout`` has passed (missing
-        ones are then reported: lockstep timeouts, or the command watchdog)."""
+        until every channel in ``command_wait`` has a trusted publisher the graph names
+        (then 0.5 s more for the match to complete both ways), or ``command_wait_timeout``
+        has passed (missing ones are then reported: lockstep timeouts, or the command
+        watchdog)."""
         now = time.monotonic()
         channels, timeout = self.command_wait, self.command_wait_timeout
         if self.publishers_seen is None:
-            if all(self.cmd_subs[c].get_publisher_count() > 0 for c in channels):
+            if all(self._trusted_publisher_known(c) for c in channels):
                 self.publishers_seen = now
                 self.cmd_publisher_seen.update(channels)
             else:
@@ -240,12 +241,29 @@ class PlantNode(Node):
                     self.publishers_wait_start = now
                 if now - self.publishers_wait_start < timeout:
                     return False
-                missing = [c for c in channels if self.cmd_subs[c].get_publisher_count() == 0]
-                self.get_logger().error(f'{"lockstep: " if self.lockstep else ""}no publisher '
-                                        f'of {missing} commands after {timeout:g} s: '
-                                        'starting without')
+                missing = [c for c in channels if not self._trusted_publisher_known(c)]
+                self.get_logger().error(f'{"lockstep: " if self.lockstep else ""}no trusted '
+                                        f'publisher of {missing} commands after {timeout:g} '
+                                        's: starting without')
                 self.publishers_seen = now - 0.5
         return now - self.publishers_seen >= 0.5
+
+    def _trusted_publisher_known(self, channel: str) -> bool:
+        """``channel`` has a publisher whose node the graph names and the plant trusts
+        for it (any named publisher when the channel has no trust entry): a command from
+        a publisher not named yet would be held, and the vehicle would fly without it.
+        Over a lossy link the node names come seconds after the publishers."""
+        sub = self.cmd_subs[channel]
+        if sub.get_publisher_count() == 0:
+            return False
+        allowed = trusted_for(self.source_policy.trusted, 'cmd/' + channel)
+        for info in self.get_publishers_info_by_topic(sub.topic_name):
+            if info.node_name == UNKNOWN_NODE_NAME:
+                continue
+            name = f"{info.node_namespace.rstrip('/')}/{info.node_name}"
+            if not allowed or name in allowed:
+                return True
+        return False
 
     # ------------------------------------------------------------ commands
     def _on_source_report(self, untrusted: bool, text: str):

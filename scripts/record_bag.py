@@ -408,7 +408,7 @@ def main(argv=None):
         t_end = time.monotonic() + args.duration if args.duration > 0 else None
         # Not the EventsExecutor: it does not serve subscriptions created after add_node,
         # and the recorder subscribes as topics appear.
-        executor = SourceAwareExecutor()
+        executor = SourceAwareExecutor(drain_max=1)
         executor.add_node(node)
         while not stop['flag'] and rclpy.ok() and writer.error is None:
             executor.spin_once(timeout_sec=0.05)

@@ -152,16 +152,22 @@ class SourceAwareExecutor(SingleThreadedExecutor):
     a node of the plant's size) for every wake-up, so a peer flooding one topic would
     otherwise cost that per message and starve the node's timers and other topics. A
     flood now costs the take and the source check per message (tens of us); the wait
-    is paid once per burst."""
+    is paid once per burst. ``drain_max=1`` takes one message per wake-up, as rclpy does
+    (the recorder: its losses then fall where its queue overflows, between the messages
+    it took, so its sequence-number gaps count them)."""
 
     DRAIN_MAX = 256
+
+    def __init__(self, *args, drain_max: int = DRAIN_MAX, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.drain_max = max(1, int(drain_max))
 
     def _take_subscription(self, sub):
         callback = getattr(sub, 'utm_source_callback', None)
         if callback is None:
             return super()._take_subscription(sub)
         taken = []
-        while len(taken) < self.DRAIN_MAX:
+        while len(taken) < self.drain_max:
             try:
                 one = sub.utm_source_taker.take(sub)
             except Exception:                     # destroyed meanwhile (InvalidHandle)

@@ -15,8 +15,8 @@ import json
 import os
 import signal
 import statistics
-import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -39,42 +39,44 @@ def cpu_windows(pid: int, windows: int, window_s: float) -> list:
     return out
 
 
+def started(group, name: str, text: str, timeout_s: float = 60.0) -> None:
+    """Wait until ``name`` has printed ``text`` (its start-up is done): SystemExit with its
+    last lines when it ends or ``timeout_s`` passes first."""
+    deadline = time.monotonic() + timeout_s
+    while text not in group.log(name):
+        if not group.running(name) or time.monotonic() > deadline:
+            raise SystemExit(f'bench_flood: {name} did not print {text!r} within '
+                             f'{timeout_s:g} s:\n' + group.tail(name))
+        time.sleep(0.1)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--windows', type=int, default=3)
     ap.add_argument('--window-s', type=float, default=5.0)
     ap.add_argument('--json', type=Path, default=ROOT / 'benchmarks/results/flood.json')
     args = ap.parse_args()
+    _machine.ros_benchmark()
+    from process_group import ProcessGroup
     env = dict(os.environ, ROS_DOMAIN_ID=str(_machine.free_domain(set(), range(201, 231))),
-               ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', PYTHONUNBUFFERED='1')
-    procs = []
-
-    def start(script, *extra, **kw):
-        p = subprocess.Popen([sys.executable, str(ROOT / 'scripts' / script), *extra],
-                             env=env, start_new_session=True, **kw)
-        procs.append(p)
-        return p
-    try:
-        plant = start('plant.py', *PLANT_ARGS, stdout=subprocess.DEVNULL,
-                      stderr=subprocess.DEVNULL)
-        time.sleep(4.0)                          # start-up, not measured
+               PYTHONUNBUFFERED='1')
+    with tempfile.TemporaryDirectory(prefix='bench_flood_') as logs, \
+            ProcessGroup(logs, env, stop_signal=signal.SIGTERM) as group:
+        plant = group.start('plant', 'plant.py', *PLANT_ARGS)
+        started(group, 'plant', 'clock started')
+        time.sleep(1.0)                          # start-up transients, not measured
         alone = cpu_windows(plant.pid, args.windows, args.window_s)
-        intruder = start('intruder.py', stdout=subprocess.PIPE, text=True)
-        time.sleep(3.0)                          # the intruder's start-up and discovery
+        group.start('intruder', 'intruder.py')
+        started(group, 'intruder', 'sent ')      # flooding (discovery took its time)
         c0 = time.monotonic()
         flooded = cpu_windows(plant.pid, args.windows, args.window_s)
         elapsed = time.monotonic() - c0
-        intruder.send_signal(signal.SIGTERM)
-        lines = intruder.communicate(timeout=20)[0].split()
-        sent = [int(w) for w in lines if w.isdigit()]
+        group.interrupt('intruder', signal.SIGTERM, timeout=20)
+        sent = [int(w) for w in group.log('intruder').split() if w.isdigit()]
         rate = (sent[-1] - sent[0]) / elapsed if len(sent) > 2 else float('nan')
-        if plant.poll() is not None:
-            raise SystemExit(f'bench_flood: the plant ended (exit {plant.returncode})')
-    finally:
-        for p in procs:
-            if p.poll() is None:
-                os.killpg(p.pid, signal.SIGKILL)
-                p.wait()
+        if not group.running('plant'):
+            raise SystemExit(f'bench_flood: the plant ended (exit {plant.returncode}):\n'
+                             + group.tail('plant'))
     result = {'benchmark': 'flood', 'measured_utc': _machine.measured_utc(),
               'plant_cpu_alone_cores': statistics.median(alone),
               'plant_cpu_flooded_cores': statistics.median(flooded),

@@ -7,58 +7,67 @@ import pytest
 from utm_auv_common.trusted_sources import SourcePolicy, trusted_for, trusted_map
 
 
-def test_source_is_the_publishers_gid_and_sequence(monkeypatch):
+@pytest.fixture
+def three_nodes(monkeypatch):
+    """A listener and a talker in /t and a rogue in the root namespace, on a domain of
+    their own (own rclpy context, shut down afterwards)."""
     import rclpy
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from std_msgs.msg import String
     from ros_helpers import fresh_domain_id
-    from utm_auv_common.message_source import (SourceAwareExecutor, SourceRegistry,
-                                               subscribe_with_source)
     monkeypatch.setenv('ROS_DOMAIN_ID', str(fresh_domain_id()))
     context = rclpy.Context()
     rclpy.init(context=context)
     try:
-        node = rclpy.create_node('listener', namespace='/t', context=context)
-        talker = rclpy.create_node('talker', namespace='/t', context=context)
-        rogue = rclpy.create_node('rogue', context=context)
-        got = []
-        qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-        subscribe_with_source(node, String, 'x', lambda m, s: got.append((m.data, s)), qos)
-        raw = []
-        subscribe_with_source(node, String, 'x', lambda m, s: raw.append(m), qos, raw=True)
-        pubs = {'/t/talker': talker.create_publisher(String, '/t/x', qos),
-                '/rogue': rogue.create_publisher(String, '/t/x', qos)}
-        ex = SourceAwareExecutor(context=context)
-        for n in (node, talker, rogue):
-            ex.add_node(n)
-        deadline = time.monotonic() + 20
-        while node.count_publishers('/t/x') < 2 or \
-                sum(1 for _ in node.get_subscriptions_info_by_topic('/t/x')) < 2:
-            assert time.monotonic() < deadline
-            ex.spin_once(timeout_sec=0.05)
-        while not all(p.get_subscription_count() >= 2 for p in pubs.values()):
-            assert time.monotonic() < deadline
-            ex.spin_once(timeout_sec=0.05)
-        for k in range(5):
-            for name, pub in pubs.items():
-                pub.publish(String(data=f'{name}:{k}'))
-        while len(got) < 10 or len(raw) < 10:
-            assert time.monotonic() < deadline, (len(got), len(raw))
-            ex.spin_once(timeout_sec=0.05)
-        registry = SourceRegistry(node)
-        by_name = {}
-        for data, src in got:
-            name = registry.name('x', src.gid)
-            by_name.setdefault(name, []).append((data, src.sequence))
-        assert set(by_name) == {'/t/talker', '/rogue'}
-        for name, items in by_name.items():
-            assert [d for d, _ in items] == [f'{name}:{k}' for k in range(5)]
-            assert [s for _, s in items] == [1, 2, 3, 4, 5]
-        # raw: the CDR bytes, a 4-byte encapsulation header and the string
-        assert all(isinstance(r, bytes) and r[:2] == b'\x00\x01' for r in raw)
-        ex.shutdown()
+        yield context, tuple(rclpy.create_node(name, namespace=ns, context=context)
+                             for name, ns in (('listener', '/t'), ('talker', '/t'),
+                                              ('rogue', '/')))
     finally:
         rclpy.try_shutdown(context=context)
+
+
+def test_source_is_the_publishers_gid_and_sequence(three_nodes):
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import String
+    from utm_auv_common.message_source import (SourceAwareExecutor, SourceRegistry,
+                                               subscribe_with_source)
+    context, (node, talker, rogue) = three_nodes
+    got = []
+    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+    subscribe_with_source(node, String, 'x', lambda m, s: got.append((m.data, s)), qos)
+    raw = []
+    subscribe_with_source(node, String, 'x', lambda m, s: raw.append(m), qos, raw=True)
+    pubs = {'/t/talker': talker.create_publisher(String, '/t/x', qos),
+            '/rogue': rogue.create_publisher(String, '/t/x', qos)}
+    ex = SourceAwareExecutor(context=context)
+    for n in (node, talker, rogue):
+        ex.add_node(n)
+    deadline = time.monotonic() + 20
+    while node.count_publishers('/t/x') < 2 or \
+            sum(1 for _ in node.get_subscriptions_info_by_topic('/t/x')) < 2:
+        assert time.monotonic() < deadline
+        ex.spin_once(timeout_sec=0.05)
+    while not all(p.get_subscription_count() >= 2 for p in pubs.values()):
+        assert time.monotonic() < deadline
+        ex.spin_once(timeout_sec=0.05)
+    for k in range(5):
+        for name, pub in pubs.items():
+            pub.publish(String(data=f'{name}:{k}'))
+    while len(got) < 10 or len(raw) < 10:
+        assert time.monotonic() < deadline, (len(got), len(raw))
+        ex.spin_once(timeout_sec=0.05)
+    registry = SourceRegistry(node)
+    by_name = {}
+    for data, src in got:
+        name = registry.name('x', src.gid)
+        by_name.setdefault(name, []).append((data, src.sequence))
+    assert set(by_name) == {'/t/talker', '/rogue'}
+    assert sorted(registry.publishers('x').values()) == ['/rogue', '/t/talker']
+    assert registry.publishers('nobody_publishes_this') == {}
+    for name, items in by_name.items():
+        assert [d for d, _ in items] == [f'{name}:{k}' for k in range(5)]
+        assert [s for _, s in items] == [1, 2, 3, 4, 5]
+    # raw: the CDR bytes, a 4-byte encapsulation header and the string
+    assert all(isinstance(r, bytes) and r[:2] == b'\x00\x01' for r in raw)
+    ex.shutdown()
 
 
 def test_untrusted_publisher_is_refused_and_reported_once():
@@ -97,66 +106,91 @@ def test_trust_entries_are_checked():
     assert trusted_map(['a=/x|y'], '/auv') == {'a': ('/x', '/auv/y')}
 
 
-def test_a_flooded_topic_is_read_in_bursts_and_loses_no_trusted_message(monkeypatch):
+def test_a_flooded_topic_is_read_in_bursts_and_loses_no_trusted_message(three_nodes):
     """An untrusted publisher floods a topic (one message per executor turn), the trusted
     one sends 40 messages at 200 Hz: the 40 arrive, in order; the refusals park the topic (out of the
     wait set for PARK_S), so the node takes that topic far less often than once per
     message."""
-    import rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from std_msgs.msg import String
-    from ros_helpers import fresh_domain_id
     from utm_auv_common.message_source import SourceAwareExecutor, TrustedSubscriber
-    monkeypatch.setenv('ROS_DOMAIN_ID', str(fresh_domain_id()))
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    try:
-        node = rclpy.create_node('listener', namespace='/t', context=context)
-        talker = rclpy.create_node('talker', namespace='/t', context=context)
-        rogue = rclpy.create_node('rogue', context=context)
-        reports = []
-        trusted = TrustedSubscriber(node, SourcePolicy({'x': ('/t/talker',)}, max_rate_hz=1e6,
-                                                       burst=1e6),
-                                    lambda error, text: reports.append(text))
-        got = []
-        qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-        sub = trusted.subscribe(String, 'x', '/t/x', lambda m: got.append(m.data), qos)
-        takes = []
+    context, (node, talker, rogue) = three_nodes
+    reports = []
+    trusted = TrustedSubscriber(node, SourcePolicy({'x': ('/t/talker',)}, max_rate_hz=1e6,
+                                                   burst=1e6),
+                                lambda error, text: reports.append(text))
+    got = []
+    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+    sub = trusted.subscribe(String, 'x', '/t/x', lambda m: got.append(m.data), qos)
+    takes = []
 
-        class Counting(SourceAwareExecutor):
-            def _take_subscription(self, s):
-                task = super()._take_subscription(s)
-                if s is sub and task is not None:
-                    takes.append(time.monotonic())
-                return task
-        ex = Counting(context=context)
-        for n in (node, talker, rogue):
-            ex.add_node(n)
-        pubs = {'talker': talker.create_publisher(String, '/t/x', qos),
-                'rogue': rogue.create_publisher(String, '/t/x', qos)}
-        deadline = time.monotonic() + 30
-        def named():
-            return {i.node_name for i in node.get_publishers_info_by_topic('/t/x')}
-        while not all(p.get_subscription_count() >= 1 for p in pubs.values()) or \
-                not {'talker', 'rogue'} <= named():
-            assert time.monotonic() < deadline
-            ex.spin_once(timeout_sec=0.05)
-        sent = 0
-        for k in range(40):               # one rogue message per executor turn
-            pubs['talker'].publish(String(data=f'ok {k}'))
-            until = time.monotonic() + 0.005
-            while time.monotonic() < until:
-                pubs['rogue'].publish(String(data='rogue'))
-                sent += 1
-                ex.spin_once(timeout_sec=0.0)
-        while len(got) < 40:
-            assert time.monotonic() < deadline, (len(got), len(takes), reports, trusted.policy.rejected)
-            ex.spin_once(timeout_sec=0.05)
-        ex.shutdown()
-    finally:
-        rclpy.try_shutdown(context=context)
+    class Counting(SourceAwareExecutor):
+        def _take_subscription(self, s):
+            task = super()._take_subscription(s)
+            if s is sub and task is not None:
+                takes.append(time.monotonic())
+            return task
+    ex = Counting(context=context)
+    for n in (node, talker, rogue):
+        ex.add_node(n)
+    pubs = {'talker': talker.create_publisher(String, '/t/x', qos),
+            'rogue': rogue.create_publisher(String, '/t/x', qos)}
+    deadline = time.monotonic() + 30
+    def named():
+        return {i.node_name for i in node.get_publishers_info_by_topic('/t/x')}
+    while not all(p.get_subscription_count() >= 1 for p in pubs.values()) or \
+            not {'talker', 'rogue'} <= named():
+        assert time.monotonic() < deadline
+        ex.spin_once(timeout_sec=0.05)
+    sent = 0
+    for k in range(40):               # one rogue message per executor turn
+        pubs['talker'].publish(String(data=f'ok {k}'))
+        until = time.monotonic() + 0.005
+        while time.monotonic() < until:
+            pubs['rogue'].publish(String(data='rogue'))
+            sent += 1
+            ex.spin_once(timeout_sec=0.0)
+    while len(got) < 40:
+        assert time.monotonic() < deadline, (len(got), len(takes), reports, trusted.policy.rejected)
+        ex.spin_once(timeout_sec=0.05)
+    ex.shutdown()
     assert got == [f'ok {k}' for k in range(40)]
     assert any('/rogue' in r and 'not a trusted source' in r for r in reports), reports
     # Taken in at most a fifth as many wake-ups of that topic as messages (without the
     # parking: about one wake-up per three messages, 319 for 957).
     assert sent >= 100 and len(takes) <= sent / 5, (sent, len(takes))
+
+
+def test_spin_ready_takes_every_topic_waiting_before_it_returns(three_nodes):
+    """What run_node does before a node's on_loop: one wake-up, then every callback
+    ready (here two topics with 5 messages each waiting), without waiting for more."""
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import String
+    from utm_auv_common.message_source import SourceAwareExecutor, subscribe_with_source
+    context, (node, talker, _rogue) = three_nodes
+    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+    got = {'a': [], 'b': []}
+    for topic in got:
+        subscribe_with_source(node, String, topic, lambda m, s, t=topic: got[t].append(m.data),
+                              qos)
+    pubs = [talker.create_publisher(String, f'/t/{topic}', qos) for topic in got]
+    ex = SourceAwareExecutor(context=context)
+    ex.add_node(node)
+    deadline = time.monotonic() + 20
+    while not all(p.get_subscription_count() == 1 for p in pubs) or \
+            node.count_publishers('/t/a') + node.count_publishers('/t/b') < 2:
+        assert time.monotonic() < deadline
+        ex.spin_once(timeout_sec=0.05)
+    for k in range(5):
+        for p in pubs:
+            p.publish(String(data=str(k)))
+    while not all(p.wait_for_all_acked() for p in pubs):     # all 10 in the reader
+        assert time.monotonic() < deadline
+    assert ex.spin_ready(0.0) == 0                           # no budget: nothing runs
+    ex.spin_once(timeout_sec=5.0)
+    ran = ex.spin_ready(5.0)
+    assert got == {'a': [str(k) for k in range(5)], 'b': [str(k) for k in range(5)]}
+    assert ran >= 1
+    t0 = time.monotonic()
+    assert ex.spin_ready(5.0) == 0 and time.monotonic() - t0 < 1.0   # returns when idle
+    ex.shutdown()

@@ -41,21 +41,31 @@ def runtime(text=CRUISE, **parameters) -> MissionRuntime:
                           RuntimeConfig.from_parameters(parameters))
 
 
-def instant(rt, k, depth=10.0, *, dvl='normal', pitch=None, pressure=True, order=None):
+def samples_at(k, depth=10.0, *, dvl='normal', pitch=None) -> dict:
+    """Each sensor's value at instant k (see ``instant``)."""
+    j = k % 5
+    return {'dvl': (1.5 + 1e-4 * j, 0.0, 0.0, 40.0) if dvl == 'normal' else dvl,
+            'compass': 1e-4 * j,
+            'inclinometer': (1e-4 * j if pitch is None else pitch, 0.0),
+            'gyro': (0.0, 0.0, 1e-5 * j),
+            'pressure': P_ATM + RHO_G * (depth + 1e-3 * j)}
+
+
+def instant(rt, k, depth=10.0, *, dvl='normal', pitch=None, pressure=True, order=None,
+            check=True):
     """Every sensor's sample of instant k (t = k * 0.1 s, arrived at that time), with
     small changes so that nothing is frozen (depth: + 1 mm * (k % 5)); pressure last
-    unless ``order`` says."""
-    t, j = k * STEP, k % 5
-    values = {'dvl': (1.5 + 1e-4 * j, 0.0, 0.0, 40.0) if dvl == 'normal' else dvl,
-              'compass': 1e-4 * j,
-              'inclinometer': (1e-4 * j if pitch is None else pitch, 0.0),
-              'gyro': (0.0, 0.0, 1e-5 * j),
-              'pressure': P_ATM + RHO_G * (depth + 1e-3 * j)}
+    unless ``order`` says; then, with ``check``, ``check`` at t (as the node calls it
+    once it has taken what was waiting)."""
+    t = k * STEP
+    values = samples_at(k, depth, dvl=dvl, pitch=pitch)
     if not pressure:
         del values['pressure']
     out = Output()
     for name in order or values:
         out.extend(rt.sample(name, t, values[name], t))
+    if check:
+        out.extend(rt.check(t))
     return out
 
 
@@ -196,7 +206,7 @@ def test_a_lost_pressure_sensor_is_noticed_by_check_and_the_abort_flies_on():
     out = Output()
     lag = 30_000_000                   # check() 30 ms after each instant
     for k in range(10, 50):            # the other sensors go on; check every 0.1 s
-        out.extend(instant(rt, k, pressure=False))
+        out.extend(instant(rt, k, pressure=False, check=False))
         out.extend(rt.check(k * STEP + lag))
     assert rt.state.state == 'aborted'
     assert rt.state.message == ('supervisor: no valid pressure sample for 2.03 s '
@@ -208,6 +218,37 @@ def test_a_lost_pressure_sensor_is_noticed_by_check_and_the_abort_flies_on():
     assert [s.stamp_ns for s in later] == [k * STEP + lag for k in range(30, 50)]
     assert all(s.depth == pytest.approx(ramp(AbortPlan(), 10.0, 2.93, s.stamp_ns * 1e-9))
                for s in later)
+
+
+def test_a_backlog_taken_topic_by_topic_is_no_stale_sensor():
+    """After a 2.5 s stall the node takes its backlog one topic at a time, all arriving
+    now: pressure, compass and DVL (each pressure sample gives its update) before the
+    inclinometer and gyro samples that waited with them. That is no lost gyro: the
+    ages are judged by check, which the node calls once it has taken everything."""
+    rt = runtime()
+    fly(rt, range(0, 10))
+    now = 35 * STEP
+    out = Output()
+    for name in ('pressure', 'compass', 'dvl', 'inclinometer', 'gyro'):
+        for k in range(10, 35):
+            out.extend(rt.sample(name, k * STEP, samples_at(k)[name], now))
+    assert len(out.setpoints) == 25                # the 25 updates, at their stamps
+    out.extend(rt.check(now))
+    assert rt.state.state == 'running' and not out.events, out.events
+    assert max(rt.supervisor.sensor_ages(now * 1e-9).values()) == 0.0
+
+
+def test_a_gyro_that_stops_is_caught_by_check_after_max_sensor_age():
+    rt = runtime()
+    fly(rt, range(0, 10))
+    for k in range(10, 40):            # the gyro's last sample at 0.9 s
+        instant(rt, k, order=('pressure', 'compass', 'dvl', 'inclinometer'))
+        if rt.state.state == 'aborted':
+            break
+    # At the first check more than 2 s after 0.9 s: 2.9 s (2.9 - 0.9 rounds above 2).
+    assert rt.state.message == ('supervisor: no valid gyro sample for 2.00 s '
+                                '(max_sensor_age 2 s)')
+    assert rt.abort_t == pytest.approx(2.9)
 
 
 def test_the_propeller_must_follow_a_fresh_command():

@@ -188,7 +188,9 @@ def test_lost_recorder_is_no_reason_to_stop_the_vehicle(tmp_path):
         pub.publish(MissionStatus(state=2, state_name='completed', leg_count=2,
                                   message='all 2 legs completed', run_id='someone-else'))
         # The impostor is in the root namespace: no graph in /auv, so the run starts.
-        proc = start_run(tmp_path, domain, '--free-run', '--factor', '2')
+        # x1: this is about the recorder; at x2 a graph that other tests' graphs share
+        # two cores with can fall behind its clock (commands late, watchdogs trip).
+        proc = start_run(tmp_path, domain, '--free-run', '--factor', '1')
         try:
             impostor.spin_for(300, until=lambda: proc.poll() is not None)
             out = finish(proc, 60)

@@ -21,10 +21,12 @@ debs alike). ``tests/test_message_source.py`` checks both against a live publish
 from __future__ import annotations
 
 import ctypes
+import time
 from dataclasses import dataclass
 
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import (ConditionReachedException, ShutdownException,
+                             SingleThreadedExecutor, TimeoutException)
 from rclpy.serialization import deserialize_message
 
 UNKNOWN_NODE_NAME = '_NODE_NAME_UNKNOWN_'    # rmw's name for a not yet discovered node
@@ -162,6 +164,25 @@ class SourceAwareExecutor(SingleThreadedExecutor):
         super().__init__(*args, **kwargs)
         self.drain_max = max(1, int(drain_max))
 
+    def spin_ready(self, budget_s: float = 0.05) -> int:
+        """Run, without waiting, every callback ready now and those that become ready
+        meanwhile, for at most ``budget_s`` of wall time; returns how many ran. A node's
+        clock-driven checks called after this see every message that had arrived by
+        then: a node that fell behind (the machine stalled it) takes its backlog before
+        it judges an input stale, instead of judging between one topic's messages and
+        the next topic's."""
+        ran, deadline = 0, time.monotonic() + budget_s
+        while time.monotonic() < deadline:
+            try:
+                handler, _entity, _node = self.wait_for_ready_callbacks(timeout_sec=0.0)
+            except (TimeoutException, ShutdownException, ConditionReachedException):
+                break
+            handler()
+            if handler.exception() is not None:
+                raise handler.exception()
+            ran += 1
+        return ran
+
     def _take_subscription(self, sub):
         callback = getattr(sub, 'utm_source_callback', None)
         if callback is None:
@@ -198,7 +219,6 @@ class SourceRegistry:
     ``refresh_s`` of wall time per topic)."""
 
     def __init__(self, node, refresh_s: float = 0.5):
-        import time
         self._node = node
         self._now = time.monotonic
         self._refresh_s = refresh_s
@@ -212,14 +232,19 @@ class SourceRegistry:
             last = self._looked_up.get(topic)
             if last is None or self._now() - last >= self._refresh_s:
                 self._looked_up[topic] = self._now()
-                for info in self._node.get_publishers_info_by_topic(
-                        self._node.resolve_topic_name(topic)):
-                    if info.node_name == UNKNOWN_NODE_NAME:
-                        continue         # its node's discovery info has not arrived yet
-                    ns = info.node_namespace.rstrip('/')
-                    self._names[bytes(info.endpoint_gid)[:GID_SIZE]] = \
-                        f'{ns}/{info.node_name}'
+                self._names.update(self.publishers(topic))
         return self._names.get(gid)
+
+    def publishers(self, topic: str) -> dict[bytes, str]:
+        """GID -> '/ns/node' of the publishers of ``topic`` whose node the graph names
+        now (one whose node's discovery information has not arrived yet is left out)."""
+        out = {}
+        for info in self._node.get_publishers_info_by_topic(
+                self._node.resolve_topic_name(topic)):
+            if info.node_name != UNKNOWN_NODE_NAME:
+                ns = info.node_namespace.rstrip('/')
+                out[bytes(info.endpoint_gid)[:GID_SIZE]] = f'{ns}/{info.node_name}'
+        return out
 
 
 class TrustedSubscriber:
@@ -250,7 +275,6 @@ class TrustedSubscriber:
         """``clock()``: s on the clock the rates are counted in (default: the node's ROS
         clock, i.e. sim time in the sim modes: in lockstep a burst of wall time is one
         instant, and a flood within one instant is still cut to the burst)."""
-        import time
         self._node = node
         self._now = time.monotonic
         self._clock = clock or (lambda: node.get_clock().now().nanoseconds * 1e-9)
@@ -331,5 +355,4 @@ class _ParkableGroup(ReentrantCallbackGroup):
         self.parked_until = 0.0
 
     def can_execute(self, entity) -> bool:
-        import time
         return time.monotonic() >= self.parked_until

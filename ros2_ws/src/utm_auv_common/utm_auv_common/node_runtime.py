@@ -2,14 +2,17 @@
 mission node all go through :func:`run_node`.
 
 - Executor: :class:`~utm_auv_common.message_source.SourceAwareExecutor` (rclpy's
-  SingleThreadedExecutor that also hands each trusted subscription its publisher's GID;
-  one message per ready subscription and turn, so a flood on one topic does not hold back
-  the others). Not the EventsExecutor: its ``spin()`` is broken in this rclpy wheel and it
-  does not serve entities created after ``add_node``.
+  SingleThreadedExecutor that also hands each trusted subscription its publisher's GID
+  and takes what waits on it per wake-up). Not the EventsExecutor: its ``spin()`` is
+  broken in this rclpy wheel and it does not serve entities created after ``add_node``.
 - Periodic work: a node may define ``on_loop()``, called between executor turns (the
-  controllers' and the mission node's work on the node clock), and ``tick()`` with
-  ``next_tick_time(now)`` (wall clock, ``time.monotonic``: the plant's model steps, which
-  pace the sim clock itself). A node that sets ``done = True`` stops the loop.
+  controllers' and the mission node's work on the node clock) once every callback ready
+  by then has run (``SourceAwareExecutor.spin_ready``, at most ``READY_BUDGET_S`` of
+  wall time): after a stall of the machine the node takes its backlog first, so a
+  clock-driven check never judges an input stale whose samples are waiting. A node may
+  define ``tick()`` with ``next_tick_time(now)`` instead (wall clock, ``time.monotonic``:
+  the plant's model steps, which pace the sim clock itself). A node that sets
+  ``done = True`` stops the loop.
 - Stop: SIGINT, SIGTERM and SIGHUP (a closed terminal) all mean "stop now". They are
   handled here, not by rclpy (whose handler shuts the context down at once), so that the
   node can still deliver what it has published: before the node is destroyed every
@@ -27,6 +30,7 @@ import sys
 import time
 
 FLUSH_S = 1.0
+READY_BUDGET_S = 0.05
 
 
 def flush_publishers(node, timeout_s: float = FLUSH_S) -> bool:
@@ -94,6 +98,7 @@ def run_node(node_factory, args=None, *, name: str = '', error_types: tuple = ()
                 timeout = max(0.0, min(timeout, next_tick - time.monotonic()))
             executor.spin_once(timeout_sec=timeout)
             if on_loop is not None:
+                executor.spin_ready(READY_BUDGET_S)
                 on_loop()
     except (ValueError, *error_types) as exc:
         print(f'{name or "node"}: error: {exc}', file=sys.stderr)

@@ -46,9 +46,13 @@ Semantics (as the mission node's docstring states them):
   checked on every update with the latest valid readings: depth from pressure, altitude
   and speed from the DVL (with bottom lock), pitch and roll from the inclinometer,
   the shaft speed against a propeller command younger than 1 s.
-* With no pressure-driven update for 2 check periods, ``check`` runs the checks (sensor
-  ages: a lost pressure sensor is still noticed) and, once aborted, publishes the abort
-  setpoints once per check_period.
+* The sensor ages are judged in ``check``, once per check_period of node clock, not at
+  the updates: the node calls ``check`` once it has taken every message waiting
+  (``run_node``), while an update can come from a pressure sample taken before the
+  other sensors' samples that waited with it (after a stall of the machine, a node
+  takes one topic's backlog, then the next one's). With no pressure-driven update for
+  2 check periods, ``check`` runs all the checks (a lost pressure sensor is noticed)
+  and, once aborted, publishes the abort setpoints once per check_period.
 * Abort (violation or ``abort``): state ABORTED with the reason, stage 1, the abort
   setpoints from then on (``supervisor.AbortPlan``: the ramp starts at the measured
   depth, never deeper than the planned one); then ``Supervisor.watch_abort`` escalates
@@ -88,12 +92,6 @@ OK, WARN, ERROR = 0, 1, 2            # diagnostic_msgs/DiagnosticStatus levels
 
 
 # ------------------------------------------------------------------- parameters
-def check_value(spec: Param, value) -> str | None:
-    """Why ``value`` is not acceptable for ``spec`` (type, finite, range, choices), or
-    None."""
-    return check(spec, value)
-
-
 _E, _A = Envelope(), AbortPlan()
 _SPECS = (
     Param('start_time', 0.0,
@@ -199,7 +197,7 @@ def check_parameters(values: Mapping, specs: Mapping = PARAMETERS) -> str | None
     min_depth <= max_depth."""
     for name, value in values.items():
         if name in specs:
-            reason = check_value(specs[name], value)
+            reason = check(specs[name], value)
             if reason:
                 return reason
     v = {**defaults(), **values}
@@ -454,6 +452,8 @@ class MissionRuntime:
                 self._supervise(now_ns, now_ns, out)
                 if self.abort_t is not None:
                     self._publish_setpoints(self.runner.state, now_ns, out)
+            else:
+                self._check_ages(now_ns, out)
         if not self.lockstep:       # lockstep: at the sample instants
             self._periodic_diagnostics(now_ns, out)
         return out
@@ -581,7 +581,7 @@ class MissionRuntime:
             # Mission time never goes back (a late or stale sample counts as now).
             t = self.mission_clock = max((t_ns - self.t0_ns) / 1e9, self.mission_clock)
             self.runner.update(t, self.measurement(synced))
-            self._supervise(t_ns, now_ns, out)
+            self._supervise(t_ns, now_ns, out, ages=False)
             state = self.runner.state
         if state.leg_index != self.published_leg:
             self._log_leg(state, t_ns, out)
@@ -590,9 +590,9 @@ class MissionRuntime:
         if self.lockstep:
             self._periodic_diagnostics(t_ns, out)
 
-    def _supervise(self, t_ns: int, now_ns: int, out: Output) -> None:
-        """Check the envelope at t; abort on the first violation. After an abort, watch
-        it and escalate when it diverges."""
+    def _supervise(self, t_ns: int, now_ns: int, out: Output, *, ages: bool = True) -> None:
+        """Check the envelope (the sensor ages too with ``ages``) at t; abort on the first
+        violation. After an abort, watch it and escalate when it diverges."""
         if self.supervisor_on and self.abort_t is not None:
             change = self.supervisor.watch_abort(now_ns * 1e-9, self.reading(t_ns, now_ns))
             if change is not None:
@@ -608,9 +608,19 @@ class MissionRuntime:
                 or self.runner.state.state != 'running':
             return
         # Sensor ages on the node clock (arrival times), the rest from the readings.
-        v = self.supervisor.check(now_ns * 1e-9, self.reading(t_ns, now_ns))
+        v = self.supervisor.check(now_ns * 1e-9, self.reading(t_ns, now_ns), ages=ages)
         if v is not None:
             self._abort(t_ns, now_ns, f'supervisor: {v.reason}', out)
+
+    def _check_ages(self, now_ns: int, out: Output) -> None:
+        """The sensor ages alone at now (``check``, pressure updates flowing): abort when
+        one is beyond max_sensor_age."""
+        if not self.supervisor_on or self.abort_t is not None or self.t0_ns is None \
+                or self.runner.state.state != 'running':
+            return
+        v = self.supervisor.check_ages(now_ns * 1e-9)
+        if v is not None:
+            self._abort(now_ns, now_ns, f'supervisor: {v.reason}', out)
 
     def _abort(self, t_ns: int, now_ns: int, reason: str, out: Output) -> bool:
         if self.t0_ns is None or self.runner.state.finished:
@@ -694,5 +704,5 @@ class MissionRuntime:
 
 __all__ = ['INPUTS', 'PARAMETERS', 'RUNTIME_SETTABLE', 'SENSORS', 'DiagnosticsOut', 'Event',
            'MissionRuntime', 'Output', 'RuntimeConfig', 'ServiceResult', 'SetpointsOut',
-           'StageOut', 'StatusOut', 'check_parameters', 'check_value',
+           'StageOut', 'StatusOut', 'check_parameters',
            'defaults']

@@ -181,7 +181,9 @@ class Supervisor:
         (since ``begin`` for one never heard from; 0 before it)."""
         return self.watchdog.ages(t)
 
-    def check(self, t: float, reading: Reading) -> Violation | None:
+    def check(self, t: float, reading: Reading, ages: bool = True) -> Violation | None:
+        """The first violation of the envelope at t (s, the clock of the arrival times)
+        by ``reading``; with ``ages``, the sensor ages too (``check_ages``)."""
         e = self.envelope
         d = reading.depth
         if _known(d) and d > e.max_depth:
@@ -201,15 +203,9 @@ class Supervisor:
         if _known(mt) and mt > e.max_mission_time:
             return Violation('max_mission_time', mt, f'mission time {mt:.1f} s exceeds '
                                                      f'max_mission_time {e.max_mission_time:g} s')
-        for name, age in self.sensor_ages(t).items():
-            if age > e.max_sensor_age:
-                if self.watchdog.frozen(name, t):
-                    what = f'{name} frozen (the same value) '
-                else:
-                    never = self.last_valid[name] is None
-                    what = f'no valid {name} sample ' + ('since the start, ' if never else '')
-                return Violation('max_sensor_age', age, (
-                    what + f'for {age:.2f} s (max_sensor_age {e.max_sensor_age:g} s)'))
+        v = self.check_ages(t) if ages else None
+        if v is not None:
+            return v
         u = reading.speed
         if e.min_speed > 0.0 and _known(u):
             if u >= e.min_speed:
@@ -233,6 +229,22 @@ class Supervisor:
                     return Violation('propeller_tolerance', n, (
                         f'propeller at {n * rpm:.0f} rpm, commanded {n_cmd * rpm:.0f} rpm, '
                         f'for {t - self.mismatch_since:.1f} s (propeller lost)'))
+        return None
+
+    def check_ages(self, t: float) -> Violation | None:
+        """A supervised sensor with no valid sample (or a frozen value) for longer than
+        max_sensor_age at t, or None. Judge it when every sample that has arrived by t
+        has been fed (see MissionRuntime.check)."""
+        e = self.envelope
+        for name, age in self.sensor_ages(t).items():
+            if age > e.max_sensor_age:
+                if self.watchdog.frozen(name, t):
+                    what = f'{name} frozen (the same value) '
+                else:
+                    never = self.last_valid[name] is None
+                    what = f'no valid {name} sample ' + ('since the start, ' if never else '')
+                return Violation('max_sensor_age', age, (
+                    what + f'for {age:.2f} s (max_sensor_age {e.max_sensor_age:g} s)'))
         return None
 
     # ------------------------------------------------------------------ escalation

@@ -54,7 +54,7 @@ from utm_auv_msgs.msg import (CompassHeading, DvlVelocity, FinAngles, FinCommand
                               Inclinometer, PropellerCommand, PropellerSpeed)
 
 from utm_auv_common import bounded_yaml
-from utm_auv_common.message_source import UNKNOWN_NODE_NAME, TrustedSubscriber
+from utm_auv_common.message_source import TrustedSubscriber
 from utm_auv_common.node_runtime import run_node
 from utm_auv_common.stamps import stamp_ns
 from utm_auv_common.parameters import declare, refusal
@@ -257,13 +257,8 @@ class PlantNode(Node):
         if sub.get_publisher_count() == 0:
             return False
         allowed = trusted_for(self.source_policy.trusted, 'cmd/' + channel)
-        for info in self.get_publishers_info_by_topic(sub.topic_name):
-            if info.node_name == UNKNOWN_NODE_NAME:
-                continue
-            name = f"{info.node_namespace.rstrip('/')}/{info.node_name}"
-            if not allowed or name in allowed:
-                return True
-        return False
+        return any(not allowed or name in allowed
+                   for name in self.trusted.registry.publishers(sub.topic_name).values())
 
     # ------------------------------------------------------------ commands
     def _on_source_report(self, untrusted: bool, text: str):

@@ -213,6 +213,29 @@ def test_heading_error_takes_the_short_way(setpoint, measured, error):
     assert math.copysign(1.0, out.output) == -math.copysign(1.0, error)
 
 
+def test_a_turn_through_south_keeps_its_direction_through_compass_noise():
+    """180 deg commanded: compass noise flips the sign of the wrapped error, the latch
+    holds the first direction (taking the error the long way round) until the turn is
+    well under way; with the latch off the rudder bangs between its limits."""
+    noise = [0.3, -0.3, 0.2, -0.4, 0.1, -0.2, -0.5, 0.4]            # deg
+    h = heading()
+    outs = [h.update(0.1 * k, math.pi, n * DEG, 0.0) for k, n in enumerate(noise)]
+    assert all(o.error == pytest.approx(math.pi - n * DEG) for o, n in zip(outs, noise))
+    assert all(o.output == -MAX_FIN for o in outs)                 # to starboard, always
+    # Still latched at 161 deg to go (the compass reads -161: wrapped, +161 the long way)
+    # and released at 159 deg to go (pi - 2 * 10 deg = 160 deg).
+    assert h.update(1.0, math.pi, 19.0 * DEG, 0.0).error == pytest.approx(161.0 * DEG)
+    assert h.update(1.1, math.pi, 21.0 * DEG, 0.0).error == pytest.approx(159.0 * DEG)
+    # Released: the next turn through south may take the other direction.
+    assert h.update(1.2, math.pi, -0.2 * DEG, 0.0).error == pytest.approx(-179.8 * DEG)
+    # A reset forgets the latch; without the latch the rudder follows the noise.
+    h.reset()
+    assert h.update(2.0, math.pi, 0.3 * DEG, 0.0).error > 0
+    off = heading(turn_latch_band=0.0)
+    rudders = [off.update(0.1 * k, math.pi, n * DEG, 0.0).output for k, n in enumerate(noise)]
+    assert rudders == [-MAX_FIN if n > 0 else MAX_FIN for n in noise]
+
+
 # ------------------------------------------------------------------- saturation
 def test_saturation_clips_and_flags():
     h = heading().update(0.0, 90.0 * DEG, 0.0, 0.0)

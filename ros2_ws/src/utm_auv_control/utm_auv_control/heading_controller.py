@@ -1,6 +1,7 @@
 """Heading loop: heading psi and gyro yaw rate r -> rudder angle delta_r (rad).
 
-    e             = wrap(psi_setpoint - psi)      in (-pi, pi]: always the shorter turn
+    e             = wrap(psi_setpoint - psi)      in (-pi, pi]: the shorter turn, except
+                    while a turn through +-pi is latched (below)
     delta_r_unsat = -(kp * e + ki * integral(e dt) - kd * r)
     delta_r       = clip(delta_r_unsat, +-max_rudder)
     integral(e dt) only advances while |e| <= integral_band
@@ -17,6 +18,13 @@ the rudder rarely saturates in a turn and clamping alone would let the integral 
 with the whole turn (a tail proportional to the turn size, which a slow ki keeps for
 minutes). Integrating only near the setpoint lets ki be large enough to remove a
 steady yaw disturbance (e.g. a rudder bias) within a minute or two.
+
+The turn latch: a heading error near +-pi (a turn of about 180 deg) changes sign with
+the compass noise, and the rudder would bang between its limits. When |e| reaches
+pi - turn_latch_band the direction of the turn is taken from the sign of e then and
+held: e is taken the long way round (e + 2 pi d) whenever its sign is not that of the
+latched direction d, until |e| < pi - 2 turn_latch_band (the turn is well under way,
+the error well inside (-pi, pi)). A reset (a new start, a safe output) forgets it.
 
 ``ABORT_GAINS``: the fixed conservative set a diverging abort switches to (supervisor
 stage 2, ``supervisor.LoopStage``): kp 1, kd 10 s, no integrator.
@@ -43,6 +51,10 @@ PARAMETERS: dict[str, Param] = {
     'integral_band': Param('integral_band', math.radians(3.0),
                            'the integrator only runs while |heading error| <= integral_band (pi: always)',
                            unit='rad', minimum=0.0, maximum=math.pi, read_only=False),
+    'turn_latch_band': Param('turn_latch_band', math.radians(10.0),
+                             'a heading error within this of +-pi latches the direction of '
+                             'the turn until |error| < pi - 2 turn_latch_band (0: no latch)',
+                             unit='rad', minimum=0.0, maximum=math.pi / 4.0, read_only=False),
     'max_rudder': Param('max_rudder', math.radians(20.0), 'rudder command limit (symmetric)',
                         unit='rad', minimum=0.001, maximum=math.pi / 2.0, read_only=False),
     **common_parameters(control_period=0.1, max_dt=1.0),
@@ -63,6 +75,21 @@ class HeadingController(Controller):
         """Zero the integrator and forget the previous input time."""
         super().reset()
         self._integral = 0.0
+        self._turn = 0          # latched turn direction: +1 starboard, -1 port, 0 none
+
+    def _latched(self, error: float) -> float:
+        """The wrapped heading error with the turn latch applied (module docstring)."""
+        band = self._params['turn_latch_band']
+        if band <= 0.0:
+            self._turn = 0
+        elif self._turn == 0:
+            if abs(error) >= math.pi - band:
+                self._turn = 1 if error >= 0.0 else -1
+        elif abs(error) < math.pi - 2.0 * band:
+            self._turn = 0
+        if self._turn and error * self._turn < 0.0:
+            return error + 2.0 * math.pi * self._turn
+        return error
 
     def update(self, t: float, setpoint_heading: float, measured_heading: float,
                yaw_rate: float) -> ControlOutput:
@@ -74,7 +101,7 @@ class HeadingController(Controller):
         dt = self._time_step(t)
         p = self._params
         limit = p['max_rudder']
-        error = wrap_angle(setpoint_heading - measured_heading)
+        error = self._latched(wrap_angle(setpoint_heading - measured_heading))
         # Work in the turn-to-starboard sense (the negated rudder); the limit is symmetric.
         unintegrated = p['kp'] * error - p['kd'] * yaw_rate
         if abs(error) <= p['integral_band']:

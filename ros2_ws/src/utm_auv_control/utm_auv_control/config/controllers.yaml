@@ -31,6 +31,7 @@
     ki: 0.02                                  # integral gain: rudder per integrated heading error rad/(rad s) [0, 100]
     kd: 10.0                                  # yaw-rate damping gain: rudder per gyro yaw rate rad/(rad/s) [0, 1000]
     integral_band: 0.05235987755982989        # the integrator only runs while |heading error| <= integral_band (pi: always) rad [0, 3.14159]
+    turn_latch_band: 0.17453292519943295      # a heading error within this of +-pi latches the direction of the turn until |error| < pi - 2 turn_latch_band (0: no latch) rad [0, 0.785398]
     max_rudder: 0.3490658503988659            # rudder command limit (symmetric) rad [0.001, 1.5708]
     control_period: 0.1                       # time between updates (the node decimates its input samples to it) s [0.001, 10]
     max_dt: 1.0                               # longest gap between input stamps still integrated; longer gaps (stale inputs) integrate nothing s [0.001, 60]

@@ -13,6 +13,8 @@ mission node all go through :func:`run_node`.
   define ``tick()`` with ``next_tick_time(now)`` instead (wall clock, ``time.monotonic``:
   the plant's model steps, which pace the sim clock itself). A node that sets
   ``done = True`` stops the loop.
+- One clock per domain: a node on sim time, or publishing ``/clock`` (the plant), logs an
+  error once when ``/clock`` has a second publisher (``clock_watch.ClockWatch``).
 - Stop: SIGINT, SIGTERM and SIGHUP (a closed terminal) all mean "stop now". They are
   handled here, not by rclpy (whose handler shuts the context down at once), so that the
   node can still deliver what it has published: before the node is destroyed every
@@ -73,6 +75,7 @@ def run_node(node_factory, args=None, *, name: str = '', error_types: tuple = ()
     ``node.done``, deliver its last messages, destroy it. Returns the exit code."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
+    from .clock_watch import ClockWatch
     from .dds import apply_profile
     from .message_source import SourceAwareExecutor
 
@@ -83,6 +86,8 @@ def run_node(node_factory, args=None, *, name: str = '', error_types: tuple = ()
     code = 0
     try:
         node = node_factory()
+        if ClockWatch.wanted(node):
+            node.utm_clock_watch = ClockWatch(node)
         executor = SourceAwareExecutor()
         executor.add_node(node)
         on_loop = getattr(node, 'on_loop', None)

@@ -14,6 +14,7 @@ from utm_auv_control.depth_controller import DepthController
 from utm_auv_control.heading_controller import HeadingController
 from utm_auv_control.loop_runtime import (FIXED, HELD, NEUTRAL, SAFE, UPDATE, DepthLoop,
                                           HeadingLoop, LoopRuntime, SpeedLoop)
+from utm_auv_control.loop_runtime import DVL_DROPOUT
 from utm_auv_control.speed_controller import SpeedController
 from utm_auv_control.supervisor import abort_parameters
 
@@ -294,6 +295,16 @@ def test_unusable_samples_are_refused_by_the_controller_with_their_reason():
     assert commands(out) == commands(first) and rt.skipped == 1
     assert events(out)[0].text == ('DVL without bottom lock at 0.200 s: speed loop not '
                                    'updated (1 so far)')
+    # A DVL dropout (one ping without a measurement) is told apart, in the log text and
+    # in the report, from a lost lock.
+    out = rt.sample('dvl', 300 * MS, None, 300 * MS, raw=DVL_DROPOUT)
+    out += rt.sample('dvl', 400 * MS, None, 400 * MS, raw=DVL_DROPOUT)
+    assert [e.text for e in events(out)] == [
+        'DVL dropout at 0.300 s: speed loop not updated (2 so far)',
+        'DVL dropout at 0.400 s: speed loop not updated (3 so far)']
+    values = rt.report(400 * MS).values
+    assert (values['skipped_updates'], values['skipped: DVL without bottom lock'],
+            values['skipped: DVL dropout']) == (3, 1, 2)
     # A negative absolute pressure: rejected, not used.
     rt = LoopRuntime.for_loop('depth')
     rt.setpoint(0, 10.0, True, 0)
@@ -411,3 +422,22 @@ def test_restart_is_a_fresh_loop_with_the_latched_setpoint_and_stage():
     out = instant(rt, 3100 * MS, 31, now_ns=3100 * MS)
     assert out[0].kind == UPDATE and out[0].state.setpoint == 0.1   # the latched setpoint
     assert out[0].state.integral == 0.0
+
+
+def test_the_node_and_the_offline_graph_read_a_dvl_dropout_alike():
+    """The speed node (from the message's status) and the offline graph (from the
+    plant's sample) give the loop the same reading for a dropout and for a lost lock."""
+    from utm_auv_msgs.msg import DvlVelocity
+    from utm_auv_bringup.offline_graph import loop_value
+    from utm_auv_control.loop_runtime import DVL_NO_LOCK
+    from utm_auv_control.speed_node import SpeedNode
+    from utm_auv_sim.plant_runtime import SensorSample
+    for status, dropout, why in ((DvlVelocity.STATUS_DROPOUT, True, DVL_DROPOUT),
+                                 (DvlVelocity.STATUS_NO_BOTTOM_LOCK, False, DVL_NO_LOCK)):
+        msg = DvlVelocity(bottom_lock=False, status=status)
+        assert SpeedNode.input_value(None, 'dvl', msg) is None
+        assert SpeedNode.input_raw(None, 'dvl', msg) == why
+        assert loop_value('dvl', SensorSample('dvl', 0, None, dropout=dropout)) == (None, why)
+    msg = DvlVelocity(bottom_lock=True)
+    msg.velocity.x = 1.5
+    assert SpeedNode.input_raw(None, 'dvl', msg) == (1.5, 0.0, 0.0)

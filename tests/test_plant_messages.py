@@ -4,6 +4,7 @@ import math
 
 import pytest
 
+from utm_auv_msgs.msg import DvlVelocity
 from utm_auv_sim import messages as msgs
 from utm_auv_sim.plant import InitialConditions
 from utm_auv_sim.plant_config import load_environment
@@ -71,11 +72,15 @@ def test_dvl_with_and_without_bottom_lock():
     # As published since the first release: the DVL's covariance is not filled in with lock.
     assert list(m.velocity_covariance) == [0.0] * 9
     assert_stamp(m)
+    assert m.status == DvlVelocity.STATUS_OK == 0
     m = msgs.sensor(SensorSample('dvl', 0, None, 1e-6), T, 'base_link')
-    assert not m.bottom_lock
+    assert not m.bottom_lock and m.status == DvlVelocity.STATUS_NO_BOTTOM_LOCK
     assert all(math.isnan(v) for v in (m.velocity.x, m.velocity.y, m.velocity.z, m.altitude))
     assert m.velocity_covariance[0] == -1.0                  # unknown
     assert_stamp(m)
+    m = msgs.sensor(SensorSample('dvl', 0, None, 1e-6, dropout=True), T, 'base_link')
+    assert not m.bottom_lock and m.status == DvlVelocity.STATUS_DROPOUT
+    assert math.isnan(m.velocity.x) and math.isnan(m.altitude)
 
 
 def test_unknown_sensor_is_an_error():

@@ -96,7 +96,7 @@ def test_noise_variance_is_carried_and_the_same_seed_gives_the_same_samples():
 
 
 # --------------------------------------------------------------- dropouts, DVL lock
-def test_a_dropout_fault_removes_the_samples_in_its_window_and_the_dvl_reports_no_lock():
+def test_a_dropout_fault_removes_the_samples_in_its_window_and_the_dvl_reports_a_dropout():
     rt = runtime(faults=[{'kind': 'sensor_dropout', 'sensor': 'pressure', 'at_s': 1.0,
                           'duration_s': 0.5},
                          {'kind': 'sensor_dropout', 'sensor': 'dvl', 'at_s': 1.0,
@@ -112,6 +112,14 @@ def test_a_dropout_fault_removes_the_samples_in_its_window_and_the_dvl_reports_n
             assert v is None and math.isnan(alt)
         else:
             assert v is not None and alt == 50.0
+    flagged = [s.stamp_ns for step in rt.advance_to(3 * S) for s in step.instant.samples
+               if s.name == 'dvl' and s.dropout]
+    assert flagged == []                        # after the fault: lock, no dropout
+    rt2 = runtime(faults=[{'kind': 'sensor_dropout', 'sensor': 'dvl', 'at_s': 1.0,
+                           'duration_s': 0.3}])
+    dropped = [(s.stamp_ns, s.dropout, s.bottom_lock) for step in rt2.advance_to(2 * S)
+               for s in step.instant.samples if s.name == 'dvl' and s.value is None]
+    assert dropped == [(k * 100 * MS, True, False) for k in (10, 11, 12)]
     assert len(got['compass']) == 21            # other sensors untouched
 
 
@@ -124,10 +132,24 @@ def test_the_error_model_dropout_removes_samples_too():
     assert lost == rt.errors['gyro'].dropped_count and 20 < lost < 65   # ~20 % of 201
 
 
+def test_an_error_model_dvl_dropout_is_a_dropout_not_a_lost_lock():
+    env = {'sensor_errors': {'enabled': True, 'dvl': {
+        'dropout': {'enabled': True, 'probability': 0.2, 'burst_length': 1}}}}
+    rt = runtime(environment=env, seed=1)
+    dvl = [s for step in rt.advance_to(20 * S) for s in step.instant.samples
+           if s.name == 'dvl']
+    assert len(dvl) == 201                      # never silent
+    none = [s for s in dvl if s.value is None]
+    assert len(none) == rt.errors['dvl'].dropped_count and 20 < len(none) < 65
+    assert all(s.dropout and not s.bottom_lock for s in none)
+    assert not any(s.dropout for s in dvl if s.value is not None)
+
+
 def test_dvl_without_bottom_lock_beyond_its_range_and_with_lock_within_it():
     far = runtime(sensor_config=SensorConfig(sea_floor_depth=200.0, gravity=MODEL.params.g))
     s = far.instant().sample('dvl')
     assert s.value is None and not s.bottom_lock and math.isnan(s.altitude)  # 190 m > 90 m
+    assert not s.dropout                                                     # lock lost
     near = runtime(sensor_config=SensorConfig(sea_floor_depth=10.3, gravity=MODEL.params.g))
     s = near.instant().sample('dvl')
     assert s.value is None and math.isnan(s.altitude)                        # 0.3 m < 0.5 m

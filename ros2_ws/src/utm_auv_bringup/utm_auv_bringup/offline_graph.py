@@ -49,7 +49,7 @@ from utm_auv_sim.plant_runtime import COMMAND_LOST, FAULT_ENDED, FAULT_STARTED, 
 from utm_auv_sim.vehicle_model import (DR, DS, N, PHI, PSI, THETA, U, Z, NpsAuv2Model,
                                        load_vehicle)
 
-from utm_auv_control.loop_runtime import LoopRuntime
+from utm_auv_control.loop_runtime import DVL_DROPOUT, DVL_NO_LOCK, LoopRuntime
 from utm_auv_control.mission import Mission
 from utm_auv_control.mission_runtime import Event as MissionEvent
 from utm_auv_control.mission_runtime import (MissionRuntime, RuntimeConfig, SetpointsOut,
@@ -102,7 +102,9 @@ def loop_value(name: str, sample):
     the DVL only with bottom lock (its velocity), a non-finite reading unusable."""
     v = sample.value
     if name == 'dvl':
-        return (v, v) if v is not None and math.isfinite(v[0]) else (None, None)
+        if v is None:
+            return None, DVL_DROPOUT if sample.dropout else DVL_NO_LOCK
+        return (v, v) if math.isfinite(v[0]) else (None, None)
     finite = all(map(math.isfinite, v)) if isinstance(v, tuple) else math.isfinite(v)
     return (v, v) if finite else (None, v)
 

@@ -349,6 +349,7 @@ class LoopRuntime:
         self.last_sent_ns = None        # clock time of the last command for a sample
         self.updates = 0
         self.skipped = 0
+        self.skipped_by = {}            # the updates skipped for lack of an input, by reason
         self.tick_schedule = Periodic()
         self.diagnostics_schedule = Periodic(aligned=self.lockstep)
         self._latched_setpoint = None
@@ -400,9 +401,10 @@ class LoopRuntime:
 
         ``value``: the feedback it carries, a float or tuple in the form plausibility.py
         checks (compared for the frozen check), or None when it is not usable (not
-        finite, DVL without bottom lock). ``raw``: when value is None, the reading the
-        update would use, in the same form (a DVL without bottom lock: None; a NaN
-        heading: NaN, which the controller then refuses); default ``value``.
+        finite, DVL without a valid velocity). ``raw``: when value is None, the reading
+        the update would use, in the same form (a NaN heading: NaN, which the controller
+        then refuses), or for a DVL why it has no velocity (``DVL_NO_LOCK``,
+        ``DVL_DROPOUT``; None counts as no lock); default ``value``.
         Returns the outputs this releases (zero or more, in stamp order)."""
         ok = True
         events = None
@@ -516,6 +518,7 @@ class LoopRuntime:
             f'age_{n}_s': round(a, 3) for n, a in self.guard.watchdog.ages(t_ns * 1e-9).items()}
         return Report(t_ns, level, message, {
             'updates': self.updates, 'skipped_updates': self.skipped,
+            **{f'skipped: {why}': n for why, n in sorted(self.skipped_by.items())},
             'safe_output_trips': self.guard.trips, **ages, **values})
 
     def diagnostics(self, now_ns: int) -> Report | None:
@@ -761,6 +764,7 @@ class LoopRuntime:
     def _skip(self, s, what: str):
         """An update impossible for lack of an input: tell, keep the last output."""
         self.skipped += 1
+        self.skipped_by[what] = self.skipped_by.get(what, 0) + 1
         self._events.append(Event('skipped', s.stamp_ns,
                                   f'{what} at {s.stamp_ns * 1e-9:.3f} s: {self.name} loop '
                                   f'not updated ({self.skipped} so far)', 'warning', what))
@@ -781,6 +785,10 @@ class LoopRuntime:
 
 
 # ------------------------------------------------------------------- the loops
+DVL_NO_LOCK = 'DVL without bottom lock'        # the sea floor out of its range
+DVL_DROPOUT = 'DVL dropout'                    # one ping without a valid measurement
+
+
 class SpeedLoop(LoopRuntime):
     """DVL surge speed (with bottom lock) -> propeller shaft speed (rad/s)."""
 
@@ -798,9 +806,9 @@ class SpeedLoop(LoopRuntime):
         return (params or self.controller.parameters)['max_rpm'] * RPM_TO_RAD_S
 
     def _compute(self, s):
-        dvl = s.primary.raw            # (vx, vy, vz) or None without bottom lock
-        if dvl is None:
-            return self._skip(s, 'DVL without bottom lock')
+        dvl = s.primary.raw            # (vx, vy, vz), or why none: DVL_NO_LOCK, DVL_DROPOUT
+        if not isinstance(dvl, tuple):
+            return self._skip(s, dvl if dvl in (DVL_NO_LOCK, DVL_DROPOUT) else DVL_NO_LOCK)
         t = s.stamp_ns * 1e-9
         return self._run_update(s, lambda sp: self.controller.update(t, sp, dvl[0]))
 

@@ -13,6 +13,7 @@ from utm_auv_msgs.msg import DvlVelocity, PropellerCommand
 
 from .controller_node import ControllerNode, run_node
 from .loop_runtime import SPEED_SPECS, SpeedLoop  # noqa: F401 (SPEED_SPECS: the specs)
+from .loop_runtime import DVL_DROPOUT, DVL_NO_LOCK
 from utm_auv_common.qos import COMMAND_QOS
 
 
@@ -31,8 +32,10 @@ class SpeedNode(ControllerNode):
         return (v.x, v.y, v.z) if m.bottom_lock and math.isfinite(v.x) else None
 
     def input_raw(self, name, m):
-        v = m.velocity
-        return (v.x, v.y, v.z) if m.bottom_lock else None
+        if m.bottom_lock:
+            v = m.velocity
+            return (v.x, v.y, v.z)
+        return DVL_DROPOUT if m.status == DvlVelocity.STATUS_DROPOUT else DVL_NO_LOCK
 
     def command_message(self, value):
         return PropellerCommand(angular_velocity=value)

@@ -83,10 +83,13 @@ def pressure(pascal: float, variance: float, stamp_ns: int,
 
 
 def dvl(velocity_flu: tuple | None, altitude: float, stamp_ns: int,
-        frame_id: str = SENSOR_FRAMES['dvl']) -> DvlVelocity:
-    """Velocity over ground (x, y, z) m/s FLU and altitude m; ``None``: no bottom lock
-    (NaN velocity and altitude, covariance[0] = -1)."""
+        frame_id: str = SENSOR_FRAMES['dvl'], dropout: bool = False) -> DvlVelocity:
+    """Velocity over ground (x, y, z) m/s FLU and altitude m; ``None``: no valid
+    measurement (NaN velocity and altitude, covariance[0] = -1), status DROPOUT with
+    ``dropout``, else NO_BOTTOM_LOCK."""
     m = DvlVelocity(bottom_lock=velocity_flu is not None)
+    m.status = (DvlVelocity.STATUS_OK if velocity_flu is not None
+                else DvlVelocity.STATUS_DROPOUT if dropout else DvlVelocity.STATUS_NO_BOTTOM_LOCK)
     m.header.frame_id = frame_id
     if velocity_flu is not None:
         m.velocity.x, m.velocity.y, m.velocity.z = velocity_flu
@@ -117,7 +120,7 @@ def sensor(sample, stamp_ns: int, base_frame: str):
     if name == 'pressure':
         return pressure(v, sample.variance, stamp_ns)
     if name == 'dvl':
-        return dvl(v, sample.altitude, stamp_ns)
+        return dvl(v, sample.altitude, stamp_ns, dropout=sample.dropout)
     if name == 'propeller':
         return propeller(v, stamp_ns)
     raise ValueError(f'no message for sensor {name!r}')

@@ -27,8 +27,8 @@ same ``Instant``); the first one, t = 0, must be taken before the first ``begin_
 Samples (``SensorSample``) carry exactly what the messages carry: compass heading rad
 [0, 2 pi) magnetic; gyro (x, y, z) rad/s FLU; inclinometer (pitch, roll) rad;
 pressure Pa absolute; DVL velocity (x, y, z) m/s FLU and altitude m, or value None and
-altitude NaN without bottom lock (also a dropped DVL sample: the DVL reports "no lock",
-it is never silent); propeller rad/s. Other dropped samples are absent. ``stamp_ns`` is
+altitude NaN without bottom lock (also a dropped DVL sample: the DVL reports a dropout,
+``dropout`` True, never silent); propeller rad/s. Other dropped samples are absent. ``stamp_ns`` is
 the measurement time (a latency releases the sample later, with its measurement stamp);
 ``variance`` the white-noise variance of the sensor (0 with its noise off).
 
@@ -67,6 +67,7 @@ class SensorSample:
     value: object                 # float or tuple; None: DVL without bottom lock
     variance: float = 0.0         # white-noise variance, value unit squared
     altitude: float = math.nan    # DVL only: m above the sea floor, NaN without lock
+    dropout: bool = False         # DVL only, value None: a dropped ping (else no lock)
 
     @property
     def bottom_lock(self) -> bool:
@@ -287,7 +288,9 @@ class PlantRuntime:
         if name == 'dvl':
             altitude = self._dvl_altitude.pop(s.stamp_ns, math.nan)
             if v is None:
-                return SensorSample(name, s.stamp_ns, None, var, math.nan)
+                # Dropped by the error model or a dropout fault, or no lock (no value).
+                dropout = s.dropped or s.value is not None
+                return SensorSample(name, s.stamp_ns, None, var, math.nan, dropout)
             return SensorSample(name, s.stamp_ns, v, var, altitude)
         if v is None:
             return None

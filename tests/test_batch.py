@@ -192,3 +192,20 @@ def test_derivatives_match_scalar_at_extreme_angles(params):
     for i in range(len(angles)):
         ref = scalar.derivatives(X[i].tolist(), U[i].tolist(), current)
         np.testing.assert_allclose(D[i], ref, rtol=1e-12, atol=1e-15)
+
+
+def test_the_sea_surface_in_the_batch_is_the_scalar_one():
+    """Vehicles across the surface (half out, just under, deep), with and without the
+    surface model in one batch: the same derivatives as the scalar model."""
+    on, off = vm.load_vehicle(), vm.load_vehicle(sea_surface=False)
+    plist = [on, off, on.replace(B=1.02 * on.W), on, on]
+    depths = [0.0, 0.0, 0.1, -0.4, 3.0]
+    X = np.array([vm.NpsAuv2Model(p).initial_state(u=1.2, depth=z, rpm=1000.0)
+                  for p, z in zip(plist, depths)])
+    X[:, vm.THETA], X[:, vm.PHI] = 0.2, -0.1
+    U = np.tile([0.05, -0.1, 0.0, 0.0, 100.0], (len(plist), 1))
+    D = BatchModel(plist).derivatives(X, U)
+    for i, p in enumerate(plist):
+        np.testing.assert_allclose(D[i], vm.NpsAuv2Model(p).derivatives(X[i].tolist(), U[i].tolist()),
+                                   rtol=1e-12, atol=1e-12)
+    assert D[0, vm.W] > D[1, vm.W]                     # half out of the water: it sinks

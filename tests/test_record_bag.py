@@ -38,7 +38,8 @@ def test_recorded_bag_reads_back_intact(procs, tmp_path):
                     '-p', 'environment_file:=ideal', '-p', 'wait_for_subscribers.all:=2')
         probe.spin_for(60.0, until=lambda: procs.procs['plant'].poll() is not None)
         assert procs.wait('plant', 10) == 0, procs.log('plant')
-        probe.spin_for(1.0)
+        # The last messages may still be on their way to this probe (a loaded machine).
+        probe.spin_for(30.0, until=lambda: all(len(raw[t]) >= n for t, (_, n) in TOPICS.items()))
     assert procs.interrupt('recorder') == 0, procs.log('recorder')
 
     meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']

@@ -12,7 +12,9 @@ RPM = vm.RPM_TO_RAD_S
 
 @pytest.fixture(scope='module')
 def model():
-    return vm.NpsAuv2Model(vm.load_vehicle())
+    # The reference checks are those of the MSS model: no sea surface (they start at
+    # depth 0 and would otherwise float half out of the water).
+    return vm.NpsAuv2Model(vm.load_vehicle(sea_surface=False))
 
 
 def simulate(model, x, cmd, t_end, h=0.05, record=None):
@@ -44,7 +46,7 @@ def test_mass_matrix_inverse_matches_legacy_table():
         [3.726e-9, 9.638e-6, 7.757e-9, 2.431e-4, -6.742e-8, -7.740e-7],
         [-1.132e-6, -3.340e-9, -2.357e-6, -6.742e-8, 2.049e-5, -1.324e-8],
         [7.320e-10, 2.368e-6, 1.524e-9, -7.740e-7, -1.324e-8, 4.838e-5]])
-    params = vm.load_vehicle().replace(rho=1000.0, mass=5454.54)
+    params = vm.load_vehicle(sea_surface=False).replace(rho=1000.0, mass=5454.54)
     inv = np.linalg.inv(vm.mass_matrix(params))
     rel = np.abs(inv - legacy) / np.abs(legacy)
     # Four printed significant digits: rounding alone allows 5e-4 relative.
@@ -106,7 +108,7 @@ def test_positive_stern_plane_pitches_nose_down_and_dives(model):
 
 
 def test_mss_head_switch_reproduces_head_dive_response():
-    head = vm.NpsAuv2Model(vm.load_vehicle(mss_head_signs=True))
+    head = vm.NpsAuv2Model(vm.load_vehicle(mss_head_signs=True, sea_surface=False))
     cmd = (0.0, 5 * DEG, 0.0, 0.0, 1500.0 * RPM)
     x10 = simulate(head, steady_1500(head), cmd, 10.0)
     assert x10[vm.THETA] == pytest.approx(-6.96 * DEG, abs=0.2 * DEG)
@@ -181,7 +183,7 @@ def demo_run(model, t_end=100.0, h=0.05):
 def test_demo_reproduction_of_mss_scope_ranges():
     # The demo's scope data comes from MSS 58320ca: T_actuator = 1.0 s, +Cz, head signs.
     params = vm.load_vehicle(mss_head_signs=True, crossflow_heave_sign=1.0,
-                             actuator_time_constant=1.0)
+                             actuator_time_constant=1.0, sea_surface=False)
     rec = demo_run(vm.NpsAuv2Model(params))
     assert max(rec['U']) == pytest.approx(1.46901, rel=2e-4)
     assert max(rec['z']) == pytest.approx(10.097371, abs=3e-4)
@@ -205,3 +207,55 @@ def test_vehicle_file_errors_name_the_problem(tmp_path):
     bad.write_text('constants: [1, 2')
     with pytest.raises(vm.VehicleFileError, match='not valid YAML'):
         vm.load_vehicle(bad)
+
+
+# ------------------------------------------------------------------ the sea surface
+def test_submerged_fraction_of_the_hull_section():
+    r = 0.265
+    assert [float(vm.submerged_fraction(z, r)) for z in (-1.0, -r, 0.0, r, 3.0)] == \
+        pytest.approx([0.0, 0.0, 0.5, 1.0, 1.0], abs=1e-12)
+    # Centre half a radius below the surface: the segment of angle 2 acos(-1/2) = 4 pi / 3.
+    a = 4.0 * math.pi / 3.0
+    assert float(vm.submerged_fraction(r / 2, r)) == pytest.approx((a - math.sin(a)) / (2 * math.pi))
+    zs = np.linspace(-0.3, 0.3, 61)
+    assert np.all(np.diff(vm.submerged_fraction(zs, r)) >= 0.0)     # deeper, more under
+
+
+def test_a_buoyant_vehicle_floats_at_its_waterline_and_never_flies():
+    """1 % reserve buoyancy, released at rest at 3 m: it rises and floats where the
+    submerged part carries its weight, f(z) = W / B (z = 0.2477 m for R = 0.265 m);
+    without the surface (MSS) it would rise on out of the water."""
+    params = vm.load_vehicle()
+    buoyant = params.replace(B=1.01 * params.W)
+    z_float = 0.24771                                  # f(z) = 1 / 1.01 (bisection)
+    assert float(vm.submerged_fraction(z_float, params.hull_radius)) == \
+        pytest.approx(1 / 1.01, abs=1e-5)
+    model = vm.NpsAuv2Model(buoyant)
+    x, track = simulate(model, model.initial_state(depth=3.0), (0.0,) * 5, 300.0, record=[])
+    depths = [s[vm.Z] for s in track]
+    assert min(depths) > 0.0                           # never above the water
+    assert x[vm.Z] == pytest.approx(z_float, abs=0.01) and abs(x[vm.W]) < 1e-3
+    mss = vm.NpsAuv2Model(buoyant.replace(sea_surface=False))
+    assert simulate(mss, mss.initial_state(depth=3.0), (0.0,) * 5, 300.0)[vm.Z] < -5.0
+
+
+def test_a_neutral_vehicle_rests_with_its_top_at_the_surface():
+    """The NPS AUV II (W = B): at rest with its top at the surface (z = R) nothing moves
+    it; higher, part of its buoyancy is missing and it sinks (MSS: no force at all)."""
+    on, off = vm.NpsAuv2Model(vm.load_vehicle()), vm.NpsAuv2Model(vm.load_vehicle(sea_surface=False))
+    r = on.params.hull_radius
+    assert on.derivatives(on.initial_state(depth=r), (0.0,) * 5)[vm.W] == 0.0
+    x = on.initial_state(depth=0.0)                    # half out of the water
+    assert on.derivatives(x, (0.0,) * 5)[vm.W] == pytest.approx(
+        0.5 * on.params.B / on.M[2, 2], rel=0.05)      # half of B missing, over m + added mass
+    assert off.derivatives(x, (0.0,) * 5)[vm.W] == 0.0
+
+
+def test_the_surface_is_not_felt_below_one_radius():
+    on, off = vm.NpsAuv2Model(vm.load_vehicle()), vm.NpsAuv2Model(vm.load_vehicle(sea_surface=False))
+    x = on.initial_state(u=1.5, depth=0.3, rpm=1200.0)
+    x[vm.THETA] = 0.1
+    cmd = (0.05, -0.1, 0.0, 0.0, 120.0)
+    assert on.derivatives(x, cmd) == off.derivatives(x, cmd)
+    x[vm.Z] = 0.1
+    assert on.derivatives(x, cmd)[vm.W] > off.derivatives(x, cmd)[vm.W]   # sinks

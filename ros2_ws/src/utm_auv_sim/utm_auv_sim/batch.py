@@ -36,7 +36,7 @@ import numpy as np
 
 from .vehicle_model import (COMMAND_SIZE, STATE_SIZE, TERM_NAMES, VehicleParams,
                             dimensional_coefficients, load_vehicle, mass_matrix,
-                            model_constants)
+                            model_constants, surface_restoring)
 
 # Factors of the regressors: u v w are the velocities relative to the water, db is
 # delta_bp + delta_bs, prop is |eta| eta - 1, st = sin(theta), ctsp = cos(theta)
@@ -312,6 +312,18 @@ class BatchModel:
         self._var_select = np.zeros((6, len(var_row)))
         self._var_select[var_eq, np.arange(len(var_row))] = 1.0
 
+        # The sea surface (vehicle_model.surface_restoring), per vehicle: B f(z) - B,
+        # zero where sea_surface is off (radius 0: never shallower than it).
+        on = np.array([p.sea_surface for p in plist])
+        self._surface = None
+        if on.any():
+            self._surface = (
+                _stack_or_share([p.hull_radius if p.sea_surface else -np.inf
+                                 for p in plist]),
+                _stack_or_share([p.B for p in plist]),
+                tuple(_stack_or_share([p.r_b[i] for p in plist]) for i in range(3)),
+                _stack_or_share([p.hull_radius for p in plist]))
+
         M = np.array([mass_matrix(p) for p in plist])
         self.M = M[0] if np.all(M == M[:1]) else M
         self._Minv = np.linalg.inv(self.M)               # (6, 6) or (N, 6, 6)
@@ -458,6 +470,14 @@ class BatchModel:
         np.matmul(self._C, W, out=tau)
         if len(self._var_rows):
             tau += self._var_select @ (self._var_values * W[self._var_rows])
+        if self._surface is not None:
+            below, B, r_b, radius = self._surface
+            z = S[8]
+            shallow = z < below                        # the hull breaks the surface
+            if shallow.any():
+                d = surface_restoring(z, sth, W[12], W[13], B, r_b, radius)
+                for i in range(6):
+                    tau[i] += np.where(shallow, d[i], 0.0)
 
         # nu_dot = M^-1 tau, plus the current term [v_c r, -u_c r, 0, 0, 0, 0].
         if self._Minv.ndim == 2:

@@ -68,9 +68,10 @@ def sensor_depth(x, offset) -> float:
 
 
 def pressure(x, cfg: SensorConfig) -> float:
-    """Absolute pressure (Pa) at the pressure port."""
-    return cfg.atmospheric_pressure + cfg.water_density * cfg.gravity * sensor_depth(
-        x, cfg.pressure_offset)
+    """Absolute pressure (Pa) at the pressure port: the atmosphere when the port is out
+    of the water (never less)."""
+    return cfg.atmospheric_pressure + cfg.water_density * cfg.gravity * max(
+        0.0, sensor_depth(x, cfg.pressure_offset))
 
 
 def depth_from_pressure(p: float, water_density: float, atmospheric_pressure: float,

@@ -24,6 +24,17 @@ Two sign regressions of the newest MSS file are corrected by default (heave rigi
 term and pitch gyroscopic term, see the vehicle YAML); ``mss_head_signs: true`` in the
 YAML variant section reproduces that file exactly.
 
+The sea surface (not in MSS, whose vehicle keeps its whole buoyancy above the water):
+with its centre less than one hull radius R below the surface the hull is partly out
+of the water, and its buoyancy is B f(z), f the submerged fraction of a circular
+cross-section of radius R whose centre is at depth z (``submerged_fraction``: 1 for
+z >= R, 1/2 at z = 0, 0 for z <= -R). The buoyancy keeps acting at the CB, whatever the
+pitch (a slender hull near level trim), and the hydrodynamic derivatives stay those of
+the deep vehicle (no wave-making drag, no change of added mass). A neutrally buoyant
+vehicle such as the NPS AUV II therefore floats with its top at the surface and the
+pressure port a radius below it. ``sea_surface.enabled: false`` (``load_vehicle(...,
+sea_surface=False)``) gives the MSS behaviour, as the reference tests use it.
+
 No rclpy here: this module is the functional core used by the plant node, the batch
 simulator and the tests.
 """
@@ -96,6 +107,8 @@ class VehicleParams:
     propeller_limit: float    # rad/s
     mss_head_signs: bool
     crossflow_heave_sign: float
+    sea_surface: bool = True      # buoyancy of the submerged part near the surface
+    hull_radius: float = 0.265    # m, of the circular cross-section at the surface
 
     def replace(self, **changes) -> 'VehicleParams':
         fields = dict(self.__dict__)
@@ -172,6 +185,12 @@ def load_vehicle(path: str | Path = DEFAULT_VEHICLE_FILE, **variant_overrides) -
     T = variant_overrides.pop('actuator_time_constant', None)
     if T is None:
         T = _number(ac, 'time_constant', 'actuators', path, positive=True)
+    sf = _section(doc, 'sea_surface', path)
+    sea_surface = variant_overrides.pop('sea_surface', sf.get('enabled'))
+    if not isinstance(sea_surface, bool):
+        raise VehicleFileError(f'{path}: sea_surface.enabled must be true or false, got '
+                               f'{sea_surface!r}')
+    hull_radius = _number(sf, 'hull_diameter_m', 'sea_surface', path, positive=True) / 2.0
     for key, value in variant_overrides.items():
         if key not in ('mss_head_signs', 'crossflow_heave_sign'):
             raise TypeError(f'unknown model variant option {key!r}')
@@ -213,7 +232,31 @@ def load_vehicle(path: str | Path = DEFAULT_VEHICLE_FILE, **variant_overrides) -
                                 positive=True) * RPM_TO_RAD_S,
         mss_head_signs=bool(var.get('mss_head_signs', False)),
         crossflow_heave_sign=float(heave_sign),
+        sea_surface=sea_surface,
+        hull_radius=hull_radius,
     )
+
+
+def submerged_fraction(depth, radius):
+    """The fraction (0 ... 1) of a circle of ``radius`` (m) under the water when its
+    centre is at ``depth`` (m, positive down): the segment below the surface, of central
+    angle a = 2 acos(-depth / radius), has the area R^2 (a - sin a) / 2. Floats or numpy
+    arrays."""
+    a = 2.0 * np.arccos(-np.clip(np.asarray(depth, dtype=float) / radius, -1.0, 1.0))
+    return (a - np.sin(a)) / (2.0 * math.pi)
+
+
+def surface_restoring(depth, sth, ctsp, ctcp, B, r_b, radius) -> tuple:
+    """The change of the six restoring forces and moments (N, N m; body FRD) when the
+    hull at ``depth`` (m) breaks the surface: the buoyancy B f(depth) instead of B, at
+    the CB ``r_b`` (sth = sin theta, ctsp = cos theta sin phi, ctcp = cos theta cos phi).
+    Fossen's restoring forces are -g(eta), g linear in B: this is -dB dg/dB with
+    dB = B (f - 1) <= 0. Zero for depth >= radius. Floats or numpy arrays."""
+    dB = B * (submerged_fraction(depth, radius) - 1.0)
+    xb, yb, zb = r_b
+    return (dB * sth, -dB * ctsp, -dB * ctcp,
+            -dB * (yb * ctcp - zb * ctsp), dB * (zb * sth + xb * ctcp),
+            -dB * (xb * ctsp + yb * sth))
 
 
 def mass_matrix(p: VehicleParams) -> np.ndarray:
@@ -423,12 +466,15 @@ def _build_rhs(params: VehicleParams):
      m40, m41, m42, m43, m44, m45,
      m50, m51, m52, m53, m54, m55) = (float(v) for v in np.linalg.inv(mass_matrix(params)).ravel())
     sqrt, sin, cos = math.sqrt, math.sin, math.cos
+    surface = params.sea_surface
+    hull_radius, buoyancy, r_b = params.hull_radius, params.B, params.r_b
 
     def rhs(x, cmd, current, forces_only=False, k=None, c=0.0):
         if k is None:
             u, v, w, p, q, r = x[0], x[1], x[2], x[3], x[4], x[5]
             phi, theta, psi = x[9], x[10], x[11]
             dr, ds, dbp, dbs, n = x[12], x[13], x[14], x[15], x[16]
+            z = x[8]
         else:
             # At the RK4 stage state x + c k (formed here: the position is not needed).
             u, v, w = x[0] + c * k[0], x[1] + c * k[1], x[2] + c * k[2]
@@ -436,6 +482,7 @@ def _build_rhs(params: VehicleParams):
             phi, theta, psi = x[9] + c * k[9], x[10] + c * k[10], x[11] + c * k[11]
             dr, ds = x[12] + c * k[12], x[13] + c * k[13]
             dbp, dbs, n = x[14] + c * k[14], x[15] + c * k[15], x[16] + c * k[16]
+            z = x[8] + c * k[8]
         # The model sees the actuator states saturated (fins +-20 deg, +-1500 rpm).
         dr = fl if dr > fl else (nfl if dr < nfl else dr)
         ds = fl if ds > fl else (nfl if ds < nfl else ds)
@@ -550,6 +597,17 @@ def _build_rhs(params: VehicleParams):
               + Nwq * wq + Nvr * vr
               - Cn
               + Nctsp * ctsp + Nst * sth)
+        # The sea surface: the hull partly out of the water has less buoyancy.
+        if surface:
+            if z < hull_radius:
+                dX, dY, dZ, dK, dM, dN = (float(f) for f in surface_restoring(
+                    z, sth, ctsp, ctcp, buoyancy, r_b, hull_radius))
+                tX += dX
+                tY += dY
+                tZ += dZ
+                tK += dK
+                tM += dM
+                tN += dN
         if forces_only:
             return (tX, tY, tZ, tK, tM, tN), u_c, v_c
 

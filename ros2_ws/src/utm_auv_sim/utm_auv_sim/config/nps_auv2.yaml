@@ -148,6 +148,14 @@ actuators:
   fin_limit_deg: 20.0      # rudder, stern plane, both bow planes: +-20 deg
   propeller_limit_rpm: 1500.0
 
+# The sea surface (not in MSS): near the surface the buoyancy is that of the submerged
+# part of a circular hull section of this diameter, centred at the vehicle's depth
+# (utm_auv_sim/vehicle_model.py, submerged_fraction). enabled: false keeps the whole
+# buoyancy at any depth, above the water too, as MSS does.
+sea_surface:
+  enabled: true
+  hull_diameter_m: 0.53    # the hull's diameter (cross_flow_drag Hx and Bx)
+
 # Model variant. The defaults are the physically consistent equations (Newton-Euler
 # rigid-body signs, as in the 2019 MSS file, the 1994 GNC toolbox and textbook
 # derivations). mss_head_signs: true reproduces the two sign regressions of the

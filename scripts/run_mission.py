@@ -293,8 +293,9 @@ def parse_args(argv):
                          'after the plant was started')
     ap.add_argument('--after-abort', type=float, default=60.0, metavar='S',
                     help='after an abort keep the graph flying the abort action until the '
-                         'vehicle is within 0.5 m of the surface or S s of sim time have '
-                         'passed (not in lockstep, where the plant runs to the mission end)')
+                         'mission status says surfaced (the mission node\'s surfaced_depth) '
+                         'or S s of sim time have passed (not in lockstep, where the plant '
+                         'runs to the mission end)')
     ap.add_argument('--wait-for-start', action='store_true',
                     help='the mission waits for the mission/start service (e.g. '
                          '`station.py start` on the station host); not with lockstep')
@@ -681,9 +682,7 @@ class Run:
                 self.abort_clock = monitor.now()
                 print(f'run_mission: aborted ({s.message}); flying the abort action until '
                       f'surfaced or {self.args.after_abort:g} s', flush=True)
-            depth = monitor.states.get('depth')
-            surfaced = depth is not None and depth.active and depth.measurement < 0.5
-            if not surfaced and monitor.now() - self.abort_clock < self.args.after_abort:
+            if not s.surfaced and monitor.now() - self.abort_clock < self.args.after_abort:
                 final = False
         plant_ended = 'plant' in self.group.exited()
         # Lockstep: the plant stops by itself at the mission's end (a deterministic

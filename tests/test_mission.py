@@ -692,3 +692,27 @@ def test_runner_is_a_pure_function_of_its_calls():
     first, second = fly(), fly()
     assert first == second
     assert first[-1].state == 'completed'
+
+
+def test_a_leg_to_the_surface_says_so_and_only_it_may_go_above_min_depth():
+    from utm_auv_control.mission import check_depth_limits
+    text = """\
+name: up
+legs:
+  - {name: run, speed: {m_s: 1.5}, heading: {deg: 0}, depth: {m: 10}, end: {duration_s: 10}}
+  - {name: up, speed: {m_s: 1.0}, heading: hold, depth: surface, end: {duration_s: 60}}
+"""
+    mission = parse_mission_text(text, 'up.yaml')
+    assert [(leg.surface, leg.setpoints.depth) for leg in mission.legs] == \
+        [(False, 10.0), (True, 0.0)]
+    assert check_depth_limits(mission, 1.0, 100.0) is mission
+    shallow = parse_mission_text(text.replace('depth: surface', 'depth: {m: 0.4}'), 'up.yaml')
+    with pytest.raises(MissionError) as err:
+        check_depth_limits(shallow, 1.0, 100.0)
+    assert str(err.value) == ("up.yaml: leg 2 ('up'): depth: 0.4 m is shallower than "
+                              "min_depth 1 m (a leg to the surface says 'depth: surface')")
+    # 'hold' after a surface leg is a 0 m leg that does not say so: refused too.
+    held = parse_mission_text(text + "  - {name: stay, speed: hold, heading: hold, depth: hold, "
+                              "end: {duration_s: 5}}\n", 'up.yaml')
+    with pytest.raises(MissionError, match=r"leg 3 \('stay'\): depth: 0 m is shallower"):
+        check_depth_limits(held, 1.0, 100.0)

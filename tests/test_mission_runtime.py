@@ -147,6 +147,36 @@ def test_an_abort_ramps_up_from_the_measured_depth():
                       'beyond max_pitch 30 deg; action surface']
 
 
+def test_an_abort_that_reaches_the_surface_stops_the_propeller_and_says_surfaced():
+    """Aborted (mission/abort) at 2 m: the ramp climbs; the first depth measured within
+    surfaced_depth (0.5 m) is the surface: an info event, the status says surfaced, and
+    the speed setpoint is surface_speed (0: propeller stopped) at depth 0 from then on."""
+    rt = runtime()
+    fly(rt, range(0, 10), depth=lambda k: 2.0)
+    out = rt.abort(10 * STEP, 'abort requested')
+    depth = lambda k: max(0.3, 2.0 - 0.1 * (k - 10))     # rises 1 m/s, floats at 0.3 m
+    out.extend(fly(rt, range(10, 40), depth=depth))
+    surfaced_at = next(k for k in range(10, 40) if depth(k) <= 0.5)       # k = 25
+    [event] = [e for e in out.events if 'surfaced' in e.text]
+    assert event.text == ('surfaced at 2.5 s (depth 0.50 m within surfaced_depth 0.5 m): '
+                          'propeller stopped')
+    before = [s for s in out.setpoints if s.stamp_ns < surfaced_at * STEP]
+    after = [s for s in out.setpoints if s.stamp_ns >= surfaced_at * STEP]
+    assert all(s.speed == 1.0 for s in before) and after
+    assert all((s.speed, s.depth) == (0.0, 0.0) for s in after)
+    status = out.statuses[-1]
+    assert status.state == 'aborted' and status.surfaced
+    assert status.message.endswith('; surfaced at 2.5 s')
+    assert not any(st.surfaced for st in out.statuses if st.stamp_ns < surfaced_at * STEP)
+    # A loiter instead: surface_speed 0.5 m/s.
+    loiter = runtime(surface_speed=0.5)
+    fly(loiter, range(0, 10), depth=lambda k: 2.0)
+    loiter.abort(10 * STEP, 'abort requested')
+    late = fly(loiter, range(10, 40), depth=depth)
+    assert late.setpoints[-1].speed == 0.5 and 'loitering at 0.5 m/s' in ' '.join(
+        e.text for e in late.events)
+
+
 def test_a_max_depth_abort_never_commands_a_dive():
     """Deeper than max_depth (12 m) with the leg at 10 m: the ramp starts at the planned
     10 m, not at the deeper reading (clipped to the plan); 'surface_now' steps to 0."""

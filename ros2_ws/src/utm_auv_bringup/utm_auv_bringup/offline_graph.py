@@ -124,8 +124,8 @@ class OfflineGraph:
                  controller_params: dict | None = None, envelope: Envelope = Envelope(),
                  abort_plan: AbortPlan = AbortPlan(), command_timeout: float = 2.0,
                  supervisor: bool = True, initial: InitialConditions = InitialConditions(),
-                 sea_floor_depth: float = 60.0):
-        params = load_vehicle()
+                 sea_floor_depth: float = 60.0, vehicle=None):
+        params = load_vehicle() if vehicle is None else vehicle
         self.plant = PlantRuntime(
             NpsAuv2Model(params), initial, 100.0,
             sensor_config=sensors.SensorConfig(sea_floor_depth=sea_floor_depth,
@@ -205,7 +205,8 @@ class OfflineGraph:
             self.setpoints = (item.speed, item.heading, item.depth)
             for n, value in zip(LOOPS, self.setpoints):
                 if self.alive[n]:
-                    outputs[n] += self.loops[n].setpoint(item.stamp_ns, value, item.enabled, t)
+                    outputs[n] += self.loops[n].setpoint(item.stamp_ns, value,
+                                                         item.enabled_for(n), t)
         elif isinstance(item, StageOut):
             if item.stage >= 2:         # stage 1 is the abort itself ('abort: ...')
                 self.events.append((t * 1e-9, 'supervisor', item.reason))

@@ -18,7 +18,8 @@ Mission file format (YAML, at most MAX_FILE_BYTES, parsed with yaml.safe_load ru
       - name: speed_step               # str, unique within the mission
         speed: {m_s: 1.5}              # 0 ... 3; or: hold (keep the previous leg's value)
         heading: {deg: 0}              # -360 ... 360, or {rad: 0.0}; or: hold
-        depth: {m: 10}                 # 0 ... 1000; or: hold
+        depth: {m: 10}                 # 0 ... 1000; or: hold; or: surface (0 m, the
+                                       # only way under the mission node's min_depth)
         end: {duration_s: 50}          # leg ends when 50 s have passed in it (0 < d <= 1e6)
       - name: dive
         speed: hold                    # 'hold' is not allowed in the first leg
@@ -129,6 +130,7 @@ class Leg:
     name: str
     setpoints: Setpoints
     end: EndCondition
+    surface: bool = False       # depth: surface (setpoint 0 m, allowed above min_depth)
 
 
 @dataclass(frozen=True)
@@ -322,16 +324,20 @@ def _leg(raw: Any, where: _Where, previous: Setpoints | None,
     if name in index_of:
         raise where.error('name', f'duplicate leg name (same as leg {index_of[name] + 1})')
     resolved = {}
+    surface = isinstance(raw['depth'], str) and raw['depth'] == 'surface'
     for field, parse in _SETPOINT_PARSERS:
         value = raw[field]
-        if isinstance(value, str) and value == 'hold':
+        if field == 'depth' and surface:
+            resolved[field] = 0.0
+        elif isinstance(value, str) and value == 'hold':
             if previous is None:
                 raise where.error(field, "'hold' is not allowed in the first leg "
                                          '(there is no previous setpoint)')
             resolved[field] = getattr(previous, field)
         else:
             resolved[field] = parse(value, where)
-    return Leg(name=name, setpoints=Setpoints(**resolved), end=_end(raw['end'], where))
+    return Leg(name=name, setpoints=Setpoints(**resolved), end=_end(raw['end'], where),
+               surface=surface)
 
 
 def check_depth_limits(mission: Mission, min_depth: float, max_depth: float) -> Mission:
@@ -350,9 +356,10 @@ def check_depth_limits(mission: Mission, min_depth: float, max_depth: float) -> 
         if depth > max_depth:
             raise where.error('depth', f'{depth:g} m is deeper than max_depth {max_depth:g} m '
                                        "(the supervisor's envelope)")
-        if depth < min_depth:
+        if depth < min_depth and not leg.surface:
             raise where.error('depth', f'{depth:g} m is shallower than min_depth '
-                                       f'{min_depth:g} m')
+                                       f'{min_depth:g} m (a leg to the surface says '
+                                       "'depth: surface')")
     return mission
 
 

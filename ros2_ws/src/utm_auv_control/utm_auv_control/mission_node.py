@@ -210,13 +210,14 @@ class MissionNode(Node):
             if isinstance(item, SetpointsOut):
                 for name in ('speed', 'heading', 'depth'):
                     self.setpoint_pubs[name].publish(_stamped(Setpoint(
-                        value=getattr(item, name), enabled=item.enabled), item.stamp_ns))
+                        value=getattr(item, name), enabled=item.enabled_for(name)), item.stamp_ns))
             elif isinstance(item, StatusOut):
                 self.status_pub.publish(_stamped(MissionStatus(
                     state=item.state_code, state_name=item.state, leg_index=item.leg_index,
                     leg_count=item.leg_count, leg_name=item.leg_name,
                     time_in_leg=item.time_in_leg, mission_time=item.mission_time,
-                    message=item.message, run_id=self.run_id), item.stamp_ns))
+                    message=item.message, surfaced=item.surfaced, run_id=self.run_id),
+                    item.stamp_ns))
             elif isinstance(item, StageOut):
                 self.stage_pub.publish(UInt8(data=item.stage))
             elif isinstance(item, DiagnosticsOut):

@@ -116,9 +116,9 @@ _SPECS = (
     Param('max_depth', _E.max_depth,
           'abort deeper than this; a mission leg deeper is refused', unit='m', minimum=1.0,
           maximum=1000.0, read_only=True),
-    Param('min_depth', 0.0,
-          'a mission leg shallower than this is refused (the abort still surfaces to '
-          '0 m)',
+    Param('min_depth', 1.0,
+          "a mission leg shallower than this is refused, except 'depth: surface' (the "
+          'hull, 0.53 m across, stays under; the abort still surfaces)',
           unit='m', minimum=0.0, maximum=1000.0, read_only=True),
     Param('min_altitude', _E.min_altitude,
           'over the sea floor (DVL with bottom lock), abort below', unit='m', minimum=0.1,
@@ -165,6 +165,14 @@ _SPECS = (
           minimum=0.0, maximum=3.0, read_only=False),
     Param('abort_pitch', _A.abort_pitch, 'climb pitch of the surface ramp after an abort',
           unit='rad', minimum=0.01, maximum=math.pi / 4, read_only=False),
+    Param('surfaced_depth', _A.surfaced_depth,
+          'during an abort: a measured depth this shallow is surfaced (the status says so, '
+          'and the speed setpoint becomes surface_speed)', unit='m', minimum=0.01,
+          maximum=10.0, read_only=False),
+    Param('surface_speed', _A.surface_speed,
+          'speed setpoint once an abort has surfaced: 0 stops the propeller (the vehicle '
+          'floats), more loiters on the abort heading', unit='m/s', minimum=0.0,
+          maximum=3.0, read_only=False),
     Param('check_period', 0.1,
           'node clock between sensor-age checks (at most max_sensor_age / 2)', unit='s',
           minimum=0.001, maximum=10.0, read_only=False),
@@ -243,7 +251,8 @@ class RuntimeConfig:
         return cls(envelope=Envelope(**{f.name: float(v[f.name]) for f in fields(Envelope)}),
                    sensors=tuple(v['supervised_sensors']),
                    abort_plan=AbortPlan(v['abort_action'], float(v['abort_speed']),
-                                        float(v['abort_pitch'])),
+                                        float(v['abort_pitch']), float(v['surfaced_depth']),
+                                        float(v['surface_speed'])),
                    **{f.name: v[f.name] for f in fields(cls)
                       if f.name not in ('envelope', 'sensors', 'abort_plan')})
 
@@ -254,7 +263,9 @@ class RuntimeConfig:
         out.update({f.name: getattr(self.envelope, f.name) for f in fields(Envelope)})
         out.update(supervised_sensors=list(self.sensors), abort_action=self.abort_plan.action,
                    abort_speed=self.abort_plan.abort_speed,
-                   abort_pitch=self.abort_plan.abort_pitch)
+                   abort_pitch=self.abort_plan.abort_pitch,
+                   surfaced_depth=self.abort_plan.surfaced_depth,
+                   surface_speed=self.abort_plan.surface_speed)
         return out
 
 
@@ -266,6 +277,11 @@ class SetpointsOut:
     heading: float          # rad
     depth: float            # m, positive down
     enabled: bool = True
+    speed_enabled: bool = True      # False: the speed loop released (propeller stopped)
+
+    def enabled_for(self, loop: str) -> bool:
+        """The ``enabled`` flag of ``loop``'s setpoint ('speed', 'heading', 'depth')."""
+        return self.enabled and (loop != 'speed' or self.speed_enabled)
 
 
 @dataclass(frozen=True)
@@ -282,6 +298,7 @@ class StatusOut:
     time_in_leg: float
     mission_time: float
     message: str
+    surfaced: bool = False          # an abort has brought the vehicle to the surface
 
 
 @dataclass(frozen=True)
@@ -393,6 +410,7 @@ class MissionRuntime:
         self.published_leg = None
         self.abort_t = None             # mission time of the abort, s
         self.abort_depth = None         # m, where the abort ramp starts
+        self.surfaced_t = None          # mission time at which the abort surfaced, s
         self.abort_heading = 0.0
         self.last_t_ns = None           # newest pressure-update stamp
         self.check_schedule = Periodic()
@@ -558,7 +576,8 @@ class MissionRuntime:
         if self.abort_t is None:
             return sp.speed, sp.heading, sp.depth
         return self.abort_plan.setpoints((t_ns - self.t0_ns) * 1e-9, self.abort_t,
-                                         self.abort_depth, self.abort_heading)
+                                         self.abort_depth, self.abort_heading,
+                                         surfaced=self.surfaced_t is not None)
 
     # ---------------------------------------------------------------- internals
     def _on_update(self, synced, now_ns: int, out: Output) -> None:
@@ -580,8 +599,10 @@ class MissionRuntime:
         else:
             # Mission time never goes back (a late or stale sample counts as now).
             t = self.mission_clock = max((t_ns - self.t0_ns) / 1e9, self.mission_clock)
-            self.runner.update(t, self.measurement(synced))
+            measured = self.measurement(synced)
+            self.runner.update(t, measured)
             self._supervise(t_ns, now_ns, out, ages=False)
+            self._watch_surfacing(t, measured.depth, out)
             state = self.runner.state
         if state.leg_index != self.published_leg:
             self._log_leg(state, t_ns, out)
@@ -647,6 +668,20 @@ class MissionRuntime:
         out.append(self.diagnostics(t_ns))
         return True
 
+    def _watch_surfacing(self, t: float, depth: float | None, out: Output) -> None:
+        """During an abort: the first measured depth within surfaced_depth is the
+        surface; from then on the status says so and the speed is surface_speed."""
+        plan = self.abort_plan
+        if self.abort_t is None or self.surfaced_t is not None or depth is None \
+                or depth > plan.surfaced_depth:
+            return
+        self.surfaced_t = t
+        what = ('propeller stopped' if plan.surface_speed == 0.0
+                else f'loitering at {plan.surface_speed:g} m/s')
+        out.append(Event(self.t0_ns * 1e-9 + t, 'mission', 'info', (
+            f'surfaced at {t:.1f} s (depth {depth:.2f} m within surfaced_depth '
+            f'{plan.surfaced_depth:g} m): {what}')))
+
     def _publish_setpoints(self, state, t_ns: int, out: Output) -> None:
         """The setpoints in force at t, on every update: a controller pairs each of its
         sensor samples with the setpoint of the same stamp."""
@@ -654,8 +689,12 @@ class MissionRuntime:
         speed, heading, depth = sp.speed, sp.heading, sp.depth
         if self.abort_t is not None:
             speed, heading, depth = self.abort_plan.setpoints(
-                (t_ns - self.t0_ns) * 1e-9, self.abort_t, self.abort_depth, self.abort_heading)
-        self.setpoints = SetpointsOut(t_ns, speed, heading, depth, True)
+                (t_ns - self.t0_ns) * 1e-9, self.abort_t, self.abort_depth, self.abort_heading,
+                surfaced=self.surfaced_t is not None)
+        # Surfaced with surface_speed 0: the speed loop is released (its neutral output,
+        # the propeller stopped), not asked to hold 0 m/s (it would go astern).
+        stopped = self.surfaced_t is not None and self.abort_plan.surface_speed == 0.0
+        self.setpoints = SetpointsOut(t_ns, speed, heading, depth, True, not stopped)
         out.append(self.setpoints)
 
     def _log_leg(self, state, t_ns: int, out: Output) -> None:
@@ -670,11 +709,13 @@ class MissionRuntime:
         out.append(StatusOut(t_ns, state.state, STATE_NAMES.index(state.state),
                              state.leg_index, state.leg_count, state.leg_name,
                              state.time_in_leg, state.mission_time,
-                             self.status_message(state)))
+                             self.status_message(state), self.surfaced_t is not None))
 
     def status_message(self, state) -> str:
-        """The state's message, with the abort's escalations after an abort."""
-        return '; '.join((state.message, *self.stage_reasons))
+        """The state's message, with the abort's escalations after an abort, and
+        'surfaced at T s' once it has surfaced."""
+        surfaced = () if self.surfaced_t is None else (f'surfaced at {self.surfaced_t:.1f} s',)
+        return '; '.join((state.message, *self.stage_reasons, *surfaced))
 
     def _periodic_diagnostics(self, t_ns: int, out: Output) -> None:
         """The report once a second: on the node clock, or in lockstep at the first

@@ -309,6 +309,8 @@ class AbortPlan:
     action: str = 'surface'
     abort_speed: float = 1.0             # m/s
     abort_pitch: float = math.radians(10.0)   # rad, climb pitch of the 'surface' ramp
+    surfaced_depth: float = 0.5          # m: measured this shallow, the abort has surfaced
+    surface_speed: float = 0.0           # m/s once surfaced: 0 stops the propeller
 
     def __post_init__(self):
         if self.action not in ABORT_ACTIONS:
@@ -318,6 +320,10 @@ class AbortPlan:
             raise ValueError(f'abort_speed must be in [0, 3] m/s, got {self.abort_speed!r}')
         if not (math.isfinite(self.abort_pitch) and 0.0 < self.abort_pitch <= math.pi / 4):
             raise ValueError(f'abort_pitch must be in (0, pi/4] rad, got {self.abort_pitch!r}')
+        if not (math.isfinite(self.surfaced_depth) and 0.0 < self.surfaced_depth <= 10.0):
+            raise ValueError(f'surfaced_depth must be in (0, 10] m, got {self.surfaced_depth!r}')
+        if not (math.isfinite(self.surface_speed) and 0.0 <= self.surface_speed <= 3.0):
+            raise ValueError(f'surface_speed must be in [0, 3] m/s, got {self.surface_speed!r}')
 
     @property
     def climb_rate(self) -> float:
@@ -325,8 +331,12 @@ class AbortPlan:
         return self.abort_speed * math.sin(self.abort_pitch)
 
     def setpoints(self, t: float, t_abort: float, depth_at_abort: float | None,
-                  heading_setpoint: float):
-        """(speed m/s, heading rad, depth m) to fly at t, after an abort at t_abort."""
+                  heading_setpoint: float, surfaced: bool = False):
+        """(speed m/s, heading rad, depth m) to fly at t, after an abort at t_abort; once
+        ``surfaced``, surface_speed at the surface (0: the propeller stopped, the vehicle
+        floats; > 0: it loiters on its heading)."""
+        if surfaced:
+            return self.surface_speed, heading_setpoint, 0.0
         if self.action == 'surface_now' or depth_at_abort is None \
                 or not math.isfinite(depth_at_abort) or self.climb_rate <= 0.0:
             depth = 0.0

@@ -20,7 +20,7 @@
     sync_slop: 0.025                          # largest stamp difference between paired sensor samples s [0, 1] (run time)
     supervisor: true                          # check the envelope and abort on a violation
     max_depth: 100.0                          # abort deeper than this; a mission leg deeper is refused m [1, 1000]
-    min_depth: 0.0                            # a mission leg shallower than this is refused (the abort still surfaces to 0 m) m [0, 1000]
+    min_depth: 1.0                            # a mission leg shallower than this is refused, except 'depth: surface' (the hull, 0.53 m across, stays under; the abort still surfaces) m [0, 1000]
     min_altitude: 2.0                         # over the sea floor (DVL with bottom lock), abort below m [0.1, 1000]
     max_pitch: 0.5235987755982988             # abort beyond |pitch| rad [0.01, 1.5708]
     max_roll: 0.5235987755982988              # abort beyond |roll| rad [0.01, 3.14159]
@@ -37,5 +37,7 @@
     abort_action: 'surface'                   # 'surface' (climb at abort_pitch) or 'surface_now' (depth setpoint 0 at once) (run time)
     abort_speed: 1.0                          # speed setpoint after an abort m/s [0, 3] (run time)
     abort_pitch: 0.17453292519943295          # climb pitch of the surface ramp after an abort rad [0.01, 0.785398] (run time)
+    surfaced_depth: 0.5                       # during an abort: a measured depth this shallow is surfaced (the status says so, and the speed setpoint becomes surface_speed) m [0.01, 10] (run time)
+    surface_speed: 0.0                        # speed setpoint once an abort has surfaced: 0 stops the propeller (the vehicle floats), more loiters on the abort heading m/s [0, 3] (run time)
     check_period: 0.1                         # node clock between sensor-age checks (at most max_sensor_age / 2) s [0.001, 10] (run time)
     lockstep: false                           # lockstep sim time: the periodic diagnostics follow the sample stamps and carry no arrival-time values, so that a run is reproducible to the byte

@@ -308,8 +308,20 @@ def test_depth_integrator_bounded_during_long_dive_and_pitch_command_leaves_limi
     for k in range(5001):                                 # 500 s held 20 m too shallow
         out = c.update(k * 0.1, 30.0, 10.0, -13.0 * DEG, 0.0)
     assert out.inner_setpoint == pytest.approx(-15.0 * DEG) and out.integral == 0.0
-    out = c.update(500.1, 30.0, 30.5, 0.0, 0.0)           # 0.5 m too deep
-    assert out.inner_setpoint == pytest.approx(0.12 * 0.5 + 0.002 * 0.5 * 0.1)
+    out = c.update(500.1, 30.0, 30.5, 0.0, 0.0)           # 0.5 m too deep: outside the band
+    assert out.inner_setpoint == pytest.approx(0.12 * 0.5) and out.integral == 0.0
+    out = c.update(500.2, 30.0, 30.2, 0.0, 0.0)           # 0.2 m: inside, integrating
+    assert out.inner_setpoint == pytest.approx(0.12 * 0.2 + 0.002 * 0.2 * 0.1)
+
+
+def test_depth_integrates_only_within_the_integral_band():
+    c = depth()                                # band 0.3 m (the default)
+    assert c.parameters['integral_band'] == 0.3
+    c.update(0.0, 12.0, 10.0, 0.0, 0.0)
+    assert c.update(0.1, 12.0, 10.0, 0.0, 0.0).integral == 0.0       # 2 m: not yet
+    assert c.update(0.2, 10.25, 10.0, 0.0, 0.0).integral == pytest.approx(0.025)
+    c.set_parameter('integral_band', 1000.0)                         # always, as before
+    assert c.update(0.3, 12.0, 10.0, 0.0, 0.0).integral == pytest.approx(0.225)
 
 
 def test_zero_ki_holds_the_integral_so_raising_ki_is_bumpless():

@@ -1,7 +1,8 @@
 """Depth loop, a cascade: depth z -> commanded pitch -> stern plane angle delta_s (rad).
 
     outer:  e           = z_setpoint - z                       (m, z positive DOWN)
-            theta_unsat = -(kp * e + ki * integral(e dt))
+            theta_unsat = -(kp * e + ki * integral(e dt))       integral only while
+                                                                |e| <= integral_band
             theta_cmd   = clip(theta_unsat, +-max_pitch)
     inner:  delta_s_unsat = k_theta * (theta - theta_cmd) + k_q * q
             delta_s       = clip(delta_s_unsat, +-max_stern_plane)
@@ -14,6 +15,14 @@ anti-windup by clamping (conditional integration, ``integrate_with_clamping``) a
 the pitch limit; the inner loop is a PD on pitch with the gyro rate, no integrator.
 ``ControlOutput.inner_setpoint`` is theta_cmd; ``saturated`` refers to the stern plane
 (the pitch command is limited when ``|inner_setpoint| == max_pitch``).
+
+The integral band (0.3 m): on the way to a new depth the integrator would charge with
+the whole approach and push the vehicle past the setpoint (a 2 m step overshot 0.32 m,
+16 %, with the integrator always on and kp 0.12); integrating only near the setpoint, with
+kp 0.1, every step from 1 to 40 m overshoots 2.5 % or less (tests/test_depth_steps.py).
+The price: a steady disturbance that needs more pitch trim than kp * integral_band
+(0.03 rad, 1.7 deg) leaves the depth error outside the band, where the integrator does
+not run: the error stays at trim / kp. Raise integral_band for such a vehicle.
 
 ``ABORT_GAINS``: the fixed conservative set a diverging abort switches to (supervisor
 stage 2, ``supervisor.LoopStage``): kp 0.1 rad/m, no integrator, k_theta 2, k_q 2 s,
@@ -30,11 +39,15 @@ from utm_auv_control.parameters import (
     integrate_with_clamping, require_finite)
 
 PARAMETERS: dict[str, Param] = {
-    'kp': Param('kp', 0.12, 'outer loop proportional gain: pitch command per depth error',
+    'kp': Param('kp', 0.1, 'outer loop proportional gain: pitch command per depth error',
                 unit='rad/m', minimum=0.0, maximum=10.0, read_only=False),
     'ki': Param('ki', 0.002,
                 'outer loop integral gain: pitch command per integrated depth error',
                 unit='rad/(m s)', minimum=0.0, maximum=10.0, read_only=False),
+    'integral_band': Param('integral_band', 0.3,
+                           'the outer integrator only runs while |depth error| <= '
+                           'integral_band (1000: always)',
+                           unit='m', minimum=0.0, maximum=1000.0, read_only=False),
     'max_pitch': Param('max_pitch', math.radians(15.0), 'pitch command limit (symmetric)',
                        unit='rad', minimum=0.001, maximum=math.radians(45.0), read_only=False),
     'k_theta': Param('k_theta', 2.0, 'inner loop gain: stern plane per pitch error',
@@ -73,8 +86,9 @@ class DepthController(Controller):
         error = setpoint_depth - measured_depth
         # Outer loop in the nose-down sense (the negated pitch); the limit is symmetric.
         unintegrated = p['kp'] * error
-        self._integral = integrate_with_clamping(
-            self._integral, error, dt, p['ki'], unintegrated, p['max_pitch'])
+        if abs(error) <= p['integral_band']:
+            self._integral = integrate_with_clamping(
+                self._integral, error, dt, p['ki'], unintegrated, p['max_pitch'])
         pitch_command = clamp(-(unintegrated + p['ki'] * self._integral), p['max_pitch'])
         unsaturated = p['k_theta'] * (pitch - pitch_command) + p['k_q'] * pitch_rate
         limit = p['max_stern_plane']

@@ -48,8 +48,9 @@
 
 /**/depth_controller:
   ros__parameters:
-    kp: 0.12                                  # outer loop proportional gain: pitch command per depth error rad/m [0, 10]
+    kp: 0.1                                   # outer loop proportional gain: pitch command per depth error rad/m [0, 10]
     ki: 0.002                                 # outer loop integral gain: pitch command per integrated depth error rad/(m s) [0, 10]
+    integral_band: 0.3                        # the outer integrator only runs while |depth error| <= integral_band (1000: always) m [0, 1000]
     max_pitch: 0.2617993877991494             # pitch command limit (symmetric) rad [0.001, 0.785398]
     k_theta: 2.0                              # inner loop gain: stern plane per pitch error rad/rad [0, 100]
     k_q: 2.0                                  # inner loop damping gain: stern plane per gyro pitch rate rad/(rad/s) [0, 1000]

@@ -436,7 +436,10 @@ def test_depth_node_huge_pitch_and_rate_give_a_finite_stern_plane_command(make_n
     assert math.isfinite(cmds[0]) and abs(cmds[0]) <= 20 * DEG, cmds
     assert 'gyro body rate |w| 1e+308 rad/s beyond 3 rad/s' in node.runtime.health.last_rejection
     assert node.runtime.updates == 1
-    # The overflow itself is still caught in the controller core (the last output kept).
+    # The overflow itself is still caught in the controller core (the last output kept;
+    # unfiltered: the filters would damp these inputs to finite values).
+    for name in ('pitch_filter_time', 'rate_filter_time'):
+        node.runtime.controller.set_parameter(name, 0.0)
     with pytest.raises(ValueError, match='not a number'):
         node.runtime.controller.update(1.2, 10.0, 10.0, 1e308, -1e308)
 
@@ -547,7 +550,10 @@ def test_mission_setpoints_stay_finite_and_in_range(ros_context):
             node.destroy_node()
         for kind, m in log:
             if kind in ('speed', 'heading', 'depth'):
-                assert math.isfinite(m.value) and m.enabled, (kind, m)
+                # Enabled, except the speed of an abort that has surfaced (the speed
+                # loop released: propeller stopped).
+                assert math.isfinite(m.value) and (
+                    m.enabled or (kind == 'speed' and m.value == 0.0)), (kind, m)
                 if kind == 'depth':
                     assert m.value >= 0.0, m
                 if kind == 'speed':
@@ -843,6 +849,8 @@ def test_valid_parameter_set_is_accepted_and_takes_effect(make_node, loop, name,
 
 def test_heading_gain_set_changes_the_next_command(make_node):
     node, log, cb = _loop_node(make_node, 'heading')
+    # The law alone: no deadband holding the rudder near its last command.
+    assert node.set_parameters_atomically([_param('output_deadband', 0.0)]).successful
     cb['setpoint/heading'](setpoint_msg((0, 0), 10 * DEG, True))
     for stamp, kp in (((1, 0), None), ((1, 100_000_000), 1.0)):
         if kp is not None:

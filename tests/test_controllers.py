@@ -41,14 +41,20 @@ def speed(**overrides):
     return SpeedController(**{'kp': 500.0, 'ki': 20.0, **overrides})
 
 
+# The laws alone: measurement filters and deadband off (filters.py has their own tests).
+BARE_HEADING = {'heading_filter_time': 0.0, 'rate_filter_time': 0.0, 'output_deadband': 0.0}
+BARE_DEPTH = {'depth_filter_time': 0.0, 'pitch_filter_time': 0.0, 'rate_filter_time': 0.0,
+              'output_deadband': 0.0}
+
+
 def heading(**overrides):
     return HeadingController(**{'kp': 1.5, 'ki': 0.02, 'kd': 10.0,
-                                'integral_band': 3.0 * DEG, **overrides})
+                                'integral_band': 3.0 * DEG, **BARE_HEADING, **overrides})
 
 
 def depth(**overrides):
     return DepthController(**{'kp': 0.12, 'ki': 0.002, 'k_theta': 2.0, 'k_q': 2.0,
-                              'max_pitch': 15.0 * DEG, **overrides})
+                              'max_pitch': 15.0 * DEG, **BARE_DEPTH, **overrides})
 
 
 # --------------------------------------------------------------- parameter specs

@@ -151,7 +151,7 @@ ESCALATION_TIME = ENVELOPE.escalation_time
 
 def test_diverging_abort_with_the_largest_gains_escalates_to_abort_gains_and_converges(m):
     r = m['unstable_gains']
-    assert r['abort_reason'] == 'pitch -30.0 deg beyond max_pitch 30 deg'
+    assert re.fullmatch(r'pitch -30\.[0-9] deg beyond max_pitch 30 deg', r['abort_reason'])
     # Stage 1 alone, flown with the same gains, diverges: bang-bang on the stern plane,
     # the pitch beyond the envelope again.
     assert r['stage1_only_stern_at_limit_s'] >= 25.0

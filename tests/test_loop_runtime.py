@@ -201,21 +201,21 @@ def test_the_safe_output_stays_within_a_lowered_output_limit():
 # -------------------------------------------------------------------- released loop
 def test_a_released_loop_sends_neutral_and_resumes_with_a_fresh_controller():
     rt = LoopRuntime.for_loop('depth')
-    rt.setpoint(0, 10.5, True, 0)
+    rt.setpoint(0, 10.2, True, 0)                   # within the integral band (0.3 m)
     engaged = [o for k in range(1, 4) for o in instant(rt, k * 100 * MS, k)]
     assert kinds(engaged) == [UPDATE] * 3 and engaged[-1].state.integral != 0.0
-    rt.setpoint(350 * MS, 10.5, False, 350 * MS)
+    rt.setpoint(350 * MS, 10.2, False, 350 * MS)
     out = [o for k in range(4, 8) for o in instant(rt, k * 100 * MS, k)]
     assert commands(out) == [0.0] * 4 and kinds(out) == [NEUTRAL] * 4
-    assert all(not o.state.active and o.state.setpoint == 10.5 for o in out)
+    assert all(not o.state.active and o.state.setpoint == 10.2 for o in out)
     assert [e.text for e in events(out)] == ['depth loop released at 0.400 s: neutral output 0']
-    rt.setpoint(750 * MS, 10.5, True, 750 * MS)
+    rt.setpoint(750 * MS, 10.2, True, 750 * MS)
     again = instant(rt, 800 * MS, 1)                # the inputs of the first sample again
     assert [e.kind for e in events(again)] == ['enabled']
     assert again[0].kind == UPDATE and again[0].state.integral == 0.0
     assert again[0].command == engaged[0].command
     # A stale input still gives the safe output, also when released.
-    rt.setpoint(850 * MS, 10.5, False, 850 * MS)
+    rt.setpoint(850 * MS, 10.2, False, 850 * MS)
     assert rt.tick(3 * S).command == pytest.approx(-5 * DEG)
 
 
@@ -379,7 +379,7 @@ def test_lockstep_pairs_each_sample_with_the_setpoint_of_its_stamp_in_any_order(
 
 # ---------------------------------------------------------------- parameters
 def test_parameter_sets_are_checked_as_a_whole_and_applied_at_the_next_sample():
-    rt = LoopRuntime.for_loop('heading')
+    rt = LoopRuntime.for_loop('heading', {'output_deadband': 0.0})   # the bare law
     assert rt.check_parameters({'kp': 1.0, 'ki': math.nan}) == \
         'parameter ki: must be finite, got nan'
     assert rt.check_parameters({'lockstep': True}).startswith(

@@ -41,7 +41,8 @@ def test_heading_gain_set_takes_effect_and_bad_values_are_refused(procs):
     from utm_auv_msgs.msg import CompassHeading, FinCommand, Setpoint
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     procs.start('heading', 'heading_controller.py', '--ros-args',  # the probe plays the graph
-                '-p', 'trusted_sources:=[sensors/*=/test_probe,setpoint/*=/test_probe]')
+                '-p', 'trusted_sources:=[sensors/*=/test_probe,setpoint/*=/test_probe]',
+                '-p', 'output_deadband:=0.0')          # the law alone, no deadband hold
     with Probe(procs.domain_id) as probe:
         latched = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)

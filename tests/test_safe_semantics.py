@@ -195,7 +195,7 @@ def test_mission_legs_beyond_the_envelope_are_refused_naming_leg_and_field():
     with pytest.raises(MissionError) as err:
         check_depth_limits(mission, 12.0, 200.0)
     assert str(err.value) == ("dive.yaml: leg 1 ('start'): depth: 10 m is shallower than "
-                              'min_depth 12 m')
+                              "min_depth 12 m (a leg to the surface says 'depth: surface')")
     assert check_depth_limits(mission, 10.0, 120.0) is mission    # the bounds are allowed
     for bad in ((-1.0, 100.0), (0.0, math.nan), (50.0, 20.0)):
         with pytest.raises(ValueError, match='depth'):

@@ -19,10 +19,16 @@ the pitch limit; the inner loop is a PD on pitch with the gyro rate, no integrat
 The integral band (0.3 m): on the way to a new depth the integrator would charge with
 the whole approach and push the vehicle past the setpoint (a 2 m step overshot 0.32 m,
 16 %, with the integrator always on and kp 0.12); integrating only near the setpoint, with
-kp 0.1, every step from 1 to 40 m overshoots 2.5 % or less (tests/test_depth_steps.py).
-The price: a steady disturbance that needs more pitch trim than kp * integral_band
-(0.03 rad, 1.7 deg) leaves the depth error outside the band, where the integrator does
-not run: the error stays at trim / kp. Raise integral_band for such a vehicle.
+kp 0.09 and the measurement filters (filters.py), every step from 1 to 40 m overshoots
+2.9 % or less (tests/test_depth_steps.py). The price: a steady disturbance that needs
+more pitch trim than kp * integral_band (0.027 rad, 1.5 deg) leaves the depth error
+outside the band, where the integrator does not run: the error stays at trim / kp.
+Raise integral_band for such a vehicle.
+
+Measurement filters and the deadband (filters.py; each time constant 0 = off): the
+pressure depth low-passed (depth_filter_time), the pitch from a complementary filter of
+inclinometer and gyro (pitch_filter_time), the pitch rate low-passed (rate_filter_time);
+the stern plane command held within +-output_deadband of the demand.
 
 ``ABORT_GAINS``: the fixed conservative set a diverging abort switches to (supervisor
 stage 2, ``supervisor.LoopStage``): kp 0.1 rad/m, no integrator, k_theta 2, k_q 2 s,
@@ -34,12 +40,13 @@ from __future__ import annotations
 import math
 
 from utm_auv_common.parameters import Param
+from utm_auv_control.filters import Complementary, Deadband, LowPass
 from utm_auv_control.parameters import (
-    ControlOutput, Controller, clamp, common_parameters,
+    ControlOutput, Controller, clamp, common_parameters, fin_filter_parameters,
     integrate_with_clamping, require_finite)
 
 PARAMETERS: dict[str, Param] = {
-    'kp': Param('kp', 0.1, 'outer loop proportional gain: pitch command per depth error',
+    'kp': Param('kp', 0.09, 'outer loop proportional gain: pitch command per depth error',
                 unit='rad/m', minimum=0.0, maximum=10.0, read_only=False),
     'ki': Param('ki', 0.002,
                 'outer loop integral gain: pitch command per integrated depth error',
@@ -54,6 +61,15 @@ PARAMETERS: dict[str, Param] = {
                      unit='rad/rad', minimum=0.0, maximum=100.0, read_only=False),
     'k_q': Param('k_q', 2.0, 'inner loop damping gain: stern plane per gyro pitch rate',
                  unit='rad/(rad/s)', minimum=0.0, maximum=1000.0, read_only=False),
+    'depth_filter_time': Param('depth_filter_time', 0.5,
+                               'low-pass time constant of the pressure depth (0: none)',
+                               unit='s', minimum=0.0, maximum=60.0, read_only=False),
+    'pitch_filter_time': Param('pitch_filter_time', 1.0,
+                               'complementary filter of inclinometer and gyro: the '
+                               'inclinometer corrects the gyro-propagated pitch within '
+                               'this time (0: the inclinometer as it comes)',
+                               unit='s', minimum=0.0, maximum=60.0, read_only=False),
+    **fin_filter_parameters('pitch', 'stern plane'),
     'max_stern_plane': Param('max_stern_plane', math.radians(20.0),
                              'stern plane command limit (symmetric)', unit='rad',
                              minimum=0.001, maximum=math.pi / 2.0, read_only=False),
@@ -73,6 +89,10 @@ class DepthController(Controller):
         """Zero the depth integrator and forget the previous input time."""
         super().reset()
         self._integral = 0.0
+        self._depth = LowPass()
+        self._pitch = Complementary()
+        self._rate = LowPass()
+        self._deadband = Deadband()
 
     def update(self, t: float, setpoint_depth: float, measured_depth: float,
                pitch: float, pitch_rate: float) -> ControlOutput:
@@ -83,6 +103,9 @@ class DepthController(Controller):
                        pitch=pitch, pitch_rate=pitch_rate)
         dt = self._time_step(t)
         p = self._params
+        pitch_rate = self._rate.update(pitch_rate, dt, p['rate_filter_time'])
+        pitch = self._pitch.update(pitch, pitch_rate, dt, p['pitch_filter_time'])
+        measured_depth = self._depth.update(measured_depth, dt, p['depth_filter_time'])
         error = setpoint_depth - measured_depth
         # Outer loop in the nose-down sense (the negated pitch); the limit is symmetric.
         unintegrated = p['kp'] * error
@@ -92,7 +115,7 @@ class DepthController(Controller):
         pitch_command = clamp(-(unintegrated + p['ki'] * self._integral), p['max_pitch'])
         unsaturated = p['k_theta'] * (pitch - pitch_command) + p['k_q'] * pitch_rate
         limit = p['max_stern_plane']
-        output = clamp(unsaturated, limit)
+        output = clamp(self._deadband.update(unsaturated, p['output_deadband']), limit)
         return ControlOutput(
             setpoint=setpoint_depth, measurement=measured_depth, error=error,
             output=output, output_unsaturated=unsaturated,

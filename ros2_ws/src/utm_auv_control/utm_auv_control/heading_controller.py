@@ -26,6 +26,11 @@ held: e is taken the long way round (e + 2 pi d) whenever its sign is not that o
 latched direction d, until |e| < pi - 2 turn_latch_band (the turn is well under way,
 the error well inside (-pi, pi)). A reset (a new start, a safe output) forgets it.
 
+Measurement filters and the deadband (filters.py; each time constant 0 = off): the
+heading from a complementary filter of compass and gyro (heading_filter_time), the yaw
+rate low-passed (rate_filter_time); the rudder command held within +-output_deadband of
+the demand. ``ControlOutput.measurement`` is the filtered heading.
+
 ``ABORT_GAINS``: the fixed conservative set a diverging abort switches to (supervisor
 stage 2, ``supervisor.LoopStage``): kp 1, kd 10 s, no integrator.
 """
@@ -37,8 +42,9 @@ import math
 from utm_auv_common.units import wrap_pi
 
 from utm_auv_common.parameters import Param
+from utm_auv_control.filters import Complementary, Deadband, LowPass
 from utm_auv_control.parameters import (
-    ControlOutput, Controller, clamp, common_parameters,
+    ControlOutput, Controller, clamp, common_parameters, fin_filter_parameters,
     integrate_with_clamping, require_finite)
 
 PARAMETERS: dict[str, Param] = {
@@ -55,6 +61,12 @@ PARAMETERS: dict[str, Param] = {
                              'a heading error within this of +-pi latches the direction of '
                              'the turn until |error| < pi - 2 turn_latch_band (0: no latch)',
                              unit='rad', minimum=0.0, maximum=math.pi / 4.0, read_only=False),
+    'heading_filter_time': Param('heading_filter_time', 2.0,
+                                 'complementary filter of compass and gyro: the compass '
+                                 'corrects the gyro-propagated heading within this time '
+                                 '(0: the compass as it comes)',
+                                 unit='s', minimum=0.0, maximum=60.0, read_only=False),
+    **fin_filter_parameters('yaw', 'rudder'),
     'max_rudder': Param('max_rudder', math.radians(20.0), 'rudder command limit (symmetric)',
                         unit='rad', minimum=0.001, maximum=math.pi / 2.0, read_only=False),
     **common_parameters(control_period=0.1, max_dt=1.0),
@@ -76,6 +88,9 @@ class HeadingController(Controller):
         super().reset()
         self._integral = 0.0
         self._turn = 0          # latched turn direction: +1 starboard, -1 port, 0 none
+        self._heading = Complementary(wrap=True)
+        self._rate = LowPass()
+        self._deadband = Deadband()
 
     def _latched(self, error: float) -> float:
         """The wrapped heading error with the turn latch applied (module docstring)."""
@@ -101,16 +116,19 @@ class HeadingController(Controller):
         dt = self._time_step(t)
         p = self._params
         limit = p['max_rudder']
-        error = self._latched(wrap_angle(setpoint_heading - measured_heading))
+        yaw_rate = self._rate.update(yaw_rate, dt, p['rate_filter_time'])
+        heading = self._heading.update(wrap_angle(measured_heading), yaw_rate, dt,
+                                       p['heading_filter_time'])
+        error = self._latched(wrap_angle(setpoint_heading - heading))
         # Work in the turn-to-starboard sense (the negated rudder); the limit is symmetric.
         unintegrated = p['kp'] * error - p['kd'] * yaw_rate
         if abs(error) <= p['integral_band']:
             self._integral = integrate_with_clamping(
                 self._integral, error, dt, p['ki'], unintegrated, limit)
         unsaturated = -(unintegrated + p['ki'] * self._integral)
-        output = clamp(unsaturated, limit)
+        output = clamp(self._deadband.update(unsaturated, p['output_deadband']), limit)
         return ControlOutput(
-            setpoint=setpoint_heading, measurement=measured_heading, error=error,
+            setpoint=setpoint_heading, measurement=heading, error=error,
             output=output, output_unsaturated=unsaturated,
             saturated=abs(unsaturated) >= limit, integral=self._integral,
             inner_setpoint=math.nan)

@@ -213,3 +213,18 @@ def common_parameters(control_period: float, max_dt: float) -> dict[str, Param]:
                         'inputs) integrate nothing',
                         unit='s', minimum=0.001, maximum=60.0, read_only=False),
     }
+
+
+def fin_filter_parameters(rate: str, fin: str) -> dict[str, Param]:
+    """The gyro-rate filter and the fin-command deadband of a fin loop (filters.py):
+    ``rate`` names the gyro rate ('yaw', 'pitch'), ``fin`` the command ('rudder')."""
+    return {
+        'rate_filter_time': Param('rate_filter_time', 0.3,
+                                  f'low-pass time constant of the gyro {rate} rate (0: none)',
+                                  unit='s', minimum=0.0, maximum=10.0, read_only=False),
+        'output_deadband': Param('output_deadband', math.radians(0.2),
+                                 f'the {fin} command moves only when the demand leaves '
+                                 '+-this of it (0: none)',
+                                 unit='rad', minimum=0.0, maximum=math.radians(5.0),
+                                 read_only=False),
+    }

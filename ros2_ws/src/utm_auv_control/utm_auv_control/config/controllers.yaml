@@ -32,6 +32,9 @@
     kd: 10.0                                  # yaw-rate damping gain: rudder per gyro yaw rate rad/(rad/s) [0, 1000]
     integral_band: 0.05235987755982989        # the integrator only runs while |heading error| <= integral_band (pi: always) rad [0, 3.14159]
     turn_latch_band: 0.17453292519943295      # a heading error within this of +-pi latches the direction of the turn until |error| < pi - 2 turn_latch_band (0: no latch) rad [0, 0.785398]
+    heading_filter_time: 2.0                  # complementary filter of compass and gyro: the compass corrects the gyro-propagated heading within this time (0: the compass as it comes) s [0, 60]
+    rate_filter_time: 0.3                     # low-pass time constant of the gyro yaw rate (0: none) s [0, 10]
+    output_deadband: 0.003490658503988659     # the rudder command moves only when the demand leaves +-this of it (0: none) rad [0, 0.0872665]
     max_rudder: 0.3490658503988659            # rudder command limit (symmetric) rad [0.001, 1.5708]
     control_period: 0.1                       # time between updates (the node decimates its input samples to it) s [0.001, 10]
     max_dt: 1.0                               # longest gap between input stamps still integrated; longer gaps (stale inputs) integrate nothing s [0.001, 60]
@@ -48,12 +51,16 @@
 
 /**/depth_controller:
   ros__parameters:
-    kp: 0.1                                   # outer loop proportional gain: pitch command per depth error rad/m [0, 10]
+    kp: 0.09                                  # outer loop proportional gain: pitch command per depth error rad/m [0, 10]
     ki: 0.002                                 # outer loop integral gain: pitch command per integrated depth error rad/(m s) [0, 10]
     integral_band: 0.3                        # the outer integrator only runs while |depth error| <= integral_band (1000: always) m [0, 1000]
     max_pitch: 0.2617993877991494             # pitch command limit (symmetric) rad [0.001, 0.785398]
     k_theta: 2.0                              # inner loop gain: stern plane per pitch error rad/rad [0, 100]
     k_q: 2.0                                  # inner loop damping gain: stern plane per gyro pitch rate rad/(rad/s) [0, 1000]
+    depth_filter_time: 0.5                    # low-pass time constant of the pressure depth (0: none) s [0, 60]
+    pitch_filter_time: 1.0                    # complementary filter of inclinometer and gyro: the inclinometer corrects the gyro-propagated pitch within this time (0: the inclinometer as it comes) s [0, 60]
+    rate_filter_time: 0.3                     # low-pass time constant of the gyro pitch rate (0: none) s [0, 10]
+    output_deadband: 0.003490658503988659     # the stern plane command moves only when the demand leaves +-this of it (0: none) rad [0, 0.0872665]
     max_stern_plane: 0.3490658503988659       # stern plane command limit (symmetric) rad [0.001, 1.5708]
     control_period: 0.1                       # time between updates (the node decimates its input samples to it) s [0.001, 10]
     max_dt: 1.0                               # longest gap between input stamps still integrated; longer gaps (stale inputs) integrate nothing s [0.001, 60]

@@ -441,6 +441,27 @@ def test_plant_clips_with_counters(model):
     assert plant.command_vector() == (-0.2, -fin, fin, fin, plant.limit('propeller'))
 
 
+def test_the_fins_move_at_most_at_their_slew_rate(model):
+    """A 20 deg rudder step: the fin follows its first-order lag (T = 0.1 s, 200 deg/s at
+    the start) only within the vehicle's 40 deg/s slew rate, so it reaches 20 deg after
+    about 0.5 s; with the rate limit off (the MSS actuator) it starts at 200 deg/s."""
+    assert model.params.fin_rate_limit == pytest.approx(math.radians(40.0))
+    rates = {}
+    for label, m in (('limited', model),
+                     ('mss', vm.NpsAuv2Model(vm.load_vehicle(fin_rate_limit=0.0)))):
+        plant = Plant(m, InitialConditions(), 10_000_000)
+        plant.set_command('rudder', 20 * DEG)
+        angles = [plant.state[vm.DR]]
+        for _ in range(100):                            # 1 s of 10 ms steps
+            plant.step()
+            angles.append(plant.state[vm.DR])
+        rates[label] = np.diff(angles) / 0.01
+        if label == 'limited':
+            assert angles[40] < 17 * DEG and angles[-1] == pytest.approx(20 * DEG, abs=0.5 * DEG)
+    assert np.max(rates['limited']) <= math.radians(40.0) * (1 + 1e-9)
+    assert np.max(rates['mss']) > math.radians(150.0)
+
+
 def test_plant_unknown_channel(model):
     plant = Plant(model, InitialConditions(), 10_000_000)
     with pytest.raises(KeyError):

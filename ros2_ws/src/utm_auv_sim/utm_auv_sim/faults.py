@@ -85,6 +85,15 @@ class _Active:
                 and (self.cleared_ns is None or t_ns < self.cleared_ns))
 
 
+def rate_limited(commanded: float, actual: float, rate: float, time_constant: float) -> float:
+    """The command to give a first-order actuator (time constant ``time_constant`` s) now
+    at ``actual`` so that its rate (command - actual) / T stays within +-``rate``:
+    actual + clip(commanded - actual, +-rate T). The plant's nominal fin slew rate and
+    the fin_slow fault both use it."""
+    step = rate * time_constant
+    return actual + max(-step, min(step, commanded - actual))
+
+
 class FaultInjector:
     """Applies active faults; time is integer ns of plant time. Pure, deterministic.
 
@@ -211,8 +220,7 @@ class FaultInjector:
         rates = [e.fault.value for e in entries if e.fault.kind == 'fin_slow']
         if not rates:
             return commanded
-        step = min(rates) * self.fin_time_constant
-        return actual + max(-step, min(step, commanded - actual))
+        return rate_limited(commanded, actual, min(rates), self.fin_time_constant)
 
     def current(self, t_ns: int, base: tuple) -> tuple:
         """``base`` is (speed, direction_towards_rad, w_c) as OceanCurrent.at returns;

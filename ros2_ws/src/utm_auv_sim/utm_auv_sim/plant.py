@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .faults import FaultInjector
+from .faults import FaultInjector, rate_limited
 from .vehicle_model import DBP, DBS, DR, DS, N, NpsAuv2Model, shaft_speed_for
 
 CHANNELS = ('rudder', 'stern_plane', 'bow_planes', 'propeller')
@@ -162,17 +162,20 @@ class Plant:
         return (c['rudder'], c['stern_plane'], c['bow_planes'], c['bow_planes'], c['propeller'])
 
     def actuator_vector(self) -> tuple:
-        """The commands the actuator models get this step: the held commands after the
+        """The commands the actuator models get this step: the held commands within the
+        fins' slew rate (the vehicle's ``fin_rate_limit``, 0: none), then after the
         active actuator faults."""
         c, x, t, f = self.command, self.state, self.time_ns, self.faults
+        rate, T = self.model.params.fin_rate_limit, self.model.params.actuator_time_constant
+        fins = ((c['rudder'], x[DR]), (c['stern_plane'], x[DS]), (c['bow_planes'], x[DBP]),
+                (c['bow_planes'], x[DBS]))
+        if rate > 0.0:
+            fins = tuple((rate_limited(cmd, a, rate, T), a) for cmd, a in fins)
         if not f.faults:
-            return self.command_vector()
-        rudder = f.actuator('rudder', t, c['rudder'], x[DR])
-        stern = f.actuator('stern_plane', t, c['stern_plane'], x[DS])
-        bow_p = f.actuator('bow_planes', t, c['bow_planes'], x[DBP])
-        bow_s = f.actuator('bow_planes', t, c['bow_planes'], x[DBS])
-        prop = f.actuator('propeller', t, c['propeller'], x[N])
-        return (rudder, stern, bow_p, bow_s, prop)
+            return (*(cmd for cmd, _ in fins), c['propeller'])
+        channels = ('rudder', 'stern_plane', 'bow_planes', 'bow_planes')
+        return (*(f.actuator(ch, t, cmd, a) for ch, (cmd, a) in zip(channels, fins)),
+                f.actuator('propeller', t, c['propeller'], x[N]))
 
     def step(self):
         current = self.current

@@ -108,6 +108,7 @@ class VehicleParams:
     mss_head_signs: bool
     crossflow_heave_sign: float
     sea_surface: bool = True      # buoyancy of the submerged part near the surface
+    fin_rate_limit: float = 0.0   # rad/s, fin servo slew rate the plant applies (0: none)
     hull_radius: float = 0.265    # m, of the circular cross-section at the surface
 
     def replace(self, **changes) -> 'VehicleParams':
@@ -182,6 +183,14 @@ def load_vehicle(path: str | Path = DEFAULT_VEHICLE_FILE, **variant_overrides) -
     if not isinstance(strips, int) or isinstance(strips, bool) or strips < 2:
         raise VehicleFileError(f'{path}: cross_flow_drag.stations must be an integer >= 2')
 
+    fin_rate = variant_overrides.pop('fin_rate_limit', None)
+    if fin_rate is None:
+        fin_rate = math.radians(_number(ac, 'fin_rate_limit_deg_s', 'actuators', path)) \
+            if ac.get('fin_rate_limit_deg_s') is not None else 0.0
+    if isinstance(fin_rate, bool) or not isinstance(fin_rate, (int, float)) \
+            or not math.isfinite(fin_rate) or fin_rate < 0.0:
+        raise VehicleFileError(f'{path}: actuators.fin_rate_limit_deg_s must be a number '
+                               f'>= 0 (0: no limit), got {fin_rate!r}')
     T = variant_overrides.pop('actuator_time_constant', None)
     if T is None:
         T = _number(ac, 'time_constant', 'actuators', path, positive=True)
@@ -234,6 +243,7 @@ def load_vehicle(path: str | Path = DEFAULT_VEHICLE_FILE, **variant_overrides) -
         crossflow_heave_sign=float(heave_sign),
         sea_surface=sea_surface,
         hull_radius=hull_radius,
+        fin_rate_limit=float(fin_rate),
     )
 
 

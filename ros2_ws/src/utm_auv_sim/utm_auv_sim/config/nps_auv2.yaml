@@ -146,6 +146,8 @@ propulsion:
 actuators:
   time_constant: 0.1       # s, first-order lag shared by all five channels (MSS head)
   fin_limit_deg: 20.0      # rudder, stern plane, both bow planes: +-20 deg
+  fin_rate_limit_deg_s: 40.0   # fin servo slew rate the plant applies (a typical small-AUV
+                               # fin drive); 0 or null: none, as in MSS (not in the model)
   propeller_limit_rpm: 1500.0
 
 # The sea surface (not in MSS): near the surface the buoyancy is that of the submerged

@@ -194,3 +194,39 @@ def test_spin_ready_takes_every_topic_waiting_before_it_returns(three_nodes):
     t0 = time.monotonic()
     assert ex.spin_ready(5.0) == 0 and time.monotonic() - t0 < 1.0   # returns when idle
     ex.shutdown()
+
+
+def test_a_held_message_is_delivered_once_its_publisher_is_named_without_another_message(
+        three_nodes):
+    """The only message of a publisher whose node the graph does not name yet is held;
+    once the name is known it is delivered although nothing else arrives (in lockstep
+    the plant sends nothing more until the command computed from that sample came)."""
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import String
+    from utm_auv_common.message_source import SourceAwareExecutor, TrustedSubscriber
+    context, (node, talker, _rogue) = three_nodes
+    trusted = TrustedSubscriber(node, SourcePolicy({'x': ('/t/talker',)}), lambda *_: None)
+    got = []
+    qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    trusted.subscribe(String, 'x', '/t/x', lambda m: got.append(m.data), qos)
+    named = {'yet': False}
+    real_name = trusted.registry.name
+    trusted.registry.name = lambda topic, gid: real_name(topic, gid) if named['yet'] else None
+    pub = talker.create_publisher(String, '/t/x', qos)
+    ex = SourceAwareExecutor(context=context)
+    ex.add_node(node)
+    deadline = time.monotonic() + 20
+    while pub.get_subscription_count() < 1:
+        assert time.monotonic() < deadline
+        ex.spin_once(timeout_sec=0.05)
+    pub.publish(String(data='the only one'))
+    while not trusted._held:                       # arrived, held: its node is not named
+        assert time.monotonic() < deadline
+        ex.spin_once(timeout_sec=0.05)
+    assert got == []
+    named['yet'] = True                            # discovery catches up
+    while not got:
+        assert time.monotonic() < deadline, trusted._held
+        ex.spin_once(timeout_sec=0.05)
+    assert got == ['the only one'] and trusted._held == []
+    ex.shutdown()

@@ -287,11 +287,13 @@ def test_link_loss_between_controllers_and_plant_fails_safe_and_recovers(cut_run
     assert r['code'] == 0, r['log'][-3000:]
     bag = r['bag']
     # The plant: ERROR 'no <channel> command' within command_timeout (2 s) + 0.5 s of
-    # the last command it received before the cut; safe values applied.
+    # the last command it received before the cut; safe values applied. That command
+    # came up to one period (0.1 s) before the cut, and more when it was late (a loaded
+    # machine: 1.898 s was seen).
     lost = [(t, s.message) for t, s in diagnostics(bag, 'command watchdog', 2)]
     assert lost, r['log'][-2000:]
     t_down, t_up = r['cut']
-    assert 1.9 <= lost[0][0] - t_down <= 2.6, (lost[0], t_down)
+    assert 1.8 <= lost[0][0] - t_down <= 2.6, (lost[0], t_down)
     # The controllers (other host) noticed the lost sensors and flew safe outputs, then
     # resumed by themselves.
     for loop in ('speed', 'heading', 'depth'):

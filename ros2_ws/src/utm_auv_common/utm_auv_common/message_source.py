@@ -256,8 +256,8 @@ class TrustedSubscriber:
     A message from a publisher whose node the graph does not name yet (its discovery
     information trails the publisher's by moments: a latched message arrives at once) is
     held, at most ``NAME_GRACE_S`` and ``MAX_HELD`` messages, and decided when the name
-    is known (looked up again whenever a message arrives); past that it counts as an
-    unnamed, untrusted publisher.
+    is known (looked up again whenever a message arrives, and every ``HELD_CHECK_S``
+    while any is held); past that it counts as an unnamed, untrusted publisher.
 
     A topic on which a message was refused (untrusted, unnamed past the grace, above the
     rate) is not read for ``PARK_S`` of wall time: its subscription leaves the wait set
@@ -269,6 +269,7 @@ class TrustedSubscriber:
 
     NAME_GRACE_S = 5.0
     MAX_HELD = 50
+    HELD_CHECK_S = 0.05
     PARK_S = 0.01
 
     def __init__(self, node, policy, on_report, clock=None):
@@ -284,6 +285,7 @@ class TrustedSubscriber:
         self._held: list = []          # (deadline, key, topic, source, callback, msg)
         self._parked: set = set()      # _ParkableGroup parked now
         self._unpark_timer = None      # steady clock, runs only while a topic is parked
+        self._held_timer = None        # steady clock, runs only while messages are held
 
     def admit(self, key: str, topic: str, source: MessageSource | None,
               name: str | None = None) -> bool:
@@ -311,6 +313,7 @@ class TrustedSubscriber:
                 if len(self._held) < self.MAX_HELD:
                     self._held.append((self._now() + self.NAME_GRACE_S, key, topic, source,
                                        callback, msg))
+                    self._watch_held()
                     return
             if self.admit(key, topic, source):
                 callback(msg)
@@ -334,6 +337,23 @@ class TrustedSubscriber:
         self._parked = {g for g in self._parked if g.parked_until > now}
         if not self._parked:
             self._unpark_timer.cancel()
+
+    def _watch_held(self):
+        """While messages are held, look their publishers up again every ``HELD_CHECK_S``
+        (steady clock), not only when the next message arrives: in lockstep the plant
+        sends nothing more until the command computed from a held sample has come."""
+        if self._held_timer is None:
+            from rclpy.clock import Clock, ClockType
+            self._held_timer = self._node.create_timer(
+                self.HELD_CHECK_S, self._on_held_timer,
+                clock=Clock(clock_type=ClockType.STEADY_TIME))
+        elif self._held_timer.is_canceled():
+            self._held_timer.reset()
+
+    def _on_held_timer(self):
+        self._decide_held()
+        if not self._held:
+            self._held_timer.cancel()
 
     def _decide_held(self):
         now, held, self._held = self._now(), self._held, []

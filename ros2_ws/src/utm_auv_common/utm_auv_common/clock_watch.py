@@ -52,13 +52,9 @@ class ClockWatch:
         return any(p.topic_name == CLOCK_TOPIC for p in node.publishers)
 
     def check(self) -> None:
-        from .message_source import UNKNOWN_NODE_NAME
-        names = []
-        for info in self._node.get_publishers_info_by_topic(CLOCK_TOPIC):
-            ns = info.node_namespace.rstrip('/')
-            names.append('' if info.node_name == UNKNOWN_NODE_NAME
-                         else f'{ns}/{info.node_name}')
-        text = clock_conflict(names)
+        from .message_source import publisher_names
+        text = clock_conflict(name or '' for _, name in publisher_names(self._node,
+                                                                        CLOCK_TOPIC))
         self.checks += 1
         if text is not None and self.conflict is None:
             self.reports += 1

@@ -238,13 +238,20 @@ class SourceRegistry:
     def publishers(self, topic: str) -> dict[bytes, str]:
         """GID -> '/ns/node' of the publishers of ``topic`` whose node the graph names
         now (one whose node's discovery information has not arrived yet is left out)."""
-        out = {}
-        for info in self._node.get_publishers_info_by_topic(
-                self._node.resolve_topic_name(topic)):
-            if info.node_name != UNKNOWN_NODE_NAME:
-                ns = info.node_namespace.rstrip('/')
-                out[bytes(info.endpoint_gid)[:GID_SIZE]] = f'{ns}/{info.node_name}'
-        return out
+        return {gid: name for gid, name in publisher_names(self._node, topic)
+                if name is not None}
+
+
+def publisher_names(node, topic: str) -> list:
+    """(GID, '/ns/node') of each publisher of ``topic`` in the ROS graph now; the name is
+    None for one whose node's discovery information has not arrived yet."""
+    out = []
+    for info in node.get_publishers_info_by_topic(node.resolve_topic_name(topic)):
+        name = None
+        if info.node_name != UNKNOWN_NODE_NAME:
+            name = f"{info.node_namespace.rstrip('/')}/{info.node_name}"
+        out.append((bytes(info.endpoint_gid)[:GID_SIZE], name))
+    return out
 
 
 class TrustedSubscriber:

@@ -191,6 +191,11 @@ mission that is within it); the others are read at start. An abort plan changed 
 an abort continues from the depth setpoint reached."""
 
 
+_ABORT_PARAMETERS = {f.name: 'abort_action' if f.name == 'action' else f.name
+                     for f in fields(AbortPlan)}
+"""AbortPlan field -> its parameter name."""
+
+
 def defaults() -> dict:
     """Parameter name -> default value (string arrays as lists, as ROS holds them)."""
     return {n: list(s.default) if s.type == 'str_array' else s.default
@@ -250,9 +255,8 @@ class RuntimeConfig:
             raise ValueError(reason)
         return cls(envelope=Envelope(**{f.name: float(v[f.name]) for f in fields(Envelope)}),
                    sensors=tuple(v['supervised_sensors']),
-                   abort_plan=AbortPlan(v['abort_action'], float(v['abort_speed']),
-                                        float(v['abort_pitch']), float(v['surfaced_depth']),
-                                        float(v['surface_speed'])),
+                   abort_plan=AbortPlan(**{f: v[p] if f == 'action' else float(v[p])
+                                           for f, p in _ABORT_PARAMETERS.items()}),
                    **{f.name: v[f.name] for f in fields(cls)
                       if f.name not in ('envelope', 'sensors', 'abort_plan')})
 
@@ -261,11 +265,8 @@ class RuntimeConfig:
         out = {f.name: getattr(self, f.name) for f in fields(self)
                if f.name not in ('envelope', 'sensors', 'abort_plan')}
         out.update({f.name: getattr(self.envelope, f.name) for f in fields(Envelope)})
-        out.update(supervised_sensors=list(self.sensors), abort_action=self.abort_plan.action,
-                   abort_speed=self.abort_plan.abort_speed,
-                   abort_pitch=self.abort_plan.abort_pitch,
-                   surfaced_depth=self.abort_plan.surfaced_depth,
-                   surface_speed=self.abort_plan.surface_speed)
+        out.update({p: getattr(self.abort_plan, f) for f, p in _ABORT_PARAMETERS.items()})
+        out.update(supervised_sensors=list(self.sensors))
         return out
 
 
@@ -602,7 +603,7 @@ class MissionRuntime:
             measured = self.measurement(synced)
             self.runner.update(t, measured)
             self._supervise(t_ns, now_ns, out, ages=False)
-            self._watch_surfacing(t, measured.depth, out)
+            self._watch_surfacing(t_ns, measured.depth, out)
             state = self.runner.state
         if state.leg_index != self.published_leg:
             self._log_leg(state, t_ns, out)
@@ -668,17 +669,17 @@ class MissionRuntime:
         out.append(self.diagnostics(t_ns))
         return True
 
-    def _watch_surfacing(self, t: float, depth: float | None, out: Output) -> None:
-        """During an abort: the first measured depth within surfaced_depth is the
+    def _watch_surfacing(self, t_ns: int, depth: float | None, out: Output) -> None:
+        """During an abort: the first measured depth within surfaced_depth (at t) is the
         surface; from then on the status says so and the speed is surface_speed."""
         plan = self.abort_plan
         if self.abort_t is None or self.surfaced_t is not None or depth is None \
                 or depth > plan.surfaced_depth:
             return
-        self.surfaced_t = t
+        t = self.surfaced_t = self.mission_clock
         what = ('propeller stopped' if plan.surface_speed == 0.0
                 else f'loitering at {plan.surface_speed:g} m/s')
-        out.append(Event(self.t0_ns * 1e-9 + t, 'mission', 'info', (
+        out.append(Event(t_ns * 1e-9, 'mission', 'info', (
             f'surfaced at {t:.1f} s (depth {depth:.2f} m within surfaced_depth '
             f'{plan.surfaced_depth:g} m): {what}')))
 
@@ -688,9 +689,7 @@ class MissionRuntime:
         sp = state.setpoints
         speed, heading, depth = sp.speed, sp.heading, sp.depth
         if self.abort_t is not None:
-            speed, heading, depth = self.abort_plan.setpoints(
-                (t_ns - self.t0_ns) * 1e-9, self.abort_t, self.abort_depth, self.abort_heading,
-                surfaced=self.surfaced_t is not None)
+            speed, heading, depth = self.current_setpoints(t_ns)
         # Surfaced with surface_speed 0: the speed loop is released (its neutral output,
         # the propeller stopped), not asked to hold 0 m/s (it would go astern).
         stopped = self.surfaced_t is not None and self.abort_plan.surface_speed == 0.0

@@ -313,7 +313,7 @@ class BatchModel:
         self._var_select[var_eq, np.arange(len(var_row))] = 1.0
 
         # The sea surface (vehicle_model.surface_restoring), per vehicle: B f(z) - B,
-        # zero where sea_surface is off (radius 0: never shallower than it).
+        # applied where z < ``below``: the hull radius, or -inf where sea_surface is off.
         on = np.array([p.sea_surface for p in plist])
         self._surface = None
         if on.any():

@@ -20,7 +20,7 @@ The integral band (0.3 m): on the way to a new depth the integrator would charge
 the whole approach and push the vehicle past the setpoint (a 2 m step overshot 0.32 m,
 16 %, with the integrator always on and kp 0.12); integrating only near the setpoint, with
 kp 0.09 and the measurement filters (filters.py), every step from 1 to 40 m overshoots
-2.9 % or less (tests/test_depth_steps.py). The price: a steady disturbance that needs
+3 % or less (tests/test_depth_steps.py). The price: a steady disturbance that needs
 more pitch trim than kp * integral_band (0.027 rad, 1.5 deg) leaves the depth error
 outside the band, where the integrator does not run: the error stays at trim / kp.
 Raise integral_band for such a vehicle.

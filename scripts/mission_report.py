@@ -100,6 +100,7 @@ class StatusSample:
     leg_name: str
     mission_time: float
     message: str
+    operator_loops: tuple = ()      # the loops whose setpoint was the operator's
 
 
 @dataclass(frozen=True)
@@ -172,7 +173,9 @@ def read_bag(bag: Path, prefix: str = '/auv', water_density=1025.0,
     out['mission_states'] = [(round(_t(m), 6), m.state_name, m.leg_name, m.message)
                              for m in status]
     out['mission_status'] = [StatusSample(_ns(m), m.state_name, int(m.leg_index), m.leg_name,
-                                          float(m.mission_time), m.message) for m in status]
+                                          float(m.mission_time), m.message,
+                                          tuple(getattr(m, 'operator_loops', ())))
+                             for m in status]
     out['raw_counts'] = {k: len(v) for k, v in raw.items()}
     return out
 
@@ -195,6 +198,17 @@ def mission_timeline(data: dict) -> Timeline | None:
             legs.append((t if legs else 0.0, s.leg_index, s.leg_name))
     end, state = final if final else ((started[-1].ns - start_ns) / 1e9, started[-1].state)
     return Timeline(start_ns, tuple(legs), end, state)
+
+
+def operator_source(data: dict, timeline: Timeline, loop: str, t: float) -> str:
+    """'operator' when the status of mission time t (the newest at or before it) lists
+    ``loop`` under operator control, else 'mission'."""
+    source = 'mission'
+    for s in sorted(data.get('mission_status', []), key=lambda s: s.ns):
+        if (s.ns - timeline.start_ns) / 1e9 > t + 1e-9:
+            break
+        source = 'operator' if loop in s.operator_loops else 'mission'
+    return source
 
 
 def in_mission_time(series: Series, timeline: Timeline) -> Series:
@@ -298,7 +312,8 @@ def manoeuvre_metrics(data: dict, initial: dict | None = None, *,
                                                    t_start=s.t_step, t_end=s.t_end)
             results[f'{loop.name}@{_g(s.t_step)}s'] = (ManoeuvreMetrics(
                 **asdict(m), loop=loop.name, unit=loop.unit, t_end=s.t_end,
-                actuators=actuators), loop.unit)
+                actuators=actuators,
+                source=operator_source(data, timeline, loop.name, s.t_step)), loop.unit)
     return results
 
 
@@ -332,7 +347,8 @@ def _v(x: float, unit: str) -> str:
 def _label(m) -> str:
     u = _unit(m.unit)
     initial = m.initial % 360.0 if m.loop == 'heading' else m.initial   # compass reading
-    return f'{m.loop} {initial:.3g} {ARROW} {m.setpoint:.3g}{u} at t = {_g(m.t_step)} s'
+    by = ' (operator)' if m.source == 'operator' else ''
+    return f'{m.loop} {initial:.3g} {ARROW} {m.setpoint:.3g}{u} at t = {_g(m.t_step)} s{by}'
 
 
 def _settled(t, band, unit) -> str:
@@ -373,7 +389,8 @@ def activity_table(metrics: dict, vehicle_file=None) -> str:
                          f'{a.rms_rate:.3g} °/s, {a.time_saturated:.1f} s')
         p = m.actuators.get('propeller')
         cells.append('—' if p is None else f'{p.time_saturated:.1f} s')
-        lines.append(f'| {m.loop}, t = {_g(m.t_step)}–{_g(m.t_end)} s | ' + ' | '.join(cells)
+        by = ' (operator)' if m.source == 'operator' else ''
+        lines.append(f'| {m.loop}{by}, t = {_g(m.t_step)}–{_g(m.t_end)} s | ' + ' | '.join(cells)
                      + ' |')
     return '\n'.join(lines) + '\n'
 

@@ -21,6 +21,10 @@ table); the plant, the controllers, the mission node and the tools import it fro
 - Inputs over a lossy link (``best_effort_inputs``): BEST_EFFORT, VOLATILE; a RELIABLE
   subscription would wait for the repair of every lost sample (Fast DDS repairs after
   its heartbeat, about a second or more), a best-effort one takes the next sample.
+- Operator setpoints (operator/<loop>, the mission node's input): RELIABLE, VOLATILE,
+  KEEP_LAST 10. A volatile subscription matches a publisher of either durability (a
+  plain or a latched ``ros2 topic pub``), and a restarted mission node takes no old
+  operator command.
 - /clock: KEEP_LAST 1, RELIABLE (rclpy's time source subscribes best effort).
 - The recorder's acknowledgements in lockstep (``recorder_ack_topic``): RELIABLE,
   VOLATILE, KEEP_LAST 100; every one counts.
@@ -44,5 +48,6 @@ COMMAND_QOS_VOLATILE = _profile(100)
 COMMAND_QOS_BEST_EFFORT = _profile(100, reliable=False)
 INPUT_QOS_BEST_EFFORT = _profile(100, reliable=False)
 SETPOINT_QOS = _profile(10, latched=True)
+OPERATOR_QOS = _profile(10)
 CLOCK_QOS = _profile(1)
 ACK_QOS = _profile(100)

@@ -462,6 +462,10 @@ class MissionRunner:
     or after that time is still within tolerance; the next leg starts at that end
     time, so the schedule does not depend on the update rate. A reached leg whose end
     is not established by (its start + timeout) fails the mission at that time.
+    ``pause(t)`` stops the leg's clock (an operator has taken setpoints over): while
+    paused the state stays 'running' with time_in_leg frozen and no end condition is
+    evaluated; ``resume(t)`` goes on with the time the leg had left (its start shifted
+    by the pause; a 'reached' leg's tolerance streak starts again).
     Times must not decrease between calls. The result is a pure function of the calls.
     """
 
@@ -473,6 +477,7 @@ class MissionRunner:
         self._leg_index = 0
         self._leg_start = 0.0
         self._within_since: float | None = None
+        self._paused_at: float | None = None
         self._state = self._snapshot('waiting', 0.0, 'waiting for start')
 
     @property
@@ -499,6 +504,9 @@ class MissionRunner:
         t = self._advance_clock(t)
         if self._state.state != 'running':
             return self._state
+        if self._paused_at is not None:
+            self._state = self._running(t)
+            return self._state
         while self._state.state == 'running':
             leg = self.mission.legs[self._leg_index]
             if isinstance(leg.end, DurationEnd):
@@ -516,6 +524,34 @@ class MissionRunner:
                                              self._timeout_message(leg, measurement, deadline))
             else:
                 break
+        if self._state.state == 'running':
+            self._state = self._running(t)
+        return self._state
+
+    @property
+    def paused(self) -> bool:
+        """True between pause() and resume()."""
+        return self._paused_at is not None
+
+    def pause(self, t: float) -> MissionState:
+        """Stop the leg's clock at t (s); only while running and not paused."""
+        t = self._advance_clock(t)
+        if self._state.state != 'running' or self._paused_at is not None:
+            raise RuntimeError(f'mission {self.mission.name!r} cannot pause: it is '
+                               f'{"paused" if self._paused_at is not None else self._state.state}')
+        self._paused_at = t
+        self._state = self._running(t)
+        return self._state
+
+    def resume(self, t: float) -> MissionState:
+        """Restart the leg's clock at t (s), with the time it had left at the pause; a
+        finished mission stays as it is."""
+        t = self._advance_clock(t)
+        if self._paused_at is None:
+            return self._state
+        self._leg_start += t - self._paused_at
+        self._within_since = None
+        self._paused_at = None
         if self._state.state == 'running':
             self._state = self._running(t)
         return self._state
@@ -576,7 +612,10 @@ class MissionRunner:
 
     def _running(self, t: float) -> MissionState:
         leg = self.mission.legs[self._leg_index]
-        if isinstance(leg.end, DurationEnd):
+        if self._paused_at is not None:
+            message = (f'leg paused at {self._paused_at - self._leg_start:g} s '
+                       'into the leg (operator control)')
+        elif isinstance(leg.end, DurationEnd):
             message = f'leg ends after {leg.end.duration:g} s'
         elif self._within_since is None:
             message = (f'waiting for tolerance, then {leg.end.dwell:g} s dwell '
@@ -594,7 +633,8 @@ class MissionRunner:
             leg_index=self._leg_index,
             leg_name=leg.name,
             leg_count=len(self.mission.legs),
-            time_in_leg=t - self._leg_start if self._started else 0.0,
+            time_in_leg=(min(t, self._paused_at if self._paused_at is not None else t)
+                         - self._leg_start) if self._started else 0.0,
             mission_time=t - self._start_time if self._started else 0.0,
             setpoints=leg.setpoints,
             message=message,

@@ -27,6 +27,14 @@ on /diagnostics, and the abort setpoints from then on (``abort_action``: 'surfac
 climbs to 0 m at about ``abort_pitch`` at ``abort_speed``; 'surface_now' steps the
 depth setpoint to 0), published on every update and every check_period.
 
+Operator control: operator/speed, operator/heading, operator/depth (Setpoint, RELIABLE
+VOLATILE, ``qos.OPERATOR_QOS``), taken only from the nodes in ``operator_sources``
+(default: a node named ``operator`` in the node's namespace). ``enabled: true`` takes
+that loop over (its setpoint is the operator's value from the next update, the leg is
+paused), ``enabled: false`` hands it back; the stamp is not used (the setpoints are
+published stamped with the pressure samples, as always). The status lists the loops
+under operator control (MissionStatus.operator_loops); see mission_runtime.py.
+
 The supervisor's sensor feed goes through a ``Plausibility`` (plausibility.py): an
 implausible sample is not fresh and its value is not used (reported once per episode:
 a log line and a WARN on /diagnostics). A mission file with a depth setpoint outside
@@ -65,14 +73,15 @@ from utm_auv_common.diagnostics import diagnostic_array
 from utm_auv_common.message_source import TrustedSubscriber
 from utm_auv_common.node_runtime import run_node
 from utm_auv_common.parameters import Param, declare
-from utm_auv_common.qos import DIAGNOSTICS_QOS, SENSOR_QOS, SETPOINT_QOS
+from utm_auv_common.qos import DIAGNOSTICS_QOS, OPERATOR_QOS, SENSOR_QOS, SETPOINT_QOS
 from utm_auv_common.trusted_sources import SourcePolicy, trusted_map
 
 from .controller_node import MAX_INPUT_RATE_HZ
 from .mission import load_mission
-from .mission_runtime import (PARAMETERS as RUNTIME_PARAMETERS, RUNTIME_SETTABLE,
-                              DiagnosticsOut, Event, MissionRuntime, RuntimeConfig,
-                              SetpointsOut, StageOut, StatusOut, check_parameters)
+from .mission_runtime import (OPERATOR_LOOPS, PARAMETERS as RUNTIME_PARAMETERS,
+                              RUNTIME_SETTABLE, DiagnosticsOut, Event, MissionRuntime,
+                              RuntimeConfig, SetpointsOut, StageOut, StatusOut,
+                              check_parameters)
 from .parameters import fixed_at_start
 
 DEFAULT_MISSION = Path(__file__).resolve().parent / 'missions' / 'paper.yaml'
@@ -87,6 +96,10 @@ NODE_PARAMETERS = {s.name: s for s in (
     Param('trusted_sources', ('sensors/*=plant', 'cmd/propeller=speed_controller'),
           "the only publishers whose messages the supervisor uses, 'topic=node[|node]' "
           "(as the controllers' trusted_sources)"),
+    Param('operator_sources', ('operator',),
+          "the nodes whose operator/<loop> setpoints are taken (names relative to the "
+          "node's namespace unless they start with '/'; e.g. ros2 topic pub -n operator); "
+          "empty = no operator control (the topics are not subscribed)", type='str_array'),
 )}
 PARAMETERS = {**NODE_PARAMETERS, **RUNTIME_PARAMETERS}
 """Every parameter of the mission node: name -> Param."""
@@ -118,8 +131,12 @@ class MissionNode(Node):
         self.stage_pub = self.create_publisher(UInt8, prefix + 'safety/stage', SETPOINT_QOS)
         self.stage_pub.publish(UInt8(data=self.runtime.stage))
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', DIAGNOSTICS_QOS)
+        operators = [n for n in values['operator_sources'] if n.strip()]
+        trusted = list(values['trusted_sources'])
+        if operators:       # never 'any publisher': the operator topics have their entry
+            trusted.append('operator/*=' + '|'.join(operators))
         self.trusted = TrustedSubscriber(self, SourcePolicy(
-            trusted_map(values['trusted_sources'], self.get_namespace()),
+            trusted_map(trusted, self.get_namespace()),
             max_rate_hz=MAX_INPUT_RATE_HZ, burst=100.0), self._on_source_report)
 
         def sub(msg_type, topic, name, value_of):
@@ -135,6 +152,11 @@ class MissionNode(Node):
         sub(PropellerSpeed, 'sensors/propeller', 'propeller', lambda m: m.angular_velocity)
         sub(PropellerCommand, 'cmd/propeller', 'propeller_command',
             lambda m: m.angular_velocity)
+        for loop in OPERATOR_LOOPS if operators else ():
+            self.trusted.subscribe(
+                Setpoint, f'operator/{loop}', f'{prefix}operator/{loop}',
+                lambda m, loop=loop: self.publish(self.runtime.operator(
+                    loop, m.value, m.enabled, self._now())), OPERATOR_QOS)
         self.create_service(Trigger, prefix + 'mission/abort', self._on_abort_request)
         self.create_service(Trigger, prefix + 'mission/start', self._on_start_request)
         self.get_logger().info(f"mission '{mission.name}' from {path}: "
@@ -216,7 +238,8 @@ class MissionNode(Node):
                     state=item.state_code, state_name=item.state, leg_index=item.leg_index,
                     leg_count=item.leg_count, leg_name=item.leg_name,
                     time_in_leg=item.time_in_leg, mission_time=item.mission_time,
-                    message=item.message, surfaced=item.surfaced, run_id=self.run_id),
+                    message=item.message, surfaced=item.surfaced, run_id=self.run_id,
+                    operator_loops=list(item.operator_loops)),
                     item.stamp_ns))
             elif isinstance(item, StageOut):
                 self.stage_pub.publish(UInt8(data=item.stage))

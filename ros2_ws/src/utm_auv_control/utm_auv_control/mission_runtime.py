@@ -21,6 +21,7 @@ node clock when it arrived: sim time in the sim modes, wall time in real time):
   start(now_ns)           the mission/start service
   abort(now_ns, reason)   the mission/abort service
   source_report(untrusted, text, now_ns)   a publisher that is not trusted / a flood
+  operator(loop, value, enabled, now_ns)   an operator setpoint (operator/<loop>)
 
 Each returns an ``Output``: a list, in publishing order, of
   SetpointsOut     the three setpoints in force at ``stamp_ns`` (one per update)
@@ -57,6 +58,19 @@ Semantics (as the mission node's docstring states them):
   setpoints from then on (``supervisor.AbortPlan``: the ramp starts at the measured
   depth, never deeper than the planned one); then ``Supervisor.watch_abort`` escalates
   (stage 2, 3), each change in the status message, an Event and the diagnostics.
+* Operator control (``operator``, from the operator/<loop> topics, OPERATOR_LOOPS):
+  while the mission runs and has not aborted, an operator setpoint with enabled true
+  takes that loop over: from the next update its setpoint is the operator's value
+  (checked: speed 0 to MAX_SPEED_M_S, heading finite within +-4 pi, wrapped to
+  [0, 2 pi), depth within [min_depth, max_depth]; a refused one changes nothing and is
+  said why); enabled false hands the loop back to the mission. While any loop is the
+  operator's, the leg's clock is paused (``MissionRunner.pause``): its end condition
+  and timeout wait, and the leg goes on with the time it had left once every loop is
+  back. The status lists the operator's loops (``StatusOut.operator_loops``) and its
+  message says 'operator: heading 90 deg'. The supervisor checks the whole envelope
+  as before (max_mission_time counts the paused time); an abort ends operator control
+  and later operator setpoints are refused. ``operator_timeout`` (0: never) hands every
+  loop back when no operator setpoint has come for that long (node clock).
 * Diagnostics once a second: on the node clock (``check``), or in lockstep at the first
   sample instant of each second, without the sensor ages (arrival times are the
   machine's, not the run's).
@@ -78,13 +92,17 @@ from utm_auv_common.parameters import Param, check
 from utm_auv_common.periodic import Periodic
 
 from .input_sync import StampSync
-from .mission import STATE_NAMES, Measurement, Mission, MissionRunner, check_depth_limits
+from .mission import (MAX_SPEED_M_S, STATE_NAMES, Measurement, Mission, MissionRunner,
+                      check_depth_limits)
 from .plausibility import Limits, Plausibility
 from .supervisor import (ABORT_ACTIONS, SUPERVISED_SENSORS, AbortPlan, Envelope, Reading,
                          Supervisor)
 
 SENSORS = ('pressure', 'compass', 'dvl', 'inclinometer', 'gyro', 'propeller')
 INPUTS = SENSORS + ('propeller_command',)
+OPERATOR_LOOPS = ('speed', 'heading', 'depth')
+"""The loops an operator can take over (topics operator/<loop>)."""
+MAX_OPERATOR_HEADING = 4.0 * math.pi     # rad, as the controllers' setpoint range
 PROPELLER_COMMAND_MAX_AGE_NS = 1_000_000_000
 """An older propeller command is not compared with the shaft speed (with the speed
 controller gone the plant's command watchdog acts; a stale command is no lost propeller)."""
@@ -173,6 +191,10 @@ _SPECS = (
           'speed setpoint once an abort has surfaced: 0 stops the propeller (the vehicle '
           'floats), more loiters on the abort heading', unit='m/s', minimum=0.0,
           maximum=3.0, read_only=False),
+    Param('operator_timeout', 0.0,
+          'operator control: with no operator setpoint for this long (node clock) every '
+          'loop goes back to the mission (0 = never)', unit='s', minimum=0.0,
+          maximum=3600.0, read_only=False),
     Param('check_period', 0.1,
           'node clock between sensor-age checks (at most max_sensor_age / 2)', unit='s',
           minimum=0.001, maximum=10.0, read_only=False),
@@ -240,6 +262,7 @@ class RuntimeConfig:
     autostart: bool = _default('autostart')
     lockstep: bool = _default('lockstep')
     check_period: float = _default('check_period')
+    operator_timeout: float = _default('operator_timeout')
     sync_slop: float = _default('sync_slop')
     water_density: float = _default('water_density')
     atmospheric_pressure: float = _default('atmospheric_pressure')
@@ -300,6 +323,7 @@ class StatusOut:
     mission_time: float
     message: str
     surfaced: bool = False          # an abort has brought the vehicle to the surface
+    operator_loops: tuple = ()      # the loops whose setpoint is the operator's
 
 
 @dataclass(frozen=True)
@@ -319,7 +343,7 @@ class DiagnosticsOut:
 @dataclass(frozen=True)
 class Event:
     t: float                # s, on the clock of the input (the stamp, or now)
-    source: str             # 'mission', 'supervisor' or 'trust'
+    source: str             # 'mission', 'supervisor', 'trust' or 'operator'
     level: str              # 'info', 'warning', 'error'
     text: str
 
@@ -379,6 +403,13 @@ def _valid(name: str, value):
     return values
 
 
+def _operator_text(loop: str, value: float) -> str:
+    """'heading 90 deg', 'speed 1.2 m/s', 'depth 12 m'."""
+    if loop == 'heading':
+        return f'heading {math.degrees(value):.4g} deg'
+    return f'{loop} {value:.4g} ' + ('m/s' if loop == 'speed' else 'm')
+
+
 class MissionRuntime:
     """The mission node's behaviour on plain values (see the module docstring)."""
 
@@ -417,6 +448,8 @@ class MissionRuntime:
         self.check_schedule = Periodic()
         self.diagnostics_schedule = Periodic(aligned=self.lockstep)
         self.setpoints = None           # the SetpointsOut published last
+        self.operator_setpoints = {}    # loop -> the operator's value (SI), in force
+        self.operator_seen_ns = None    # node clock of the latest accepted operator setpoint
 
     # ---------------------------------------------------------------- inputs
     @property
@@ -473,9 +506,91 @@ class MissionRuntime:
                     self._publish_setpoints(self.runner.state, now_ns, out)
             else:
                 self._check_ages(now_ns, out)
+        timeout_ns = int(float(self.config.operator_timeout) * 1e9)
+        if self.operator_setpoints and timeout_ns > 0 \
+                and now_ns - self.operator_seen_ns > timeout_ns:
+            self._end_operator_control(now_ns, (
+                f'no operator setpoint for {self.config.operator_timeout:g} s '
+                '(operator_timeout)'), out)
         if not self.lockstep:       # lockstep: at the sample instants
             self._periodic_diagnostics(now_ns, out)
         return out
+
+    def operator(self, loop: str, value, enabled: bool, now_ns: int) -> Output:
+        """An operator setpoint for ``loop`` (OPERATOR_LOOPS; value in SI: m/s, rad
+        compass heading, m depth): enabled takes the loop over, not enabled hands it
+        back to the mission (see the module docstring)."""
+        if loop not in OPERATOR_LOOPS:
+            raise ValueError(f'unknown loop {loop!r} (known: {", ".join(OPERATOR_LOOPS)})')
+        out = Output()
+        state = self.runner.state
+        t = now_ns * 1e-9
+        if state.state != 'running' or self.abort_t is not None:
+            out.append(Event(t, 'operator', 'warning', (
+                f'operator/{loop} refused: the mission is {state.state} (operator control '
+                'only while it runs)')))
+            return out
+        if not enabled:
+            if loop in self.operator_setpoints:
+                del self.operator_setpoints[loop]
+                self.operator_seen_ns = int(now_ns)
+                out.append(Event(t, 'operator', 'info',
+                                 f'{loop} back to the mission at {self.mission_clock:.1f} s'))
+                if not self.operator_setpoints:
+                    self._resume_mission(out)
+            return out
+        reason, si = self._operator_value(loop, value)
+        if reason:
+            out.append(Event(t, 'operator', 'warning', f'operator/{loop} refused: {reason}'))
+            return out
+        first = not self.operator_setpoints
+        if first:
+            self.runner.pause(self.mission_clock)
+        new = loop not in self.operator_setpoints
+        self.operator_setpoints[loop] = si
+        self.operator_seen_ns = int(now_ns)
+        if new:
+            out.append(Event(t, 'operator', 'info', (
+                f'operator takes {loop} at {self.mission_clock:.1f} s: '
+                f'{_operator_text(loop, si)}'
+                + ('; the leg is paused' if first else ''))))
+        return out
+
+    def _operator_value(self, loop: str, value) -> tuple:
+        """(why refused or '', the value in SI)."""
+        if not _finite(value):
+            return f'value {value!r} is not a finite number', None
+        value = float(value)
+        if loop == 'speed':
+            if not 0.0 <= value <= MAX_SPEED_M_S:
+                return f'speed {value:g} m/s outside [0, {MAX_SPEED_M_S:g}] m/s', None
+            return '', value
+        if loop == 'heading':
+            if abs(value) > MAX_OPERATOR_HEADING:
+                return (f'heading {value:g} rad outside +-4 pi rad (a compass heading in '
+                        'rad, clockwise from north)'), None
+            heading = value % math.tau
+            return '', 0.0 if heading >= math.tau else heading
+        low, high = float(self.config.min_depth), self.config.envelope.max_depth
+        if not low <= value <= high:
+            return (f'depth {value:g} m outside [{low:g}, {high:g}] m (min_depth, '
+                    'max_depth; positive down)'), None
+        return '', value
+
+    def _end_operator_control(self, now_ns: int, why: str, out: Output) -> None:
+        loops = ', '.join(self.operator_setpoints)
+        self.operator_setpoints = {}
+        out.append(Event(now_ns * 1e-9, 'operator', 'warning',
+                         f'operator control of {loops} ended: {why}'))
+        self._resume_mission(out)
+
+    def _resume_mission(self, out: Output) -> None:
+        if self.runner.paused:
+            state = self.runner.resume(self.mission_clock)
+            out.append(Event(self.mission_clock, 'mission', 'info', (
+                f"every loop back to the mission at {self.mission_clock:.1f} s: leg "
+                f"{state.leg_index} '{state.leg_name}' goes on at "
+                f'{state.time_in_leg:g} s into the leg')))
 
     def start(self, now_ns: int) -> Output:
         """The mission/start service: start at the next pressure sample (a mission
@@ -649,6 +764,8 @@ class MissionRuntime:
             return False
         t = self.mission_clock = max((t_ns - self.t0_ns) * 1e-9, self.mission_clock)
         before = self.runner.state
+        if self.operator_setpoints:
+            self._end_operator_control(now_ns, 'the mission aborted', out)
         state = self.runner.abort(t, reason)
         self.abort_t = t
         # The ramp starts at the measured depth, but never deeper than the plan (a
@@ -690,6 +807,10 @@ class MissionRuntime:
         speed, heading, depth = sp.speed, sp.heading, sp.depth
         if self.abort_t is not None:
             speed, heading, depth = self.current_setpoints(t_ns)
+        else:
+            op = self.operator_setpoints
+            speed, heading, depth = (op.get('speed', speed), op.get('heading', heading),
+                                     op.get('depth', depth))
         # Surfaced with surface_speed 0: the speed loop is released (its neutral output,
         # the propeller stopped), not asked to hold 0 m/s (it would go astern).
         stopped = self.surfaced_t is not None and self.abort_plan.surface_speed == 0.0
@@ -708,13 +829,16 @@ class MissionRuntime:
         out.append(StatusOut(t_ns, state.state, STATE_NAMES.index(state.state),
                              state.leg_index, state.leg_count, state.leg_name,
                              state.time_in_leg, state.mission_time,
-                             self.status_message(state), self.surfaced_t is not None))
+                             self.status_message(state), self.surfaced_t is not None,
+                             tuple(self.operator_setpoints)))
 
     def status_message(self, state) -> str:
         """The state's message, with the abort's escalations after an abort, and
         'surfaced at T s' once it has surfaced."""
         surfaced = () if self.surfaced_t is None else (f'surfaced at {self.surfaced_t:.1f} s',)
-        return '; '.join((state.message, *self.stage_reasons, *surfaced))
+        operator = () if not self.operator_setpoints else ('operator: ' + ', '.join(
+            _operator_text(loop, v) for loop, v in self.operator_setpoints.items()),)
+        return '; '.join((state.message, *operator, *self.stage_reasons, *surfaced))
 
     def _periodic_diagnostics(self, t_ns: int, out: Output) -> None:
         """The report once a second: on the node clock, or in lockstep at the first
@@ -742,7 +866,7 @@ class MissionRuntime:
             *((f'age_{n}_s', f'{a:.3f}') for n, a in ages.items())))
 
 
-__all__ = ['INPUTS', 'PARAMETERS', 'RUNTIME_SETTABLE', 'SENSORS', 'DiagnosticsOut', 'Event',
+__all__ = ['INPUTS', 'OPERATOR_LOOPS', 'PARAMETERS', 'RUNTIME_SETTABLE', 'SENSORS', 'DiagnosticsOut', 'Event',
            'MissionRuntime', 'Output', 'RuntimeConfig', 'ServiceResult', 'SetpointsOut',
            'StageOut', 'StatusOut', 'check_parameters',
            'defaults']

@@ -132,12 +132,14 @@ class SetpointStep:
 class ManoeuvreMetrics(StepMetrics):
     """StepMetrics of one manoeuvre of a mission, with its loop, unit and window end
     (t_end, same time base as t_step) and the activity of each actuator in the window
-    (``actuators``: name -> FinActivity, in the actuator's display unit)."""
+    (``actuators``: name -> FinActivity, in the actuator's display unit); ``source``
+    'mission', or 'operator' for a setpoint an operator gave (operator/<loop>)."""
 
     loop: str = ''
     unit: str = ''
     t_end: float = math.nan
     actuators: dict = field(default_factory=dict)
+    source: str = 'mission'
 
 
 def step_metrics(time: Sequence[float], response: Sequence[float], *,

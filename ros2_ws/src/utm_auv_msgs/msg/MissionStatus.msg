@@ -17,4 +17,5 @@ float64 time_in_leg           # s
 float64 mission_time          # s since the mission started
 string message                # human-readable detail (e.g. the abort reason)
 bool surfaced                 # an abort has brought the vehicle to the surface (measured depth within the mission node's surfaced_depth); its speed is then surface_speed (0: propeller stopped)
+string[] operator_loops       # the loops ('speed', 'heading', 'depth') whose setpoint is the operator's (operator/<loop>); not empty: the leg is paused
 string run_id                 # the run this mission belongs to (run_mission.py sets it; a status of another run is not ours)

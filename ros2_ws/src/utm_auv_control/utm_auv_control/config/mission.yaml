@@ -12,6 +12,7 @@
     topic_namespace: ''                       # prefix for all topics; empty = the node namespace
     run_id: ''                                # the run this mission belongs to, in every MissionStatus (run_mission.py sets it); '' = a random one
     trusted_sources: ['sensors/*=plant', 'cmd/propeller=speed_controller']  # the only publishers whose messages the supervisor uses, 'topic=node[|node]' (as the controllers' trusted_sources)
+    operator_sources: ['operator']            # the nodes whose operator/<loop> setpoints are taken (names relative to the node's namespace unless they start with '/'; e.g. ros2 topic pub -n operator); empty = no operator control (the topics are not subscribed)
     start_time: 0.0                           # mission start on the node clock (sim time from 0 in sim mode); the mission starts at the first pressure sample at or after it s [0, 1e+06]
     autostart: true                           # start at start_time; false: wait for the mission/start service (std_srvs/Trigger), e.g. from the station
     water_density: 1025.0                     # for depth from pressure kg/m^3 [990, 1050]
@@ -39,5 +40,6 @@
     abort_pitch: 0.17453292519943295          # climb pitch of the surface ramp after an abort rad [0.01, 0.785398] (run time)
     surfaced_depth: 0.5                       # during an abort: a measured depth this shallow is surfaced (the status says so, and the speed setpoint becomes surface_speed) m [0.01, 10] (run time)
     surface_speed: 0.0                        # speed setpoint once an abort has surfaced: 0 stops the propeller (the vehicle floats), more loiters on the abort heading m/s [0, 3] (run time)
+    operator_timeout: 0.0                     # operator control: with no operator setpoint for this long (node clock) every loop goes back to the mission (0 = never) s [0, 3600] (run time)
     check_period: 0.1                         # node clock between sensor-age checks (at most max_sensor_age / 2) s [0.001, 10] (run time)
     lockstep: false                           # lockstep sim time: the periodic diagnostics follow the sample stamps and carry no arrival-time values, so that a run is reproducible to the byte

@@ -58,7 +58,8 @@ the graph showed at once or the streams of sequence numbers seen, whichever is m
 
 Canonical bags (--canonical, for lockstep sim time). The log time is the message's
 header stamp (decoded from the CDR bytes; a type that does not start with a Header or
-a Time gets the newest /clock instead) and messages are written in (log time, topic,
+a Time, and a topic of --stamp-by-clock (default the operator's setpoints, which
+`ros2 topic pub` stamps 0), gets the newest /clock instead) and messages are written in (log time, topic,
 bytes) order: they are held until older than the newest /clock minus
 --canonical-window (default 2 s of sim time), the rest sorted at close. A message
 older than one already written is still written and counted `late`: the bag is then
@@ -125,6 +126,17 @@ def build_typestore():
 def message_class(type_name: str):
     pkg, kind, name = type_name.split('/')
     return getattr(importlib.import_module(f'{pkg}.{kind}'), name)
+
+
+STAMP_BY_CLOCK = ('*/operator/*',)
+"""Topics whose stamp is no sample time: the operator's setpoints (``ros2 topic pub``
+stamps them 0); in a canonical bag their log time is the newest /clock at arrival."""
+
+
+def clock_stamped(topic: str, patterns) -> bool:
+    """True when ``topic`` matches one of the fnmatch ``patterns``."""
+    import fnmatch
+    return any(fnmatch.fnmatchcase(topic, p) for p in patterns)
 
 
 def starts_with_stamp(typestore, type_name: str) -> bool:
@@ -240,7 +252,8 @@ def make_node(writer, account, args):
             if recorded:
                 self.writer.add_topic(topic, type_name, msgdef, str(infos[0].topic_type_hash),
                                       [bag_qos(i.qos_profile) for i in infos],
-                                      stamped=starts_with_stamp(self.typestore, type_name))
+                                      stamped=starts_with_stamp(self.typestore, type_name)
+                                      and not clock_stamped(topic, args.stamp_by_clock))
                 self.pub_gids[topic] = [bytes(i.endpoint_gid) for i in infos]
                 self.account.publishers(topic, len(infos))
             self.seen[topic] = 'recorded' if recorded else 'clock'
@@ -327,6 +340,11 @@ def main(argv=None):
     ap.add_argument('--canonical', action='store_true',
                     help='log time = header stamp, messages sorted: byte-identical bags '
                          'for identical runs (lockstep sim time)')
+    ap.add_argument('--stamp-by-clock', nargs='*', default=list(STAMP_BY_CLOCK),
+                    metavar='PATTERN',
+                    help='--canonical: topics (fnmatch patterns) whose header stamp is no '
+                         'sample time, logged at the newest /clock instead (default: '
+                         + ' '.join(STAMP_BY_CLOCK) + ')')
     ap.add_argument('--canonical-window', type=float, default=2.0,
                     help='--canonical: hold messages until this much sim time older than '
                          'the newest /clock (default 2 s)')

@@ -296,6 +296,11 @@ def parse_args(argv):
                          'mission status says surfaced (the mission node\'s surfaced_depth) '
                          'or S s of sim time have passed (not in lockstep, where the plant '
                          'runs to the mission end)')
+    ap.add_argument('--operator-time', type=float, default=0.0, metavar='S',
+                    help='time operators may hold loops (operator/*, which pauses the '
+                         'legs): the plant runs S s of sim time longer than the planned '
+                         'mission, and in lockstep the run ends when the mission ends '
+                         '(as in the free-running modes) instead of at the planned length')
     ap.add_argument('--wait-for-start', action='store_true',
                     help='the mission waits for the mission/start service (e.g. '
                          '`station.py start` on the station host); not with lockstep')
@@ -376,6 +381,9 @@ def make_plan(args) -> Plan | int:
     factor = args.factor if sim else 1.0
     if not (math.isfinite(factor) and 0 < factor <= 1000):
         print('run_mission: --factor must be in (0, 1000]', file=sys.stderr)
+        return 2
+    if not (math.isfinite(args.operator_time) and 0 <= args.operator_time <= 1.0e6):
+        print('run_mission: --operator-time must be in [0, 1e6] s', file=sys.stderr)
         return 2
     out = args.output or ROOT / 'output' / f"{mission.name}-{time.strftime('%Y%m%d-%H%M%S')}"
     if (out / 'bag').exists():
@@ -512,8 +520,9 @@ class Run:
                   '-p', f'wait_for_commands:={args.start_timeout}',
                   '-p', f'real_time_factor:={plan.factor}',
                   '-p', 'duration:=' + str(
-                      plan.max_duration if plan.lockstep else 0.0 if args.wait_for_start
-                      else plan.max_duration + args.after_abort + 5.0),
+                      plan.max_duration + args.operator_time if plan.lockstep
+                      else 0.0 if args.wait_for_start
+                      else plan.max_duration + args.operator_time + args.after_abort + 5.0),
                   *[a for w in wait_for for a in ('-p', w)]]
         if plan.mission.faults:
             params += ['-p', f'faults_file:={args.mission.resolve()}']
@@ -686,8 +695,9 @@ class Run:
                 final = False
         plant_ended = 'plant' in self.group.exited()
         # Lockstep: the plant stops by itself at the mission's end (a deterministic
-        # instant), after the commands of that instant; free-running: stop now.
-        if final and (not self.plan.lockstep or plant_ended):
+        # instant), after the commands of that instant; free-running, or lockstep with
+        # --operator-time (the end then depends on the operator): stop now.
+        if final and (not self.plan.lockstep or plant_ended or self.args.operator_time > 0):
             print(monitor.progress_line(), flush=True)
             if s.message:
                 print(f'run_mission: {s.message}')

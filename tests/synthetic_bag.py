@@ -166,5 +166,5 @@ def write_bag(path: Path, *, start_ns: int = 0, mission: bool = True, nan_setpoi
                     leg_name=LEGS[leg][1],
                     time_in_leg=float(max(t[i], 0.0) - LEGS[leg][0]) if running else 0.0,
                     mission_time=float(min(max(t[i], 0.0), T_END)) if running else 0.0,
-                    message=''), k)
+                    message='', operator_loops=[]), k)
     return path

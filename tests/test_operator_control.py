@@ -180,3 +180,11 @@ def test_the_report_marks_the_operators_steps():
                          steady_state_window=1.0, initial=0.0, setpoint=90.0, t_step=3.1,
                          loop='heading', unit='deg', t_end=20.9, source='operator')
     assert _label(m).endswith('at t = 3.1 s (operator)')
+
+
+def test_a_canonical_bag_logs_the_operators_messages_at_their_arrival():
+    from record_bag import STAMP_BY_CLOCK, clock_stamped
+    assert clock_stamped('/auv/operator/heading', STAMP_BY_CLOCK)
+    assert clock_stamped('/vehicle2/operator/depth', STAMP_BY_CLOCK)
+    assert not clock_stamped('/auv/setpoint/heading', STAMP_BY_CLOCK)
+    assert not clock_stamped('/auv/operator_status', STAMP_BY_CLOCK)

@@ -21,10 +21,11 @@ table); the plant, the controllers, the mission node and the tools import it fro
 - Inputs over a lossy link (``best_effort_inputs``): BEST_EFFORT, VOLATILE; a RELIABLE
   subscription would wait for the repair of every lost sample (Fast DDS repairs after
   its heartbeat, about a second or more), a best-effort one takes the next sample.
-- Operator setpoints (operator/<loop>, the mission node's input): RELIABLE, VOLATILE,
-  KEEP_LAST 10. A volatile subscription matches a publisher of either durability (a
-  plain or a latched ``ros2 topic pub``), and a restarted mission node takes no old
-  operator command.
+- Operator setpoints (operator/<loop>, the mission node's input): RELIABLE,
+  TRANSIENT_LOCAL, KEEP_LAST 10, and the operator publishes them so (``ros2 topic pub
+  --qos-durability transient_local``): `ros2 topic pub --once` publishes as soon as one
+  subscription matches (the bag recorder's may be first), and the mission node, matched
+  moments later, still gets the message from the publisher's history.
 - /clock: KEEP_LAST 1, RELIABLE (rclpy's time source subscribes best effort).
 - The recorder's acknowledgements in lockstep (``recorder_ack_topic``): RELIABLE,
   VOLATILE, KEEP_LAST 100; every one counts.
@@ -48,6 +49,6 @@ COMMAND_QOS_VOLATILE = _profile(100)
 COMMAND_QOS_BEST_EFFORT = _profile(100, reliable=False)
 INPUT_QOS_BEST_EFFORT = _profile(100, reliable=False)
 SETPOINT_QOS = _profile(10, latched=True)
-OPERATOR_QOS = _profile(10)
+OPERATOR_QOS = _profile(10, latched=True)
 CLOCK_QOS = _profile(1)
 ACK_QOS = _profile(100)

@@ -28,8 +28,8 @@ climbs to 0 m at about ``abort_pitch`` at ``abort_speed``; 'surface_now' steps t
 depth setpoint to 0), published on every update and every check_period.
 
 Operator control: operator/speed, operator/heading, operator/depth (Setpoint, RELIABLE
-VOLATILE, ``qos.OPERATOR_QOS``), taken only from the nodes in ``operator_sources``
-(default: a node named ``operator`` in the node's namespace). ``enabled: true`` takes
+TRANSIENT_LOCAL, ``qos.OPERATOR_QOS``), taken only from the nodes in ``operator_sources``
+(default: ``/operator``, the node ``ros2 topic pub -n operator`` creates). ``enabled: true`` takes
 that loop over (its setpoint is the operator's value from the next update, the leg is
 paused), ``enabled: false`` hands it back; the stamp is not used (the setpoints are
 published stamped with the pressure samples, as always). The status lists the loops
@@ -96,7 +96,7 @@ NODE_PARAMETERS = {s.name: s for s in (
     Param('trusted_sources', ('sensors/*=plant', 'cmd/propeller=speed_controller'),
           "the only publishers whose messages the supervisor uses, 'topic=node[|node]' "
           "(as the controllers' trusted_sources)"),
-    Param('operator_sources', ('operator',),
+    Param('operator_sources', ('/operator',),
           "the nodes whose operator/<loop> setpoints are taken (names relative to the "
           "node's namespace unless they start with '/'; e.g. ros2 topic pub -n operator); "
           "empty = no operator control (the topics are not subscribed)", type='str_array'),

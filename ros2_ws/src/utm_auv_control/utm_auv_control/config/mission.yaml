@@ -12,7 +12,7 @@
     topic_namespace: ''                       # prefix for all topics; empty = the node namespace
     run_id: ''                                # the run this mission belongs to, in every MissionStatus (run_mission.py sets it); '' = a random one
     trusted_sources: ['sensors/*=plant', 'cmd/propeller=speed_controller']  # the only publishers whose messages the supervisor uses, 'topic=node[|node]' (as the controllers' trusted_sources)
-    operator_sources: ['operator']            # the nodes whose operator/<loop> setpoints are taken (names relative to the node's namespace unless they start with '/'; e.g. ros2 topic pub -n operator); empty = no operator control (the topics are not subscribed)
+    operator_sources: ['/operator']           # the nodes whose operator/<loop> setpoints are taken (names relative to the node's namespace unless they start with '/'; e.g. ros2 topic pub -n operator); empty = no operator control (the topics are not subscribed)
     start_time: 0.0                           # mission start on the node clock (sim time from 0 in sim mode); the mission starts at the first pressure sample at or after it s [0, 1e+06]
     autostart: true                           # start at start_time; false: wait for the mission/start service (std_srvs/Trigger), e.g. from the station
     water_density: 1025.0                     # for depth from pressure kg/m^3 [990, 1050]

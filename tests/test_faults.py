@@ -141,7 +141,9 @@ BASE = {'kind': 'sensor_bias', 'sensor': 'compass', 'at_s': 80, 'bias': {'deg': 
     ({'at_s': 10 ** 400}, 'at_s', 'must be finite'),
     ({'duration_s': 0}, 'duration_s', 'must be > 0 s'),
     ({'duration_s': 2e6}, 'duration_s', 'must be <= 1e+06 s'),
-    ({'bias': 5}, 'bias', 'must be a mapping with one unit key'),
+    ({'bias': 5}, 'bias', 'a bare number (5) has no unit; write it as {deg: <number>} or '
+                          '{rad: <number>}'),
+    ({'bias': 'five'}, 'bias', 'must be a mapping with one unit key (deg or rad)'),
     ({'bias': {'grad': 5}}, 'bias', 'unknown unit'),
     ({'bias': {'deg': 5, 'rad': 1}}, 'bias', 'exactly one unit key'),
     ({'bias': {'deg': 200}}, 'bias.deg', 'within +-180 deg'),

@@ -143,8 +143,8 @@ def dive(**changes) -> str:
 
 LEG2 = "leg 2 ('dive'): "
 BAD_FILES = {
-    'negative depth': (dive(depth='{m: -5}'), LEG2 + 'depth: must be >= 0 m, got -5'),
-    'too deep': (dive(depth='{m: 1500.5}'), LEG2 + 'depth: must be <= 1000 m, got 1500.5'),
+    'negative depth': (dive(depth='{m: -5}'), LEG2 + 'depth.m: must be >= 0 m, got -5'),
+    'too deep': (dive(depth='{m: 1500.5}'), LEG2 + 'depth.m: must be <= 1000 m, got 1500.5'),
     'depth in feet': (dive(depth='{ft: 3}'), LEG2 + "depth: unknown unit 'ft' (expected m)"),
     'speed in km/h': (dive(speed='{km_h: 2}'),
                       LEG2 + "speed: unknown unit 'km_h' (expected m_s)"),
@@ -152,19 +152,19 @@ BAD_FILES = {
                           LEG2 + 'heading: must have exactly one unit key (deg or rad), '
                                  'got 2 keys'),
     'heading out of range': (dive(heading='{deg: 400}'),
-                             LEG2 + 'heading: must be <= 360 deg, got 400'),
+                             LEG2 + 'heading.deg: must be within +-360 deg, got 400'),
     'speed too high': (dive(speed='{m_s: 4}'),
-                       LEG2 + 'speed: must be <= 3 m/s (the maximum speed of the vehicle), '
+                       LEG2 + 'speed.m_s: must be <= 3 m/s (the maximum speed of the vehicle), '
                               'got 4'),
-    'speed negative': (dive(speed='{m_s: -0.1}'), LEG2 + 'speed: must be >= 0 m/s, got -0.1'),
+    'speed negative': (dive(speed='{m_s: -0.1}'), LEG2 + 'speed.m_s: must be >= 0 m/s, got -0.1'),
     'bool is not a number': (dive(speed='{m_s: true}'),
-                             LEG2 + 'speed: must be a number, got True'),
-    'null speed': (dive(speed='{m_s: null}'), LEG2 + 'speed: must be a number, got None'),
-    'NaN speed': (dive(speed='{m_s: .nan}'), LEG2 + 'speed: must be finite, got nan'),
+                             LEG2 + 'speed.m_s: must be a number, got True'),
+    'null speed': (dive(speed='{m_s: null}'), LEG2 + 'speed.m_s: must be a number, got None'),
+    'NaN speed': (dive(speed='{m_s: .nan}'), LEG2 + 'speed.m_s: must be finite, got nan'),
     'Inf duration': (dive(end='{duration_s: .inf}'),
                      LEG2 + 'end.duration_s: must be finite, got inf'),
     'huge integer depth': (dive(depth='{m: 1' + '0' * 400 + '}'),
-                           LEG2 + 'depth: must be finite, got <1329-bit integer>'),
+                           LEG2 + 'depth.m: must be finite, got <1329-bit integer>'),
     'exponent read as text': (dive(end='{duration_s: 1e3}'),
                               LEG2 + "end.duration_s: must be a number, got '1e3' (a string: "
                                      'YAML reads a number with an exponent as text unless it '
@@ -173,6 +173,17 @@ BAD_FILES = {
     'word setpoint': (dive(speed='fast'),
                       LEG2 + "speed: must be 'hold' or a mapping with one unit key (m_s), "
                              "got 'fast'"),
+    'bare speed': (dive(speed='1.5'),
+                   LEG2 + "speed: a bare number (1.5) has no unit; write it as "
+                          "{m_s: <number>} or 'hold'"),
+    'bare heading': (dive(heading='90'),
+                     LEG2 + "heading: a bare number (90) has no unit; write it as "
+                            "{deg: <number>} or {rad: <number>} or 'hold'"),
+    'bare depth': (dive(depth='30'),
+                   LEG2 + "depth: a bare number (30) has no unit; write it as "
+                          "{m: <number>} or 'hold' or 'surface'"),
+    'heading in rad out of range': (dive(heading='{rad: 7}'),
+                                    LEG2 + 'heading.rad: must be within +-6.28319 rad, got 7'),
     'missing setpoint': (dive(depth=None), LEG2 + "depth: missing (give a setpoint or 'hold')"),
     'missing end': (dive(end=None), LEG2 + 'end: missing (every leg needs an end condition: '
                                            'duration_s or reached)'),
@@ -280,12 +291,12 @@ def test_bad_file_names_file_leg_and_field(tmp_path, text, expected):
 def test_example_message_from_the_format_description():
     with pytest.raises(MissionError) as info:
         parse_mission_text(dive(depth='{m: -5}'), 'paper.yaml')
-    assert str(info.value) == "paper.yaml: leg 2 ('dive'): depth: must be >= 0 m, got -5"
+    assert str(info.value) == "paper.yaml: leg 2 ('dive'): depth.m: must be >= 0 m, got -5"
 
 
 def test_only_the_first_error_is_reported():
     text = dive(speed='{m_s: 9}', depth='{m: -5}')
-    with pytest.raises(MissionError, match=r"^x: leg 2 \('dive'\): speed: must be <= 3") as info:
+    with pytest.raises(MissionError, match=r"^x: leg 2 \('dive'\): speed.m_s: must be <= 3") as info:
         parse_mission_text(text, 'x')
     assert 'depth' not in str(info.value)
 

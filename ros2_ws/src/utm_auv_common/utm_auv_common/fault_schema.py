@@ -66,8 +66,10 @@ import math
 from dataclasses import dataclass
 from numbers import Real
 from typing import Any
-from .validation import (EXPONENT_READ_AS_TEXT, YAML_FLOAT_EXPONENT, ShortRepr, Where, number,
-                         show)
+from . import quantities
+from .quantities import ANGLE, ANGULAR_RATE, SHAFT_SPEED, SPEED, Unit
+from .validation import (EXPONENT_READ_AS_TEXT, YAML_FLOAT_EXPONENT, ShortRepr, Where, in_range,
+                         number, show)
 
 from .units import GRAVITY, SEA_WATER_DENSITY
 
@@ -90,18 +92,18 @@ RPM = math.tau / 60.0           # rad/s per rpm
 
 _SENSOR_AXES = {'compass': 1, 'gyro': 3, 'inclinometer': 2, 'pressure': 1, 'dvl': 3,
                 'propeller': 1}
-# Sensor -> (unit key -> (SI per unit, label)), the SI key, and the |bias| limit in SI.
+# Sensor -> (unit key -> Unit), the SI key, and the |bias| limit in SI.
 _BIAS_UNITS = {
-    'compass': ({'deg': (DEG, 'deg'), 'rad': (1.0, 'rad')}, 'rad', math.pi),
-    'inclinometer': ({'deg': (DEG, 'deg'), 'rad': (1.0, 'rad')}, 'rad', math.pi),
-    'gyro': ({'deg_s': (DEG, 'deg/s'), 'rad_s': (1.0, 'rad/s')}, 'rad_s', 1000.0 * DEG),
-    'pressure': ({'pa': (1.0, 'Pa'), 'm': (RHO_G, 'm of sea water')}, 'pa', 1.0e7),
-    'dvl': ({'m_s': (1.0, 'm/s')}, 'm_s', 10.0),
-    'propeller': ({'rpm': (RPM, 'rpm'), 'rad_s': (1.0, 'rad/s')}, 'rad_s', 1000.0),
+    'compass': (ANGLE, 'rad', math.pi),
+    'inclinometer': (ANGLE, 'rad', math.pi),
+    'gyro': (ANGULAR_RATE, 'rad_s', 1000.0 * DEG),
+    'pressure': ({'pa': Unit(1.0, 'Pa'), 'm': Unit(RHO_G, 'm of sea water')}, 'pa', 1.0e7),
+    'dvl': (SPEED, 'm_s', 10.0),
+    'propeller': ({'rpm': SHAFT_SPEED['rpm'], 'rad_s': SHAFT_SPEED['rad_s']}, 'rad_s', 1000.0),
 }
-_ANGLE_UNITS = {'deg': (DEG, 'deg'), 'rad': (1.0, 'rad')}
-_RATE_UNITS = {'deg_s': (DEG, 'deg/s'), 'rad_s': (1.0, 'rad/s')}
-_VELOCITY_UNITS = {'m_s': (1.0, 'm/s')}
+_ANGLE_UNITS = ANGLE
+_RATE_UNITS = ANGULAR_RATE
+_VELOCITY_UNITS = SPEED
 
 # Kind -> (target key in the entry or None, fixed target, required value key, optional).
 _KIND_KEYS = {
@@ -266,9 +268,9 @@ def validate_fault(f: Any, source: str = '<fault>', index: int = 1) -> Fault:
         units, si_key, limit = _BIAS_UNITS[f.target]
         axes = _SENSOR_AXES[f.target]
         if axes == 1:
-            value = _limited(v, where, 'value', units[si_key][1], limit, True)
+            value = _limited(v, where, 'value', units[si_key].label, limit, True)
         else:
-            value = _tuple(v, where, 'value', units[si_key][1], axes, limit)
+            value = _tuple(v, where, 'value', units[si_key].label, axes, limit)
     elif kind == 'fin_stuck' and v is not None:
         value = _limited(v, where, 'value', 'rad', MAX_FIN_ANGLE, True)
     elif kind == 'fin_slow':
@@ -370,55 +372,22 @@ _number = number
 
 def _in_range(value: Any, where: _Where, field: str, unit: str, low: float, high: float,
               *, low_open: bool = False) -> float:
-    number = _number(value, where, field)
-    unit = f' {unit}' if unit else ''
-    if low_open and number <= low:
-        raise where.error(field, f'must be > {low:g}{unit}, got {_show(value)}')
-    if number < low:
-        raise where.error(field, f'must be >= {low:g}{unit}, got {_show(value)}')
-    if number > high:
-        raise where.error(field, f'must be <= {high:g}{unit}, got {_show(value)}')
-    return number
+    return in_range(value, where, field, unit, low, high, low_open=low_open)
 
 
 def _limited(value: Any, where: _Where, field: str, unit: str, limit: float,
              symmetric: bool) -> float:
     """|value| <= limit (symmetric) or 0 < value <= limit, in the given unit."""
-    if symmetric:
-        number = _number(value, where, field)
-        if abs(number) > limit:
-            raise where.error(field, f'must be within +-{limit:.6g} {unit}, '
-                                     f'got {_show(value)}')
-        return number
-    return _in_range(value, where, field, unit, 0.0, limit, low_open=True)
-
-
-def _unit_value(value: Any, where: _Where, field: str, units: dict) -> tuple[str, Any]:
-    expected = ' or '.join(units)
-    if not isinstance(value, dict):
-        raise where.error(field, f'must be a mapping with one unit key ({expected}), '
-                                 f'got {_show(value)}')
-    if len(value) != 1:
-        raise where.error(field, f'must have exactly one unit key ({expected}), '
-                                 f'got {len(value)} keys')
-    (unit, number), = value.items()
-    if not isinstance(unit, str) or unit not in units:
-        raise where.error(field, f'unknown unit {_show(unit)} (expected {expected})')
-    return unit, number
+    return in_range(value, where, field, unit, -limit if symmetric else 0.0, limit,
+                    low_open=not symmetric)
 
 
 def _scaled(value: Any, where: _Where, field: str, units: dict, limit_si: float,
             symmetric: bool) -> float:
     """A {unit: number} mapping as SI; the limit is checked in the unit given."""
-    unit, number = _unit_value(value, where, field, units)
-    scale, label = units[unit]
-    si = _limited(number, where, f'{field}.{unit}', label, limit_si / scale,
-                  symmetric) * scale
-    return _clamp(si, limit_si)      # 180 deg * (pi / 180) may exceed pi by an ulp
-
-
-def _clamp(x: float, limit: float) -> float:
-    return max(-limit, min(limit, x))
+    return quantities.scalar(value, where, field, units,
+                             low=-limit_si if symmetric else 0.0, high=limit_si,
+                             low_open=not symmetric)
 
 
 def _tuple(value: Any, where: _Where, field: str, unit: str, axes: int,
@@ -432,11 +401,7 @@ def _tuple(value: Any, where: _Where, field: str, unit: str, axes: int,
 def _vector(value: Any, where: _Where, field: str, units: dict, axes: int,
             limit_si: float) -> tuple:
     """A {unit: [numbers]} mapping as an SI tuple; |component| <= limit."""
-    unit, numbers = _unit_value(value, where, field, units)
-    scale, label = units[unit]
-    return tuple(_clamp(x * scale, limit_si)
-                 for x in _tuple(numbers, where, f'{field}.{unit}', label, axes,
-                                 limit_si / scale))
+    return quantities.vector(value, where, field, units, axes, low=-limit_si, high=limit_si)
 
 
 def _bias(value: Any, where: _Where, sensor: str):

@@ -1,9 +1,12 @@
 """What every file and request parser of the project shares (the mission file,
-utm_auv_control/mission.py; the fault schema, fault_schema.py): a bounded repr for error
-messages (a hostile value may be huge or deeply nested) and the check of a number, with
-the hint for YAML's exponent trap. ``where`` is the parser's own locator: an object
-whose ``error(field, text)`` returns the exception to raise (naming the file, the entry
-and the field)."""
+utm_auv_control/mission.py; the fault schema, fault_schema.py; the environment and
+vehicle files of the simulator; quantities with their unit, quantities.py): a bounded
+repr for error messages (a hostile value may be huge or deeply nested), the check of a
+number, with the hint for YAML's exponent trap, and of its range. ``where`` is the
+parser's own locator: an object whose ``error(field, text)`` returns the exception to
+raise (naming the file, the entry and the field): ``Where`` for a file of entries (a
+mission's legs, a fault list), ``DottedWhere`` for a nested section named by its
+dotted path (``ocean_current.profile``)."""
 from __future__ import annotations
 
 import math
@@ -56,6 +59,28 @@ def number(value: Any, where, field: str) -> float:
     return result
 
 
+def in_range(value: Any, where, field: str, unit: str = '', low: float | None = None,
+             high: float | None = None, *, low_open: bool = False,
+             why_high: str = '') -> float:
+    """``number(value)`` within [low, high] (``low_open``: (low, high]); None = no bound.
+    The bounds and ``unit`` (a label such as 'deg/s', '' for none) are those of the
+    number as written. A symmetric closed range (low == -high) is said as
+    'within +-high'; ``why_high`` follows the upper bound in its message."""
+    x = number(value, where, field)
+    u = f' {unit}' if unit else ''
+    if low is not None and high is not None and low == -high and not low_open:
+        if abs(x) > high:
+            raise where.error(field, f'must be within +-{high:g}{u}, got {show(value)}')
+        return x
+    if low is not None and low_open and x <= low:
+        raise where.error(field, f'must be > {low:g}{u}, got {show(value)}')
+    if low is not None and x < low:
+        raise where.error(field, f'must be >= {low:g}{u}, got {show(value)}')
+    if high is not None and x > high:
+        raise where.error(field, f'must be <= {high:g}{u}{why_high}, got {show(value)}')
+    return x
+
+
 class Where:
     """Where a value of a document sits: its source (the file), optionally the part (a
     mission leg, a fault entry); ``error(field, text)`` builds the error
@@ -71,3 +96,24 @@ class Where:
     def error(self, field: str | None, text: str) -> Exception:
         parts = [self.source, self.part, field, text]
         return self.error_type(': '.join(p for p in parts if p))
+
+
+class DottedWhere(Where):
+    """Where a value of a nested section sits, named by its dotted path as the file
+    writes it: ``DottedWhere('ocean_current').error('direction', text)`` builds
+    'ocean_current.direction: <text>' (with '<source>: ' in front when a source is
+    given); ``child(key)`` is the locator one level down. Each parser subclasses it with
+    its own error type."""
+
+    def __init__(self, path: str, source: str = ''):
+        super().__init__(source, path)
+
+    def error(self, field: str | None, text: str) -> Exception:
+        path = '.'.join(p for p in (self.part, field) if p)
+        return self.error_type(': '.join(p for p in (self.source, path, text) if p))
+
+    def child(self, key: str) -> 'DottedWhere':
+        inner = type(self).__new__(type(self))
+        inner.source = self.source
+        inner.part = '.'.join(p for p in (self.part, key) if p)
+        return inner

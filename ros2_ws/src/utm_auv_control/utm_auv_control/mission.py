@@ -41,7 +41,7 @@ plant and scripts/run_mission.py inject them, the mission node ignores them.
 Unknown keys, missing keys, wrong types (a bool is not a number), NaN/Inf, values out of
 range, unknown unit keys, an empty or hostile file: every problem raises MissionError,
 whose message names the file, the leg and the field, e.g.
-``paper.yaml: leg 2 ('dive'): depth: must be >= 0 m, got -5``. Legs are numbered from 1
+``paper.yaml: leg 2 ('dive'): depth.m: must be >= 0 m, got -5``. Legs are numbered from 1
 in messages, as a person counts them in the file; ``leg_index`` fields are 0-based.
 Only the first problem found is reported.
 
@@ -59,8 +59,10 @@ import numbers
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+from utm_auv_common import quantities
+from utm_auv_common.quantities import ANGLE, LENGTH, SPEED
 from utm_auv_common.validation import (EXPONENT_READ_AS_TEXT, YAML_FLOAT_EXPONENT, ShortRepr,
-                                       Where, number, show)
+                                       Where, in_range, number, show)
 
 from utm_auv_common import bounded_yaml
 
@@ -267,50 +269,29 @@ _number = number
 
 def _in_range(value: Any, where: _Where, field: str, unit: str, *,
               low: float, high: float, low_open: bool = False, why_high: str = '') -> float:
-    number = _number(value, where, field)
-    if low_open and number <= low:
-        raise where.error(field, f'must be > {low:g} {unit}, got {_show(value)}')
-    if number < low:
-        raise where.error(field, f'must be >= {low:g} {unit}, got {_show(value)}')
-    if number > high:
-        raise where.error(field, f'must be <= {high:g} {unit}{why_high}, got {_show(value)}')
-    return number
+    return in_range(value, where, field, unit, low, high, low_open=low_open,
+                    why_high=why_high)
 
 
-def _unit_value(value: Any, where: _Where, field: str, units: tuple) -> tuple[str, Any]:
-    expected = ' or '.join(units)
-    if not isinstance(value, dict):
-        raise where.error(field, f"must be 'hold' or a mapping with one unit key "
-                                 f'({expected}), got {_show(value)}')
-    if len(value) != 1:
-        raise where.error(field, f'must have exactly one unit key ({expected}), '
-                                 f'got {len(value)} keys')
-    (unit, number), = value.items()
-    if unit not in units:
-        raise where.error(field, f'unknown unit {_show(unit)} (expected {expected})')
-    return unit, number
+_HOLD = "'hold'"
 
 
 def _speed(value: Any, where: _Where) -> float:
-    _, number = _unit_value(value, where, 'speed', ('m_s',))
-    return _in_range(number, where, 'speed', 'm/s', low=0.0, high=MAX_SPEED_M_S,
-                     why_high=' (the maximum speed of the vehicle)')
+    return quantities.scalar(value, where, 'speed', SPEED, low=0.0, high=MAX_SPEED_M_S,
+                             why_high=' (the maximum speed of the vehicle)',
+                             alternative=_HOLD)
 
 
 def _heading(value: Any, where: _Where) -> float:
-    unit, number = _unit_value(value, where, 'heading', ('deg', 'rad'))
-    if unit == 'deg':
-        angle = math.radians(_in_range(number, where, 'heading', 'deg',
-                                       low=-360.0, high=360.0))
-    else:
-        angle = _in_range(number, where, 'heading', 'rad', low=-math.tau, high=math.tau)
+    angle = quantities.scalar(value, where, 'heading', ANGLE, low=-math.tau, high=math.tau,
+                              alternative=_HOLD)
     heading = angle % math.tau
     return 0.0 if heading >= math.tau else heading   # -1e-17 % tau rounds up to tau
 
 
 def _depth(value: Any, where: _Where) -> float:
-    _, number = _unit_value(value, where, 'depth', ('m',))
-    return _in_range(number, where, 'depth', 'm', low=0.0, high=MAX_DEPTH_M)
+    return quantities.scalar(value, where, 'depth', LENGTH, low=0.0, high=MAX_DEPTH_M,
+                             alternative=f"{_HOLD} or 'surface'")
 
 
 _SETPOINT_PARSERS = (('speed', _speed), ('heading', _heading), ('depth', _depth))

@@ -233,7 +233,8 @@ def test_faults_added_and_cleared_at_run_time_and_kills_left_to_the_owner():
 
 
 def test_current_and_depth():
-    env = {**IDEAL, 'ocean_current': {'enabled': True, 'speed': 0.5, 'direction': math.pi / 2}}
+    env = {**IDEAL, 'ocean_current': {'enabled': True, 'speed': {'m_s': 0.5},
+                                      'direction': {'deg': 90}}}
     rt = runtime(environment=env)
     rt.advance_to(10 * S)
     assert rt.plant.current == (0.5, math.pi / 2, 0.0)

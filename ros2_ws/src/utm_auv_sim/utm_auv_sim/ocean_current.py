@@ -13,26 +13,32 @@ the model rotates it into the body by yaw only (as MSS): u_c = Vc cos(beta_c - p
 v_c = Vc sin(beta_c - psi). A vehicle with no thrust ends up drifting with it, i.e.
 its NED position rate tends to (Vc cos beta_c, Vc sin beta_c).
 
-Configuration (a plain dict, e.g. parsed YAML; ``enabled`` is required and explicit):
+Configuration (a plain dict, e.g. parsed YAML; ``enabled`` is required and explicit).
+Every physical value carries its unit as the key of a one-entry mapping
+(utm_auv_common/quantities.py); a bare number is refused with the accepted forms:
 
     enabled: true
-    speed: 0.3              # m/s, mean speed at the surface (z = 0)
-    direction: 1.5708       # rad, towards, clockwise from north
-    vertical: 0.0           # m/s, w_c (body z)
+    speed: {m_s: 0.3}       # mean speed at the surface (z = 0)
+    direction: {deg: 90}    # or {rad: 1.5708}: towards, clockwise from north
+    vertical: {m_s: 0.0}    # w_c (body z)
     profile:                # optional; default uniform (the same at every depth)
       type: linear          # speed(z) = speed + gradient * z, clipped at 0 (no reversal)
-      gradient: -0.002      # (m/s)/m
+      gradient: {m_s_per_m: -0.002}
     # or
     profile:
       type: table           # linear interpolation, held beyond the ends; replaces `speed`
-      depth: [0, 20, 60]    # m, strictly increasing
-      speed: [0.4, 0.3, 0.1]
-      direction: [1.57, 1.7, 2.0]   # optional (else `direction`); interpolated the short way
+      depth: {m: [0, 20, 60]}          # strictly increasing
+      speed: {m_s: [0.4, 0.3, 0.1]}
+      direction: {deg: [90, 97, 115]}  # optional (else `direction`); or {rad: [..]};
+                                       # interpolated the short way
     gauss_markov:           # optional random part, added to the mean of every depth
       enabled: true
-      speed: {std: 0.05, tau: 300.0}      # m/s, s
-      direction: {std: 0.17, tau: 600.0}  # rad, s
+      speed: {std: {m_s: 0.05}, tau: {s: 300}}
+      direction: {std: {deg: 10}, tau: {s: 600}}     # std also {rad: ..}
       initial: stationary   # 'stationary' (x0 ~ N(0, std^2), default) or 'mean' (x0 = 0)
+
+Inside, everything is SI (m/s, rad, s): ``OceanCurrentConfig`` holds the SI values, and
+an ``OceanCurrent`` built from it directly runs exactly as one built from the file form.
 
 A current is on exactly when configured: ``enabled: false`` together with a non-zero
 speed or vertical, a profile or an enabled gauss_markov is an error, as are unknown keys
@@ -54,29 +60,28 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from numbers import Integral, Real
+from numbers import Integral
 
 import numpy as np
+
+from utm_auv_common import quantities
+from utm_auv_common.quantities import ANGLE, LENGTH, SPEED, TIME, Unit
+from utm_auv_common.validation import DottedWhere
 
 from .frames import wrap_2pi
 from .sensor_errors import check_seed, make_rng
 
 _TOP_KEYS = ('enabled', 'speed', 'direction', 'vertical', 'profile', 'gauss_markov')
 _GM_KEYS = ('enabled', 'speed', 'direction', 'initial')
+GRADIENT = {'m_s_per_m': Unit(1.0, '(m/s)/m')}      # speed change per m of depth
 
 
 class OceanCurrentConfigError(ValueError):
     """An invalid ocean current configuration; the message names the field."""
 
 
-def _number(value, where, minimum=None, strict=False) -> float:
-    if not isinstance(value, Real) or isinstance(value, bool) or not math.isfinite(value):
-        raise OceanCurrentConfigError(f'{where} must be a finite number, got {value!r}')
-    value = float(value)
-    if minimum is not None and (value <= minimum if strict else value < minimum):
-        raise OceanCurrentConfigError(
-            f'{where} must be {">" if strict else ">="} {minimum:g}, got {value!r}')
-    return value
+class _Where(DottedWhere):
+    error_type = OceanCurrentConfigError
 
 
 def _mapping(value, where) -> dict:
@@ -125,9 +130,14 @@ class OceanCurrentConfig:
         if not isinstance(enabled, bool):
             raise OceanCurrentConfigError(
                 f'ocean_current.enabled must be true or false, got {enabled!r}')
-        speed = _number(spec.get('speed', 0.0), 'ocean_current.speed', 0.0)
-        direction = _number(spec.get('direction', 0.0), 'ocean_current.direction')
-        vertical = _number(spec.get('vertical', 0.0), 'ocean_current.vertical')
+        top = _Where('ocean_current')
+        speed = direction = vertical = 0.0
+        if 'speed' in spec:
+            speed = quantities.scalar(spec['speed'], top, 'speed', SPEED, low=0.0)
+        if 'direction' in spec:
+            direction = quantities.scalar(spec['direction'], top, 'direction', ANGLE)
+        if 'vertical' in spec:
+            vertical = quantities.scalar(spec['vertical'], top, 'vertical', SPEED)
         kw = dict(enabled=enabled, speed=speed, direction=direction, vertical=vertical)
 
         if 'profile' in spec:
@@ -165,16 +175,21 @@ def _parse_profile(p: dict, top_speed_given: bool, top_direction_given: bool) ->
     if kind == 'linear':
         _unknown(p, ('type', 'gradient'), where)
         if 'gradient' not in p:
-            raise OceanCurrentConfigError(f'{where}: a linear profile needs gradient ((m/s)/m)')
-        return {'profile': 'linear', 'gradient': _number(p['gradient'], f'{where}.gradient')}
+            raise OceanCurrentConfigError(f'{where}: a linear profile needs gradient '
+                                          f'({{m_s_per_m: <number>}})')
+        return {'profile': 'linear',
+                'gradient': quantities.scalar(p['gradient'], _Where(where), 'gradient', GRADIENT)}
     if kind == 'table':
         _unknown(p, ('type', 'depth', 'speed', 'direction'), where)
         if top_speed_given:
             raise OceanCurrentConfigError(
                 f'{where}: a table profile gives the speed at each depth; remove '
                 f'ocean_current.speed (ambiguous)')
-        depth = _list(p.get('depth'), f'{where}.depth')
-        speed = _list(p.get('speed'), f'{where}.speed', minimum=0.0)
+        for key in ('depth', 'speed'):
+            if key not in p:
+                raise OceanCurrentConfigError(f'{where}: a table profile needs depth and speed')
+        depth = quantities.series(p['depth'], _Where(where), 'depth', LENGTH)
+        speed = quantities.series(p['speed'], _Where(where), 'speed', SPEED, low=0.0)
         if len(depth) < 1 or len(speed) != len(depth):
             raise OceanCurrentConfigError(
                 f'{where}: depth and speed must be lists of the same length >= 1, got '
@@ -188,7 +203,7 @@ def _parse_profile(p: dict, top_speed_given: bool, top_direction_given: bool) ->
                 raise OceanCurrentConfigError(
                     f'{where}: the table gives a direction at each depth; remove '
                     f'ocean_current.direction (ambiguous)')
-            direction = _list(p['direction'], f'{where}.direction')
+            direction = quantities.series(p['direction'], _Where(where), 'direction', ANGLE)
             if len(direction) != len(depth):
                 raise OceanCurrentConfigError(
                     f'{where}.direction must have one angle per depth ({len(depth)}), '
@@ -198,12 +213,6 @@ def _parse_profile(p: dict, top_speed_given: bool, top_direction_given: bool) ->
                 'table_direction': direction}
     raise OceanCurrentConfigError(f"{where}.type must be 'uniform', 'linear' or 'table', "
                                   f'got {kind!r}')
-
-
-def _list(value, where, minimum=None) -> tuple:
-    if not isinstance(value, (list, tuple)):
-        raise OceanCurrentConfigError(f'{where} must be a list of numbers, got {value!r}')
-    return tuple(_number(v, f'{where}[{i}]', minimum) for i, v in enumerate(value))
 
 
 def _parse_gm(g: dict) -> dict:
@@ -221,10 +230,12 @@ def _parse_gm(g: dict) -> dict:
         t = _mapping(g[name], f'{where}.{name}')
         _unknown(t, ('std', 'tau'), f'{where}.{name}')
         if 'std' not in t or 'tau' not in t:
-            raise OceanCurrentConfigError(f'{where}.{name}: needs std and tau (s)')
-        terms[name] = GaussMarkovTerm(_number(t['std'], f'{where}.{name}.std', 0.0),
-                                      _number(t['tau'], f'{where}.{name}.tau', 0.0,
-                                              strict=True))
+            raise OceanCurrentConfigError(f'{where}.{name}: needs std and tau')
+        at = _Where(f'{where}.{name}')
+        units = SPEED if name == 'speed' else ANGLE
+        terms[name] = GaussMarkovTerm(quantities.scalar(t['std'], at, 'std', units, low=0.0),
+                                      quantities.scalar(t['tau'], at, 'tau', TIME, low=0.0,
+                                                        low_open=True))
     initial = g.get('initial', 'stationary')
     if initial not in ('stationary', 'mean'):
         raise OceanCurrentConfigError(f"{where}.initial must be 'stationary' or 'mean', "

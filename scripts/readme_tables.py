@@ -165,26 +165,28 @@ def merged_terms(env: dict | None) -> dict:
 
 
 def _parsed(sensor: str, term: str, spec: dict, rate: float):
-    """The plant's parse of one term (switched on), for its derived values."""
+    """The plant's parse of one term: its SI values (a term that is off keeps them)."""
     from utm_auv_sim.sensor_errors import SensorErrorConfig
-    cfg = SensorErrorConfig.from_dict(sensor, {term: {**spec, 'enabled': True}}, rate,
-                                      defaults=None)
+    cfg = SensorErrorConfig.from_dict(sensor, {term: spec}, rate, defaults=None)
     return getattr(cfg, term)
 
 
 def _describe(sensor: str, term: str, spec: dict, rate: float, rho_g: float) -> str | None:
-    """One error term in words, or None when it carries no value (nothing given)."""
+    """One error term in words, or None when it carries no value (nothing given). The
+    numbers are the plant's own parse of the term (SI), shown in the table's units;
+    which key the term gives (density or std, ppm or fraction, pulses or step) chooses
+    the words."""
     from utm_auv_sim.sensor_errors import PRESSURE_FULL_SCALE, SENSORS
     unit, scale = SENSOR_UNITS[sensor]
     axes = ' per axis' if SENSORS[sensor][0] > 1 and sensor == 'dvl' else ''
+    t = _parsed(sensor, term, spec, rate)
     if term == 'noise':
         if 'density' in spec:
-            if not spec['density']:
+            if not t.std:
                 return None
-            std = _parsed(sensor, term, spec, rate).std
-            return (f'{_num(spec["density"] * scale)}{unit}/√Hz noise density '
-                    f'({_num(std * scale, 2)}{unit} at {rate:g} Hz)')
-        std, prop = float(spec.get('std', 0.0)), float(spec.get('proportional', 0.0))
+            return (f'{_num(t.std / math.sqrt(rate) * scale)}{unit}/√Hz noise density '
+                    f'({_num(t.std * scale, 2)}{unit} at {rate:g} Hz)')
+        std, prop = t.std, t.proportional
         if not std and not prop:
             return None
         if prop:
@@ -197,39 +199,35 @@ def _describe(sensor: str, term: str, spec: dict, rate: float, rho_g: float) -> 
                      f'{_num(100 * std / rho_g, 1)} cm)')
         return text
     if term == 'bias':
-        v = spec.get('value', 0.0)
-        if not any(float(x) for x in (v if isinstance(v, (list, tuple)) else [v])):
+        v = t.value
+        if not any(v):
             return None
         text = f'{_values(v, scale)}{unit} bias'
-        if sensor == 'pressure' and not isinstance(v, (list, tuple)):
-            text += (f' ({_num(100 * float(v) / PRESSURE_FULL_SCALE)} % FS, ≈ '
-                     f'{_num(float(v) / rho_g, 1)} m)')
+        if sensor == 'pressure':
+            text += (f' ({_num(100 * v[0] / PRESSURE_FULL_SCALE)} % FS, ≈ '
+                     f'{_num(v[0] / rho_g, 1)} m)')
         return text
     if term == 'bias_random_walk':
-        v = spec.get('std', 0.0)
-        if not any(float(x) for x in (v if isinstance(v, (list, tuple)) else [v])):
+        if not any(t.std):
             return None
-        return f'{_values(v, scale)}{unit}/√s bias random walk'
+        return f'{_values(t.std, scale)}{unit}/√s bias random walk'
     if term == 'scale_factor':
-        if 'ppm' in spec and any(float(x) for x in (spec['ppm'] if isinstance(
-                spec['ppm'], (list, tuple)) else [spec['ppm']])):
-            return f'{_values(spec["ppm"], 1.0)} ppm scale'
-        v = spec.get('fraction', 0.0)
-        if not any(float(x) for x in (v if isinstance(v, (list, tuple)) else [v])):
+        if not any(t.fraction):
             return None
-        return f'{_values(v, 100.0)} % scale'
+        if 'ppm' in spec:
+            return f'{_values(t.fraction, 1e6)} ppm scale'
+        return f'{_values(t.fraction, 100.0)} % scale'
     if term == 'quantisation':
         if 'pulses_per_revolution' in spec:
-            step = _parsed(sensor, term, spec, rate).step
             return (f'{spec["pulses_per_revolution"]:d} pulses per revolution '
-                    f'({_num(step * scale, 2)}{unit} at {rate:g} Hz)')
-        if not spec.get('step'):
+                    f'({_num(t.step * scale, 2)}{unit} at {rate:g} Hz)')
+        if not t.step:
             return None
-        return f'{_num(spec["step"] * scale)}{unit} resolution'
+        return f'{_num(t.step * scale)}{unit} resolution'
     if term == 'latency':
-        return f'{_num(spec["delay"])} s latency' if spec.get('delay') else None
+        return f'{_num(t.delay_ns / 1e9)} s latency' if t.delay_ns else None
     if term == 'dropout':
-        p, n = float(spec.get('probability', 0.0)), int(spec.get('burst_length', 1))
+        p, n = t.probability, t.burst_length
         if not p:
             return None
         lost = 100 * p * n / (1 + p * (n - 1))

@@ -161,7 +161,7 @@ def test_dvl_without_bottom_lock_beyond_its_range_and_with_lock_within_it():
 def test_latency_releases_a_sample_later_with_its_measurement_stamp():
     env = {'sensor_errors': {'enabled': True, 'dvl': {
         'noise': {'enabled': False}, 'quantisation': {'enabled': False},
-        'dropout': {'enabled': False}, 'latency': {'enabled': True, 'delay': 0.1}}}}
+        'dropout': {'enabled': False}, 'latency': {'enabled': True, 'delay': {'s': 0.1}}}}}
     rt = runtime(environment=env, rates={'dvl': 5.0})
     steps = rt.advance_to(1 * S)
     released = [(s.instant.t_ns, x.stamp_ns, x.altitude) for s in steps

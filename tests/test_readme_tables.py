@@ -1,6 +1,5 @@
 """scripts/readme_tables.py: the README's sensor table is the plant's default environment
 file, tables follow their sources, --check/--write on marked blocks."""
-import math
 import sys
 
 import pytest
@@ -10,8 +9,6 @@ import mission_report
 import readme_tables
 import synthetic_bag
 from ros_helpers import ROOT
-
-DEG = math.pi / 180
 
 
 def rows(table: str) -> dict:
@@ -49,8 +46,8 @@ def test_sensor_table_follows_the_environment_file(tmp_path):
     env = tmp_path / 'environment.yaml'
     env.write_text(yaml.safe_dump({'sensor_errors': {
         'enabled': True,
-        'compass': {'noise': {'enabled': True, 'std': 1.5 * DEG}},
-        'pressure': {'bias': {'enabled': True, 'value': 2000.0}},
+        'compass': {'noise': {'enabled': True, 'std': {'deg': 1.5}}},
+        'pressure': {'bias': {'enabled': True, 'value': {'kpa': 2.0}}},
         'dvl': {'dropout': {'enabled': False, 'probability': 0.01, 'burst_length': 1}},
         'gyro': {'enabled': False},
     }}))
@@ -67,7 +64,8 @@ def test_sensor_table_follows_the_environment_file(tmp_path):
 
 def test_sensor_table_refuses_what_the_plant_refuses(tmp_path):
     env = tmp_path / 'environment.yaml'
-    env.write_text(yaml.safe_dump({'sensor_errors': {'compass': {'noise': {'std': 0.1}}}}))
+    env.write_text(yaml.safe_dump({'sensor_errors': {'compass': {'noise': {
+        'std': {'deg': 0.1}}}}}))
     with pytest.raises(ValueError, match='enabled is required'):
         readme_tables.sensor_table(env)
 

@@ -59,7 +59,7 @@ def test_every_term_disabled_is_exactly_ideal(sensor):
 
 
 def test_ideal_none_stays_none():
-    m = model('dvl', {'noise': {'enabled': True, 'std': 0.01}})
+    m = model('dvl', {'noise': {'enabled': True, 'std': {'m_s': 0.01}}})
     s = m.corrupt(0, None)
     assert s.value is None and not s.dropped and not s.valid
 
@@ -69,7 +69,7 @@ def test_white_noise_statistics_20000_samples():
     """Mean within 0.03 std (4.2 standard errors) and std within 5 % (the standard
     error of a std over 20,000 samples is 0.5 %)."""
     std = 0.01
-    m = model('gyro', {'noise': {'enabled': True, 'std': std}}, seed=11)
+    m = model('gyro', {'noise': {'enabled': True, 'std': {'rad_s': std}}}, seed=11)
     true = (0.1, -0.2, 0.05)
     y = values(run(m, [true] * 20_000))
     err = y - np.array(true)
@@ -82,8 +82,8 @@ def test_white_noise_statistics_20000_samples():
 
 def test_noise_density_gives_std_density_sqrt_rate():
     d = 0.01 * DEG
-    cfg = SensorErrorConfig.from_dict('gyro', {'noise': {'enabled': True, 'density': d}},
-                                      rate_hz=25.0, defaults=None)
+    cfg = SensorErrorConfig.from_dict('gyro', {'noise': {'enabled': True, 'density': {
+        'deg_s_per_sqrt_hz': 0.01}}}, rate_hz=25.0, defaults=None)
     assert cfg.noise.std == d * 5.0
     y = values(run(SensorErrorModel(cfg, 2), [(0.0, 0.0, 0.0)] * 20_000, 40_000_000))
     assert np.all(np.abs(y.std(axis=0) / (d * 5.0) - 1.0) < 0.05)
@@ -92,7 +92,8 @@ def test_noise_density_gives_std_density_sqrt_rate():
 @pytest.mark.parametrize('v', [(2.0, 0.0, 0.0), (0.0, 0.0, 0.0), (1.2, -1.6, 0.0)])
 def test_dvl_noise_is_percent_of_speed_plus_constant(v):
     """0.3 % of speed + 1 mm/s per axis: sigma = 0.001 + 0.003 |v| (|v| = 2 m/s -> 7 mm/s)."""
-    m = model('dvl', {'noise': {'enabled': True, 'std': 0.001, 'proportional': 0.003}}, 4)
+    m = model('dvl', {'noise': {'enabled': True, 'std': {'mm_s': 1}, 'proportional': 0.003}},
+              4)
     sigma = 0.001 + 0.003 * math.hypot(*v)
     err = values(run(m, [v] * 20_000)) - np.array(v)
     assert np.all(np.abs(err.mean(axis=0)) < 0.03 * sigma)
@@ -101,7 +102,7 @@ def test_dvl_noise_is_percent_of_speed_plus_constant(v):
 
 # ============================================================== bias, scale factor
 def test_bias_and_scale_factor_are_exact():
-    spec = {'bias': {'enabled': True, 'value': [0.001, -0.002, 0.0005]},
+    spec = {'bias': {'enabled': True, 'value': {'rad_s': [0.001, -0.002, 0.0005]}},
             'scale_factor': {'enabled': True, 'ppm': [1000.0, -500.0, 250.0]}}
     m = model('gyro', spec)
     assert m.config.scale_factor.fraction == (1000e-6, -500e-6, 250e-6)
@@ -112,26 +113,26 @@ def test_bias_and_scale_factor_are_exact():
         assert y == tuple((1.0 + s) * xi + b for xi, s, b in
                           zip(x, (1000e-6, -500e-6, 250e-6), (0.001, -0.002, 0.0005)))
     # scalar parameters apply to every axis; fraction is the same as ppm / 1e6
-    m = model('dvl', {'bias': {'enabled': True, 'value': 0.01},
+    m = model('dvl', {'bias': {'enabled': True, 'value': {'m_s': 0.01}},
                       'scale_factor': {'enabled': True, 'fraction': 0.002}})
     assert m.corrupt(0, (1.0, 2.0, -3.0)).value == (1.002 * 1.0 + 0.01, 1.002 * 2.0 + 0.01,
                                                     1.002 * -3.0 + 0.01)
-    m = model('pressure', {'bias': {'enabled': True, 'value': 5000.0}})
+    m = model('pressure', {'bias': {'enabled': True, 'value': {'pa': 5000.0}}})
     assert m.corrupt(0, 2.0e5).value == 2.05e5
 
 
 # ============================================================== quantisation
 def test_quantisation_step_is_exact():
     step = 100.0
-    m = model('pressure', {'quantisation': {'enabled': True, 'step': step},
-                           'noise': {'enabled': True, 'std': 500.0}}, seed=9)
+    m = model('pressure', {'quantisation': {'enabled': True, 'step': {'pa': step}},
+                           'noise': {'enabled': True, 'std': {'pa': 500.0}}}, seed=9)
     x = np.linspace(1.0e5, 4.0e5, 3001)
     y = values(run(m, [float(v) for v in x]))
     k = np.round(y / step)
     assert np.array_equal(k * step, y)                       # exact multiples of the step
     assert set(np.diff(np.unique(y)) / step) <= set(range(1, 100))
     # without noise: the nearest multiple, |error| <= step / 2
-    m = model('pressure', {'quantisation': {'enabled': True, 'step': step}})
+    m = model('pressure', {'quantisation': {'enabled': True, 'step': {'pa': step}}})
     y = values(run(m, [float(v) for v in x]))
     assert np.all(np.abs(y - x) <= step / 2) and np.array_equal(np.floor(x / step + 0.5) * step, y)
     t = 10**12
@@ -149,14 +150,14 @@ def test_propeller_counter_resolution_from_pulses_per_revolution():
 
 def test_compass_wraps_and_quantises_on_0_2pi():
     step = 0.1 * DEG
-    m = model('compass', {'quantisation': {'enabled': True, 'step': step},
-                          'noise': {'enabled': True, 'std': 2.0 * DEG}}, seed=3)
+    m = model('compass', {'quantisation': {'enabled': True, 'step': {'deg': 0.1}},
+                          'noise': {'enabled': True, 'std': {'deg': 2.0}}}, seed=3)
     y = values(run(m, [TWO_PI - 1e-4, 1e-4] * 5000))
     assert np.all((y >= 0.0) & (y < TWO_PI))
     assert np.all(np.round(y / step) * step == y)
     err = np.array([math.remainder(a - b, TWO_PI) for a, b in zip(y, [TWO_PI - 1e-4, 1e-4] * 5000)])
     assert abs(err.std() / (2.0 * DEG) - 1.0) < 0.05      # no jump of 2 pi in the error
-    m = model('compass', {'quantisation': {'enabled': True, 'step': step}})
+    m = model('compass', {'quantisation': {'enabled': True, 'step': {'rad': step}}})
     assert m.corrupt(0, TWO_PI - 0.01 * DEG).value == 0.0     # rounds to 360 deg -> 0
 
 
@@ -168,7 +169,9 @@ def test_bias_random_walk_grows_as_sigma_sqrt_t():
     times = np.array([0.0, 1.0, 4.0, 25.0, 100.0])
     out = []
     for seed in range(600):
-        m = model('gyro', {'bias_random_walk': {'enabled': True, 'std': sigma}}, seed=seed)
+        m = model('gyro', {'bias_random_walk': {'enabled': True,
+                                                'std': {'rad_s_per_sqrt_s': sigma}}},
+                  seed=seed)
         # irregular sampling: the growth follows the stamps, not the sample count
         stamps = [0, 500_000_000, 1_000_000_000, 4_000_000_000, 10_000_000_000,
                   25_000_000_000, 60_000_000_000, 100_000_000_000]
@@ -183,7 +186,7 @@ def test_bias_random_walk_grows_as_sigma_sqrt_t():
     # zero mean: within 4.5 standard errors (sigma sqrt(t) / sqrt(1800))
     assert np.all(np.abs(per_time[1:].mean(axis=1)) < 4.5 * expected / math.sqrt(1800))
     # no noise: the output is exactly the random-walk bias
-    m = model('compass', {'bias_random_walk': {'enabled': True, 'std': 0.001}})
+    m = model('compass', {'bias_random_walk': {'enabled': True, 'std': {'rad_per_sqrt_s': 0.001}}})
     for k in range(10):
         s = m.corrupt(k * 10**9, 1.0)
         assert s.value == 1.0 + m.random_walk_bias[0]
@@ -194,7 +197,7 @@ def test_latency_step_appears_after_the_delay_with_its_measurement_stamp():
     """10 Hz DVL on a 100 Hz plant, delay 0.15 s: a step of the true surge speed at
     t = 2.0 s is published at exactly 2.15 s, stamped 2.0 s; every sample is released
     exactly 150 ms after its stamp, in order, none lost."""
-    m = model('dvl', {'latency': {'enabled': True, 'delay': 0.15}})
+    m = model('dvl', {'latency': {'enabled': True, 'delay': {'s': 0.15}}})
     assert m.config.latency.delay_ns == 150_000_000
     published = []                                    # (t_release, stamp, u)
     for i in range(401):
@@ -213,7 +216,7 @@ def test_latency_step_appears_after_the_delay_with_its_measurement_stamp():
 
 
 def test_latency_off_grid_is_released_at_the_next_step():
-    m = model('compass', {'latency': {'enabled': True, 'delay': 0.155}})
+    m = model('compass', {'latency': {'enabled': True, 'delay': {'s': 0.155}}})
     m.measure(0, 1.0)
     assert m.release(150_000_000) == [] and m.release(154_999_999) == []
     (s,) = m.release(160_000_000)
@@ -309,16 +312,17 @@ def test_switching_one_sensor_or_term_off_leaves_the_others_unchanged():
     kept = [(a, b) for a, b in zip(dvl_drop, dvl_nodrop) if not a.dropped]
     assert 2500 < len(kept) < 3000 and all(a == b for a, b in kept)
     # random walk off does not change the white noise: difference = the walk exactly
-    rw = model('gyro', {'noise': {'enabled': True, 'std': 0.01},
-                        'bias_random_walk': {'enabled': True, 'std': 0.001}}, 6)
-    nw = model('gyro', {'noise': {'enabled': True, 'std': 0.01}}, 6)
+    rw = model('gyro', {'noise': {'enabled': True, 'std': {'rad_s': 0.01}},
+                        'bias_random_walk': {'enabled': True, 'std': {'rad_s_per_sqrt_s': 0.001}}},
+               6)
+    nw = model('gyro', {'noise': {'enabled': True, 'std': {'rad_s': 0.01}}}, 6)
     for k in range(100):
         a, b = rw.corrupt(k * 10**8, (0.0, 0.0, 0.0)).value, nw.corrupt(k * 10**8, (0.0,) * 3).value
         assert a == tuple(x + w for x, w in zip(b, rw.random_walk_bias))
 
 
 def test_lock_loss_does_not_shift_the_noise_stream():
-    spec = {'noise': {'enabled': True, 'std': 0.01}}
+    spec = {'noise': {'enabled': True, 'std': {'m_s': 0.01}}}
     a = run(model('dvl', spec, 3), [(1.0, 0.0, 0.0)] * 100)
     b = run(model('dvl', spec, 3), [(1.0, 0.0, 0.0)] * 40 + [None] * 20 + [(1.0, 0.0, 0.0)] * 40)
     assert all(s.value is None for s in b[40:60])
@@ -368,38 +372,46 @@ def test_defaults_build_and_are_modest():
     ('gyro', {'nosie': {}}, None, r"sensor_errors.gyro: unknown error term\(s\) \['nosie'\]"),
     ('gyro', {'noise': {'enabled': True, 'sdt': 1}}, None,
      r"sensor_errors.gyro.noise: unknown key\(s\) \['sdt'\]"),
-    ('gyro', {'noise': {'std': 0.1}}, None, r'sensor_errors.gyro.noise: enabled is required'),
-    ('gyro', {'noise': {'enabled': 'yes', 'std': 0.1}}, None,
+    ('gyro', {'noise': {'std': {'deg_s': 0.1}}}, None,
+     r'sensor_errors.gyro.noise: enabled is required'),
+    ('gyro', {'noise': {'enabled': 'yes', 'std': {'deg_s': 0.1}}}, None,
      r'sensor_errors.gyro.noise.enabled must be true or false'),
     ('gyro', {'enabled': 1}, None, r'sensor_errors.gyro.enabled must be true or false'),
     ('gyro', {'noise': True}, None, r'sensor_errors.gyro.noise must be a mapping'),
-    ('compass', {'noise': {'enabled': True, 'std': -0.1}}, None,
-     r'sensor_errors.compass.noise.std must be >= 0'),
-    ('compass', {'noise': {'enabled': True, 'std': float('nan')}}, None,
-     r'sensor_errors.compass.noise.std must be a finite number'),
+    ('compass', {'noise': {'enabled': True, 'std': {'deg': -0.1}}}, None,
+     r'^sensor_errors.compass.noise.std.deg: must be >= 0 deg, got -0.1$'),
+    ('compass', {'noise': {'enabled': True, 'std': {'rad': float('nan')}}}, None,
+     r'^sensor_errors.compass.noise.std.rad: must be finite, got nan$'),
     ('compass', {'noise': {'enabled': True}}, None,
      r'sensor_errors.compass.noise: needs one of std, density'),
-    ('gyro', {'noise': {'enabled': True, 'std': 0.1, 'density': 0.1}}, 10.0,
+    ('gyro', {'noise': {'enabled': True, 'std': {'deg_s': 0.1},
+                        'density': {'deg_s_per_sqrt_hz': 0.1}}}, 10.0,
      r'sensor_errors.gyro.noise: give only one of std, density'),
-    ('gyro', {'noise': {'enabled': True, 'density': 0.1}}, None,
+    ('gyro', {'noise': {'enabled': True, 'density': {'rad_s_per_sqrt_hz': 0.1}}}, None,
      r'sensor_errors.gyro.noise.density needs the sensor rate'),
-    ('gyro', {'bias': {'enabled': True, 'value': [0.1, 0.2]}}, None,
-     r'sensor_errors.gyro.bias.value must be one number or a list of 3'),
+    ('gyro', {'noise': {'enabled': True, 'density': {'deg_s': 0.1}}}, 10.0,
+     r"^sensor_errors.gyro.noise.density: unknown unit 'deg_s' \(expected deg_s_per_sqrt_hz "
+     r"or rad_s_per_sqrt_hz\)$"),
+    ('gyro', {'bias': {'enabled': True, 'value': {'deg_s': [0.1, 0.2]}}}, None,
+     r'^sensor_errors.gyro.bias.value.deg_s: must be one number or a list of 3, got 2 values$'),
     ('gyro', {'bias': {'enabled': True}}, None, r'sensor_errors.gyro.bias: needs value'),
-    ('gyro', {'bias_random_walk': {'enabled': True, 'std': [0.1, -0.1, 0.1]}}, None,
-     r'sensor_errors.gyro.bias_random_walk.std\[1\] must be >= 0'),
+    ('gyro', {'bias_random_walk': {'enabled': True, 'std': {'rad_s_per_sqrt_s': [0.1, -0.1,
+                                                                                0.1]}}},
+     None, r'^sensor_errors.gyro.bias_random_walk.std.rad_s_per_sqrt_s\[1\]: must be >= 0 '),
     ('dvl', {'scale_factor': {'enabled': True, 'fraction': 0.1, 'ppm': 5}}, None,
      r'sensor_errors.dvl.scale_factor: give only one of fraction, ppm'),
     ('dvl', {'scale_factor': {'enabled': True, 'fraction': -1.0}}, None,
      r'sensor_errors.dvl.scale_factor.fraction: a scale factor of -100 %'),
-    ('pressure', {'quantisation': {'enabled': True, 'step': 0.0}}, None,
-     r'sensor_errors.pressure.quantisation.step must be > 0'),
+    ('pressure', {'quantisation': {'enabled': True, 'step': {'pa': 0.0}}}, None,
+     r'^sensor_errors.pressure.quantisation.step.pa: must be > 0 Pa, got 0.0$'),
     ('propeller', {'quantisation': {'enabled': True, 'pulses_per_revolution': 25.5}}, 10.0,
      r'sensor_errors.propeller.quantisation.pulses_per_revolution must be an integer'),
     ('propeller', {'quantisation': {'enabled': True, 'pulses_per_revolution': 256}}, None,
      r'pulses_per_revolution needs the sensor rate'),
-    ('dvl', {'latency': {'enabled': True, 'delay': -0.1}}, None,
-     r'sensor_errors.dvl.latency.delay must be >= 0'),
+    ('dvl', {'latency': {'enabled': True, 'delay': {'s': -0.1}}}, None,
+     r'^sensor_errors.dvl.latency.delay.s: must be >= 0 s, got -0.1$'),
+    ('dvl', {'latency': {'enabled': True, 'delay': {'s': 4000}}}, None,
+     r'^sensor_errors.dvl.latency.delay.s: must be <= 3600 s, got 4000$'),
     ('dvl', {'latency': {'enabled': True}}, None, r'sensor_errors.dvl.latency: needs delay'),
     ('dvl', {'dropout': {'enabled': True, 'probability': 1.5}}, None,
      r'sensor_errors.dvl.dropout.probability must be <= 1'),
@@ -423,8 +435,9 @@ def test_build_and_seed_errors():
     with pytest.raises(SensorErrorConfigError, match='gyro.noise.density needs the sensor rate'):
         build_error_models(None, 1)                  # the default gyro noise is a density
     assert all(m.config.ideal for m in build_error_models({'enabled': False}, 1).values())
-    with pytest.raises(SensorErrorConfigError, match='dvl.noise.std must be >= 0'):
-        build_error_models({'enabled': False, 'dvl': {'noise': {'enabled': True, 'std': -1}}}, 1)
+    with pytest.raises(SensorErrorConfigError, match='dvl.noise.std.m_s: must be >= 0 m/s'):
+        build_error_models({'enabled': False, 'dvl': {'noise': {'enabled': True,
+                                                                'std': {'m_s': -1}}}}, 1)
     for bad in (-1, 1.5, True, '3'):
         with pytest.raises(ValueError, match='seed must be an integer >= 0'):
             build_error_models(None, bad, RATES)

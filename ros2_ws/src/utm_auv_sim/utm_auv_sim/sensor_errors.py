@@ -38,11 +38,29 @@ called once per scheduled sample with that sample's integer-ns stamp. The rate e
 here only where a term needs it (noise given as a density, propeller counter
 resolution given in pulses per revolution); pass it as ``rate_hz``.
 
-Units are the sensor's output units (SI): compass and inclinometer rad, gyro rad/s
-(FLU), pressure Pa, DVL m/s (DVL frame FLU), propeller rad/s. Values are scalars
-(compass, pressure, propeller) or tuples (gyro 3, DVL velocity 3, inclinometer
-(pitch, roll) 2); per-axis parameters (bias, scale factor, random-walk std) accept a
-scalar for all axes or one number per axis. A true value of ``None`` (DVL without
+Units: inside, everything is in the sensor's SI output units: compass and inclinometer
+rad, gyro rad/s (FLU), pressure Pa, DVL m/s (DVL frame FLU), propeller rad/s. The
+configuration writes every physical value with its unit as the key of a one-entry
+mapping (utm_auv_common/quantities.py), ``SENSOR_UNITS`` per sensor:
+
+    compass, inclinometer  deg | rad            gyro       deg_s | rad_s
+    pressure               pa | kpa | bar       dvl        m_s | mm_s
+    propeller              rad_s | rpm
+
+    noise.std, bias.value, quantisation.step   a sensor unit       {deg: 0.5}
+    noise.density            <unit>_per_sqrt_hz (per sqrt(Hz))     {deg_s_per_sqrt_hz: 0.01}
+    bias_random_walk.std     <unit>_per_sqrt_s (per sqrt(s))       {deg_per_sqrt_s: 0.002}
+    latency.delay            s | ms                                {s: 0.1}
+
+Dimensionless values are bare numbers under keys that say what they are: noise
+``proportional`` (fraction of the true value's norm), scale factor ``fraction`` or
+``ppm``, dropout ``probability`` and ``burst_length`` (samples), quantisation
+``pulses_per_revolution``. A bare number for a physical value is refused with the
+accepted forms. Values are scalars (compass, pressure, propeller) or tuples (gyro 3,
+DVL velocity 3, inclinometer (pitch, roll) 2); per-axis parameters (bias, scale factor,
+random-walk std) accept one number for all axes or one per axis ({deg: [0.2, 0.1]}).
+``DEFAULTS`` is written in the same form in SI units (rad, rad_s, pa, m_s, s), so its
+numbers are the SI values themselves. A true value of ``None`` (DVL without
 bottom lock) gives a sample with value ``None``; the random streams still advance, so
 the samples after a lock loss are those of a run that never lost lock.
 
@@ -65,7 +83,10 @@ from collections import deque
 from dataclasses import dataclass, field
 from numbers import Integral, Real
 
+from utm_auv_common import quantities
+from utm_auv_common.quantities import ANGLE, ANGULAR_RATE, SHAFT_SPEED, Unit, Units
 from utm_auv_common.random_streams import check_seed, make_rng, stable_hash  # noqa: F401
+from utm_auv_common.validation import DottedWhere
 
 from .frames import wrap_2pi, wrap_pi
 
@@ -82,6 +103,28 @@ SENSORS = {
     'propeller': (1, None),
 }
 
+# Sensor -> the unit keys of its output quantity (what its std, bias, step are given in).
+SENSOR_UNITS = {
+    'compass': ANGLE,
+    'gyro': ANGULAR_RATE,
+    'inclinometer': ANGLE,
+    'pressure': {'pa': Unit(1.0, 'Pa'), 'kpa': Unit(1.0e3, 'kPa'), 'bar': Unit(1.0e5, 'bar')},
+    'dvl': {'m_s': Unit(1.0, 'm/s'), 'mm_s': Unit(1.0e-3, 'mm/s')},
+    'propeller': SHAFT_SPEED,
+}
+DELAY_UNITS = {'s': Unit(1.0, 's'), 'ms': Unit(1.0e-3, 'ms')}
+
+
+def density_units(units: Units) -> Units:
+    """A noise density: the sensor's unit per sqrt(Hz) (deg_s -> deg_s_per_sqrt_hz)."""
+    return {f'{k}_per_sqrt_hz': Unit(u.scale, f'{u.label}/sqrt(Hz)') for k, u in units.items()}
+
+
+def random_walk_units(units: Units) -> Units:
+    """A random-walk std: the sensor's unit per sqrt(s) (deg -> deg_per_sqrt_s)."""
+    return {f'{k}_per_sqrt_s': Unit(u.scale, f'{u.label}/sqrt(s)') for k, u in units.items()}
+
+
 TERMS = ('noise', 'bias', 'bias_random_walk', 'scale_factor', 'quantisation', 'latency',
          'dropout')
 
@@ -97,7 +140,8 @@ _TERM_KEYS = {
 }
 
 # --------------------------------------------------------------------------- defaults
-# Numbers of real small-AUV hardware, in the sensors' output units. Policy: random terms
+# Numbers of real small-AUV hardware, in the sensors' SI output units (written in the
+# configuration's form, with the SI unit keys: the numbers are the SI values). Policy: random terms
 # (noise, random walk, resolution) are on; systematic calibration residuals (constant
 # bias, scale factor) are given but off, because each shifts the true state by an offset
 # the controllers cannot see (e.g. a 0.1 % FS pressure bias is 0.5 m of true depth,
@@ -113,15 +157,15 @@ DEFAULTS = {
         # PNI TCM class: heading accuracy about 0.5 deg RMS (calibrated), 0.1 deg
         # display resolution. The low end of the 0.5-1 deg range, as the heading loop
         # is asked to hold +-0.5 deg.
-        'noise': {'enabled': True, 'std': 0.5 * DEG},
+        'noise': {'enabled': True, 'std': {'rad': 0.5 * DEG}},
         # Residual deviation after hard/soft-iron calibration, ~1 deg.
-        'bias': {'enabled': False, 'value': 1.0 * DEG},
+        'bias': {'enabled': False, 'value': {'rad': 1.0 * DEG}},
         # Slowly changing magnetic disturbance (motor currents, vehicle magnetisation):
         # 0.002 deg/sqrt(s) = 0.12 deg after one hour (1 sigma).
-        'bias_random_walk': {'enabled': True, 'std': 0.002 * DEG},
+        'bias_random_walk': {'enabled': True, 'std': {'rad_per_sqrt_s': 0.002 * DEG}},
         'scale_factor': {'enabled': False, 'fraction': 0.0},
-        'quantisation': {'enabled': True, 'step': 0.1 * DEG},
-        'latency': {'enabled': False, 'delay': 0.0},
+        'quantisation': {'enabled': True, 'step': {'rad': 0.1 * DEG}},
+        'latency': {'enabled': False, 'delay': {'s': 0.0}},
         'dropout': {'enabled': False, 'probability': 0.0, 'burst_length': 1},
     },
     'gyro': {
@@ -130,30 +174,30 @@ DEFAULTS = {
         # stability 10 deg/h); MEMS parts span ~0.003-0.02. Discrete std =
         # density * sqrt(rate) (the Kalibr IMU noise model, sigma_d = sigma / sqrt(dt)):
         # 0.032 deg/s at 10 Hz.
-        'noise': {'enabled': True, 'density': 0.01 * DEG},
+        'noise': {'enabled': True, 'density': {'rad_s_per_sqrt_hz': 0.01 * DEG}},
         # Turn-on bias residual after a stationary calibration, ~0.02 deg/s per axis.
-        'bias': {'enabled': False, 'value': 0.02 * DEG},
+        'bias': {'enabled': False, 'value': {'rad_s': 0.02 * DEG}},
         # Rate random walk 3e-5 deg/s/sqrt(s): the bias wanders by ~0.0018 deg/s =
         # 6.5 deg/h in an hour, the order of the in-run bias stability above (10 deg/h).
-        'bias_random_walk': {'enabled': True, 'std': 3.0e-5 * DEG},
+        'bias_random_walk': {'enabled': True, 'std': {'rad_s_per_sqrt_s': 3.0e-5 * DEG}},
         # MEMS scale-factor error ~0.1 % (1000 ppm).
         'scale_factor': {'enabled': False, 'ppm': 1000.0},
         # Digital output LSB of a 16-bit +-300 deg/s part: ~0.01 deg/s (below the noise).
-        'quantisation': {'enabled': False, 'step': 0.01 * DEG},
-        'latency': {'enabled': False, 'delay': 0.0},
+        'quantisation': {'enabled': False, 'step': {'rad_s': 0.01 * DEG}},
+        'latency': {'enabled': False, 'delay': {'s': 0.0}},
         'dropout': {'enabled': False, 'probability': 0.0, 'burst_length': 1},
     },
     'inclinometer': {
         # Dual-axis MEMS inclinometer: 0.1 deg RMS, the low end of the 0.1-0.2 deg class
         # (an MTi-300 AHRS quotes 0.2 deg RMS roll/pitch under motion; a static
         # inclinometer does better), 0.01 deg output resolution.
-        'noise': {'enabled': True, 'std': 0.1 * DEG},
+        'noise': {'enabled': True, 'std': {'rad': 0.1 * DEG}},
         # Mounting misalignment residual ~0.2 deg.
-        'bias': {'enabled': False, 'value': 0.2 * DEG},
-        'bias_random_walk': {'enabled': False, 'std': 0.0},
+        'bias': {'enabled': False, 'value': {'rad': 0.2 * DEG}},
+        'bias_random_walk': {'enabled': False, 'std': {'rad_per_sqrt_s': 0.0}},
         'scale_factor': {'enabled': False, 'fraction': 0.0},
-        'quantisation': {'enabled': True, 'step': 0.01 * DEG},
-        'latency': {'enabled': False, 'delay': 0.0},
+        'quantisation': {'enabled': True, 'step': {'rad': 0.01 * DEG}},
+        'latency': {'enabled': False, 'delay': {'s': 0.0}},
         'dropout': {'enabled': False, 'probability': 0.0, 'burst_length': 1},
     },
     'pressure': {
@@ -163,42 +207,42 @@ DEFAULTS = {
         # the bias value here (5000 Pa ~ 0.5 m). The white noise is 0.01 % FS = 500 Pa
         # (~5 cm of sea water), the resolution 0.002 % FS = 100 Pa (~1 cm), the order
         # of digital-output transducers (e.g. Keller 33X class).
-        'noise': {'enabled': True, 'std': 500.0},            # Pa, 0.01 % FS
-        'bias': {'enabled': False, 'value': 5000.0},         # Pa, 0.1 % FS
-        'bias_random_walk': {'enabled': False, 'std': 0.0},
+        'noise': {'enabled': True, 'std': {'pa': 500.0}},          # 0.01 % FS
+        'bias': {'enabled': False, 'value': {'pa': 5000.0}},       # 0.1 % FS
+        'bias_random_walk': {'enabled': False, 'std': {'pa_per_sqrt_s': 0.0}},
         'scale_factor': {'enabled': False, 'fraction': 0.0},
-        'quantisation': {'enabled': True, 'step': 100.0},    # Pa, 0.002 % FS
-        'latency': {'enabled': False, 'delay': 0.0},
+        'quantisation': {'enabled': True, 'step': {'pa': 100.0}},  # 0.002 % FS
+        'latency': {'enabled': False, 'delay': {'s': 0.0}},
         'dropout': {'enabled': False, 'probability': 0.0, 'burst_length': 1},
     },
     'dvl': {
         # 600 kHz-class bottom-tracking DVL: 0.3 % of speed + 1 mm/s (1 sigma per axis;
         # Teledyne RDI Workhorse Navigator 600 quotes +-0.2 % +-1 mm/s long-term
         # accuracy, Pathfinder 600 +-0.4 % +-2 mm/s), output in whole mm/s (PD6).
-        'noise': {'enabled': True, 'std': 0.001, 'proportional': 0.003},
-        'bias': {'enabled': False, 'value': 0.0},
-        'bias_random_walk': {'enabled': False, 'std': 0.0},
+        'noise': {'enabled': True, 'std': {'m_s': 0.001}, 'proportional': 0.003},
+        'bias': {'enabled': False, 'value': {'m_s': 0.0}},
+        'bias_random_walk': {'enabled': False, 'std': {'m_s_per_sqrt_s': 0.0}},
         # Sound-speed error ~3 m/s in 1500 m/s -> 0.2 % scale factor.
         'scale_factor': {'enabled': False, 'fraction': 0.002},
-        'quantisation': {'enabled': True, 'step': 0.001},
+        'quantisation': {'enabled': True, 'step': {'m_s': 0.001}},
         # Ping cycle + processing: the velocity of instant t is output ~0.1 s later. Off
         # by default: in lockstep the speed command stamped t would reach the plant
         # after it has integrated past t (see the integration notes of the report).
-        'latency': {'enabled': False, 'delay': 0.1},
+        'latency': {'enabled': False, 'delay': {'s': 0.1}},
         # Occasional lost bottom-track pings (bad return, fish, steep slope): a burst of
         # 3 pings starts with probability 0.5 % per ping -> 1.5 % of the samples.
         'dropout': {'enabled': True, 'probability': 0.005, 'burst_length': 3},
     },
     'propeller': {
-        'noise': {'enabled': False, 'std': 0.0},
-        'bias': {'enabled': False, 'value': 0.0},
-        'bias_random_walk': {'enabled': False, 'std': 0.0},
+        'noise': {'enabled': False, 'std': {'rad_s': 0.0}},
+        'bias': {'enabled': False, 'value': {'rad_s': 0.0}},
+        'bias_random_walk': {'enabled': False, 'std': {'rad_s_per_sqrt_s': 0.0}},
         'scale_factor': {'enabled': False, 'fraction': 0.0},
         # Shaft encoder of 256 pulses per revolution counted over one sample period:
         # resolution 2 pi / (256 T) = 0.245 rad/s (2.3 rpm) at 10 Hz, 0.2 % of the
         # ~125 rad/s cruise shaft speed.
         'quantisation': {'enabled': True, 'pulses_per_revolution': 256},
-        'latency': {'enabled': False, 'delay': 0.0},
+        'latency': {'enabled': False, 'delay': {'s': 0.0}},
         'dropout': {'enabled': False, 'probability': 0.0, 'burst_length': 1},
     },
 }
@@ -211,6 +255,10 @@ class SensorErrorConfigError(ValueError):
 # ------------------------------------------------------------------ value checking
 def _where(sensor: str, term: str | None = None, key: str | None = None) -> str:
     return 'sensor_errors.' + '.'.join(p for p in (sensor, term, key) if p)
+
+
+class _Where(DottedWhere):
+    error_type = SensorErrorConfigError
 
 
 def _is_number(value) -> bool:
@@ -323,13 +371,13 @@ class SensorErrorConfig:
     @classmethod
     def ideal_for(cls, sensor: str, size: int | None = None) -> 'SensorErrorConfig':
         """All terms off: the sensor's output is exactly its ideal measurement."""
-        size, wrap = _sensor_shape(sensor, size)
+        size, wrap, _ = _sensor_shape(sensor, size, None, need_units=False)
         return cls(sensor=sensor, size=size, wrap=wrap)
 
     @classmethod
     def from_dict(cls, sensor: str, spec: dict | None, rate_hz: float | None = None,
-                  defaults: dict | None = DEFAULTS, size: int | None = None
-                  ) -> 'SensorErrorConfig':
+                  defaults: dict | None = DEFAULTS, size: int | None = None,
+                  units: Units | None = None) -> 'SensorErrorConfig':
         """Validate ``spec`` (a plain dict, e.g. parsed YAML) for ``sensor``.
 
         ``spec`` maps term names to term dicts, plus an optional sensor-level
@@ -337,10 +385,10 @@ class SensorErrorConfig:
         ``enabled`` and replaces the default term as a whole (no key merging, so what
         the file says is what runs); a term not mentioned takes ``defaults[sensor]``
         (``defaults=None``: off). ``rate_hz`` is the sensor's output rate, needed by a
-        noise density and by pulses_per_revolution. ``size`` is only for sensors not
-        in SENSORS.
+        noise density and by pulses_per_revolution. ``size`` and ``units`` (the unit
+        keys of its output, as SENSOR_UNITS) are only for sensors not in SENSORS.
         """
-        size, wrap = _sensor_shape(sensor, size)
+        size, wrap, units = _sensor_shape(sensor, size, units)
         if spec is None:
             spec = {}
         if not isinstance(spec, dict):
@@ -362,30 +410,36 @@ class SensorErrorConfig:
         for term in TERMS:
             term_spec = spec[term] if term in spec else base.get(term)
             where = _where(sensor, term)
-            parsed = _parse_term(term, term_spec, where, size, rate_hz)
+            parsed = _parse_term(term, term_spec, where, size, rate_hz, units)
             if not sensor_on and parsed.enabled:
                 parsed = type(parsed)()          # the sensor is off: every term off
             terms[term] = parsed
         return cls(sensor=sensor, size=size, wrap=wrap, rate_hz=rate_hz, **terms)
 
 
-def _sensor_shape(sensor: str, size: int | None):
+def _sensor_shape(sensor: str, size: int | None, units: Units | None,
+                  need_units: bool = True):
+    """(axes, wrap, unit keys) of a sensor."""
     if not isinstance(sensor, str) or not sensor:
         raise SensorErrorConfigError(f'sensor name must be a non-empty string, got {sensor!r}')
     if sensor in SENSORS:
         known_size, wrap = SENSORS[sensor]
         if size is not None and size != known_size:
             raise SensorErrorConfigError(f'{_where(sensor)}: has {known_size} axes, not {size}')
-        return known_size, wrap
-    if size is None:
+        if units is not None and units is not SENSOR_UNITS[sensor]:
+            raise SensorErrorConfigError(f'{_where(sensor)}: its units are '
+                                         f'{", ".join(SENSOR_UNITS[sensor])}; give no units=')
+        return known_size, wrap, SENSOR_UNITS[sensor]
+    if size is None or (need_units and not units):
         raise SensorErrorConfigError(
-            f'unknown sensor {sensor!r}; known: {", ".join(SENSORS)} (or give size=)')
+            f'unknown sensor {sensor!r}; known: {", ".join(SENSORS)} (or give size= and '
+            f'units=)')
     if not isinstance(size, Integral) or isinstance(size, bool) or size < 1:
         raise SensorErrorConfigError(f'{_where(sensor)}: size must be an integer >= 1')
-    return int(size), None
+    return int(size), None, units
 
 
-def _parse_term(term: str, spec, where: str, size: int, rate_hz):
+def _parse_term(term: str, spec, where: str, size: int, rate_hz, units: Units):
     cls = {'noise': NoiseConfig, 'bias': BiasConfig, 'bias_random_walk': RandomWalkConfig,
            'scale_factor': ScaleFactorConfig, 'quantisation': QuantisationConfig,
            'latency': LatencyConfig, 'dropout': DropoutConfig}[term]
@@ -404,15 +458,17 @@ def _parse_term(term: str, spec, where: str, size: int, rate_hz):
     enabled = spec['enabled']
     if not isinstance(enabled, bool):
         raise SensorErrorConfigError(f'{where}.enabled must be true or false, got {enabled!r}')
+    at = _Where(where)
     # Parameters are validated whether or not the term is enabled (errors surface early);
     # an enabled term must have what it needs.
     if term == 'noise':
         key = _one_of(spec, ('std', 'density'), where, required=enabled)
         std = 0.0
         if key == 'std':
-            std = _number(spec['std'], f'{where}.std', 0.0)
+            std = quantities.scalar(spec['std'], at, 'std', units, low=0.0)
         elif key == 'density':
-            density = _number(spec['density'], f'{where}.density', 0.0)
+            density = quantities.scalar(spec['density'], at, 'density', density_units(units),
+                                        low=0.0)
             if rate_hz is None:
                 if enabled:
                     raise SensorErrorConfigError(
@@ -425,12 +481,16 @@ def _parse_term(term: str, spec, where: str, size: int, rate_hz):
     if term == 'bias':
         if enabled and 'value' not in spec:
             raise SensorErrorConfigError(f'{where}: needs value')
-        return BiasConfig(enabled, _per_axis(spec.get('value', 0.0), size, f'{where}.value'))
+        value = (quantities.per_axis(spec['value'], at, 'value', units, size)
+                 if 'value' in spec else (0.0,) * size)
+        return BiasConfig(enabled, value)
     if term == 'bias_random_walk':
         if enabled and 'std' not in spec:
             raise SensorErrorConfigError(f'{where}: needs std (per sqrt(s))')
-        return RandomWalkConfig(enabled, _per_axis(spec.get('std', 0.0), size, f'{where}.std',
-                                                   0.0))
+        std = (quantities.per_axis(spec['std'], at, 'std', random_walk_units(units), size,
+                                   low=0.0)
+               if 'std' in spec else (0.0,) * size)
+        return RandomWalkConfig(enabled, std)
     if term == 'scale_factor':
         key = _one_of(spec, ('fraction', 'ppm'), where, required=enabled)
         if key is None:
@@ -446,7 +506,7 @@ def _parse_term(term: str, spec, where: str, size: int, rate_hz):
         key = _one_of(spec, ('step', 'pulses_per_revolution'), where, required=enabled)
         step = 0.0
         if key == 'step':
-            step = _number(spec['step'], f'{where}.step', 0.0, strict=True)
+            step = quantities.scalar(spec['step'], at, 'step', units, low=0.0, low_open=True)
         elif key == 'pulses_per_revolution':
             ppr = spec['pulses_per_revolution']
             if not isinstance(ppr, Integral) or isinstance(ppr, bool) or ppr < 1:
@@ -462,8 +522,10 @@ def _parse_term(term: str, spec, where: str, size: int, rate_hz):
         return QuantisationConfig(enabled, step)
     if term == 'latency':
         if enabled and 'delay' not in spec:
-            raise SensorErrorConfigError(f'{where}: needs delay (s)')
-        delay = _number(spec.get('delay', 0.0), f'{where}.delay', 0.0, maximum=3600.0)
+            raise SensorErrorConfigError(f'{where}: needs delay ({{s: <number>}})')
+        delay = (quantities.scalar(spec['delay'], at, 'delay', DELAY_UNITS, low=0.0,
+                                   high=3600.0)
+                 if 'delay' in spec else 0.0)
         return LatencyConfig(enabled, int(round(delay * 1e9)))
     # dropout
     if enabled and 'probability' not in spec:

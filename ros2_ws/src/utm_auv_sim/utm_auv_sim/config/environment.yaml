@@ -13,12 +13,38 @@
 #   dvl          1 mm/s + 0.3 % of speed noise, 1 mm/s resolution, 0.5 % burst dropout (3 samples)
 #   propeller    256 pulses per revolution
 # Given but off: constant biases, scale factors, DVL latency 0.1 s.
+#
+# Units in the keys: every physical value is a one-entry mapping {unit: number} (or
+# {unit: [numbers]}); a bare number is refused with the accepted forms. Per sensor:
+# compass and inclinometer deg | rad, gyro deg_s | rad_s, pressure pa | kpa | bar,
+# dvl m_s | mm_s, propeller rad_s | rpm; a noise density takes <unit>_per_sqrt_hz, a
+# bias random walk <unit>_per_sqrt_s, a latency delay s | ms. Dimensionless values stay
+# bare: proportional, fraction, ppm, probability, burst_length, pulses_per_revolution.
+# For example (each replaces the default term):
+#   compass:
+#     noise: {enabled: true, std: {deg: 0.5}}
+#     bias_random_walk: {enabled: true, std: {deg_per_sqrt_s: 0.002}}
+#   gyro:
+#     noise: {enabled: true, density: {deg_s_per_sqrt_hz: 0.01}}
+#     bias: {enabled: true, value: {deg_s: [0.02, 0.02, 0.02]}}
+#   pressure:
+#     quantisation: {enabled: true, step: {pa: 100}}
+#   dvl:
+#     noise: {enabled: true, std: {mm_s: 1}, proportional: 0.003}
+#     latency: {enabled: true, delay: {s: 0.1}}
 sensor_errors:
   enabled: true
 
 # The current is on exactly when `enabled: true` (a speed with `enabled: false` is an
-# error, never silently ignored). speed m/s, direction rad the water flows TOWARDS
-# (clockwise from north), vertical m/s; optional depth profile and Gauss-Markov part
-# (utm_auv_sim/ocean_current.py).
+# error, never silently ignored). Units in the keys as above: speed {m_s: ..}, direction
+# the water flows TOWARDS, clockwise from north, {deg: ..} or {rad: ..}, vertical
+# {m_s: ..}; optional depth profile and Gauss-Markov part (utm_auv_sim/ocean_current.py),
+# e.g.
+#   enabled: true
+#   speed: {m_s: 0.3}
+#   direction: {deg: 90}             # towards east
+#   gauss_markov:
+#     enabled: true
+#     direction: {std: {deg: 10}, tau: {s: 600}}
 ocean_current:
   enabled: false

@@ -117,6 +117,46 @@ class VehicleParams:
         return VehicleParams(**fields)
 
 
+# Section -> (name, unit suffix of its key or None for a dimensionless value or a
+# switch): the key is name_unit, e.g. L_m. Dimensional constants carry their unit in the
+# key; the bare name (L) is refused naming the key it needs.
+_SECTION_KEYS = {
+    'constants': (('L', 'm'), ('g', 'm_s2'), ('rho', 'kg_m3'), ('W', 'N'), ('B', 'N'),
+                  ('mass', 'kg'), ('r_g', 'm'), ('r_b', 'm'), ('Ix', 'kg_m2'),
+                  ('Iy', 'kg_m2'), ('Iz', 'kg_m2'), ('Ixy', 'kg_m2'), ('Iyz', 'kg_m2'),
+                  ('Ixz', 'kg_m2')),
+    'cross_flow_drag': (('Cdy', None), ('Cdz', None), ('Hx', 'm'), ('Bx', 'm'),
+                        ('stations', None), ('guard', 'm_s')),
+    'propulsion': (('Cd0', None), ('eta_coefficient', 'm_rad'), ('Ct_coefficient', 'per_m2'),
+                   ('guard', 'm_s')),
+    'actuators': (('time_constant', 's'), ('fin_limit', 'deg'), ('fin_rate_limit', 'deg_s'),
+                  ('propeller_limit', 'rpm')),
+    'sea_surface': (('enabled', None), ('hull_diameter', 'm')),
+    'variant': (('mss_head_signs', None), ('crossflow_heave_sign', None)),
+}
+_TOP_KEYS = ('name', 'description', 'hydrodynamics') + tuple(_SECTION_KEYS)
+
+
+def _key(name: str, unit: str | None) -> str:
+    return f'{name}_{unit}' if unit else name
+
+
+def _check_keys(section: dict, where: str, path) -> None:
+    """Refuse a key without its unit (naming the key it needs) and unknown keys."""
+    entries = _SECTION_KEYS[where]
+    allowed = [_key(name, unit) for name, unit in entries]
+    for key in section:
+        if key in allowed:
+            continue
+        needs = [_key(name, unit) for name, unit in entries
+                 if unit and isinstance(key, str) and key == name]
+        if needs:
+            raise VehicleFileError(f'{path}: {where}.{key}: needs its unit in the key: '
+                                   f'{needs[0]}')
+        raise VehicleFileError(f'{path}: {where}: unknown key {key!r} (allowed: '
+                               f'{", ".join(allowed)})')
+
+
 def _number(section: dict, key: str, where: str, path, positive=False) -> float:
     if key not in section:
         raise VehicleFileError(f'{path}: {where}.{key} is missing')
@@ -159,6 +199,10 @@ def load_vehicle(path: str | Path = DEFAULT_VEHICLE_FILE, **variant_overrides) -
         raise VehicleFileError(str(exc)) from exc
     if not isinstance(doc, dict):
         raise VehicleFileError(f'{path}: top level must be a mapping')
+    unknown = sorted((k for k in doc if k not in _TOP_KEYS), key=str)
+    if unknown:
+        raise VehicleFileError(f'{path}: unknown section(s) {unknown} (allowed: '
+                               f'{", ".join(_TOP_KEYS)})')
     c = _section(doc, 'constants', path)
     h = _section(doc, 'hydrodynamics', path)
     cf = _section(doc, 'cross_flow_drag', path)
@@ -169,16 +213,20 @@ def load_vehicle(path: str | Path = DEFAULT_VEHICLE_FILE, **variant_overrides) -
         raise VehicleFileError(f'{path}: variant must be a mapping (mss_head_signs, '
                                f'crossflow_heave_sign), got {type(var).__name__}')
     var = dict(var)
+    sf = _section(doc, 'sea_surface', path)
+    for where, section in (('constants', c), ('cross_flow_drag', cf), ('propulsion', pr),
+                           ('actuators', ac), ('sea_surface', sf), ('variant', var)):
+        _check_keys(section, where, path)
 
     unknown = sorted(set(h) - set(_HYDRO_NAMES))
     if unknown:
         raise VehicleFileError(f'{path}: hydrodynamics has unknown coefficients {unknown}')
     hydro = {name: _number(h, name, 'hydrodynamics', path) for name in _HYDRO_NAMES}
 
-    W = _number(c, 'W', 'constants', path, positive=True)
-    g = _number(c, 'g', 'constants', path, positive=True)
-    mass = c.get('mass')
-    mass = W / g if mass is None else _number(c, 'mass', 'constants', path, positive=True)
+    W = _number(c, 'W_N', 'constants', path, positive=True)
+    g = _number(c, 'g_m_s2', 'constants', path, positive=True)
+    mass = c.get('mass_kg')
+    mass = W / g if mass is None else _number(c, 'mass_kg', 'constants', path, positive=True)
     strips = cf.get('stations', 11)
     if not isinstance(strips, int) or isinstance(strips, bool) or strips < 2:
         raise VehicleFileError(f'{path}: cross_flow_drag.stations must be an integer >= 2')
@@ -193,8 +241,7 @@ def load_vehicle(path: str | Path = DEFAULT_VEHICLE_FILE, **variant_overrides) -
                                f'>= 0 (0: no limit), got {fin_rate!r}')
     T = variant_overrides.pop('actuator_time_constant', None)
     if T is None:
-        T = _number(ac, 'time_constant', 'actuators', path, positive=True)
-    sf = _section(doc, 'sea_surface', path)
+        T = _number(ac, 'time_constant_s', 'actuators', path, positive=True)
     sea_surface = variant_overrides.pop('sea_surface', sf.get('enabled'))
     if not isinstance(sea_surface, bool):
         raise VehicleFileError(f'{path}: sea_surface.enabled must be true or false, got '
@@ -210,31 +257,32 @@ def load_vehicle(path: str | Path = DEFAULT_VEHICLE_FILE, **variant_overrides) -
 
     return VehicleParams(
         name=str(doc.get('name', path.stem)),
-        L=_number(c, 'L', 'constants', path, positive=True),
+        L=_number(c, 'L_m', 'constants', path, positive=True),
         g=g,
-        rho=_number(c, 'rho', 'constants', path, positive=True),
+        rho=_number(c, 'rho_kg_m3', 'constants', path, positive=True),
         W=W,
-        B=_number(c, 'B', 'constants', path, positive=True),
+        B=_number(c, 'B_N', 'constants', path, positive=True),
         mass=mass,
-        r_g=_vector3(c, 'r_g', 'constants', path),
-        r_b=_vector3(c, 'r_b', 'constants', path),
-        Ix=_number(c, 'Ix', 'constants', path, positive=True),
-        Iy=_number(c, 'Iy', 'constants', path, positive=True),
-        Iz=_number(c, 'Iz', 'constants', path, positive=True),
-        Ixy=_number(c, 'Ixy', 'constants', path),
-        Iyz=_number(c, 'Iyz', 'constants', path),
-        Ixz=_number(c, 'Ixz', 'constants', path),
+        r_g=_vector3(c, 'r_g_m', 'constants', path),
+        r_b=_vector3(c, 'r_b_m', 'constants', path),
+        Ix=_number(c, 'Ix_kg_m2', 'constants', path, positive=True),
+        Iy=_number(c, 'Iy_kg_m2', 'constants', path, positive=True),
+        Iz=_number(c, 'Iz_kg_m2', 'constants', path, positive=True),
+        Ixy=_number(c, 'Ixy_kg_m2', 'constants', path),
+        Iyz=_number(c, 'Iyz_kg_m2', 'constants', path),
+        Ixz=_number(c, 'Ixz_kg_m2', 'constants', path),
         hydro=hydro,
         Cdy=_number(cf, 'Cdy', 'cross_flow_drag', path),
         Cdz=_number(cf, 'Cdz', 'cross_flow_drag', path),
-        Hx=_number(cf, 'Hx', 'cross_flow_drag', path),
-        Bx=_number(cf, 'Bx', 'cross_flow_drag', path),
+        Hx=_number(cf, 'Hx_m', 'cross_flow_drag', path),
+        Bx=_number(cf, 'Bx_m', 'cross_flow_drag', path),
         strip_count=strips,
-        crossflow_guard=_number(cf, 'guard', 'cross_flow_drag', path, positive=True),
+        crossflow_guard=_number(cf, 'guard_m_s', 'cross_flow_drag', path, positive=True),
         Cd0=_number(pr, 'Cd0', 'propulsion', path),
-        eta_coefficient=_number(pr, 'eta_coefficient', 'propulsion', path, positive=True),
-        Ct_coefficient=_number(pr, 'Ct_coefficient', 'propulsion', path),
-        prop_guard=_number(pr, 'guard', 'propulsion', path, positive=True),
+        eta_coefficient=_number(pr, 'eta_coefficient_m_rad', 'propulsion', path,
+                                positive=True),
+        Ct_coefficient=_number(pr, 'Ct_coefficient_per_m2', 'propulsion', path),
+        prop_guard=_number(pr, 'guard_m_s', 'propulsion', path, positive=True),
         actuator_time_constant=float(T),
         fin_limit=math.radians(_number(ac, 'fin_limit_deg', 'actuators', path, positive=True)),
         propeller_limit=_number(ac, 'propeller_limit_rpm', 'actuators', path,

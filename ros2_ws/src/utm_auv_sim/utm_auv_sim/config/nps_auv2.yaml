@@ -3,8 +3,17 @@
 # The numbers were transcribed from the project's reference notes on that file; no code
 # was copied. Hydrodynamic derivatives are nondimensional (prime system, length L,
 # density rho, velocities kept explicit: r2 = rho/2 L^2 ... r5 = rho/2 L^5).
-# Units: SI (m, kg, s, N, N m, rad). Body frame x forward, y starboard, z down (FRD),
-# earth frame NED, origin at mid-length, CB at the origin.
+# Body frame x forward, y starboard, z down (FRD), earth frame NED, origin at mid-length,
+# CB at the origin.
+#
+# Units in the keys: every dimensional constant carries its unit as the suffix of its
+# key, e.g. L_m (m), g_m_s2 (m/s^2), rho_kg_m3 (kg/m^3), W_N (N), mass_kg (kg), Ix_kg_m2
+# (kg m^2, a moment of inertia), guard_m_s (m/s), eta_coefficient_m_rad (m/rad),
+# Ct_coefficient_per_m2 (1/m^2), time_constant_s (s), fin_limit_deg (deg),
+# propeller_limit_rpm (rpm); the model converts them to SI (rad, rad/s). A key without
+# its unit (L: 5.3) is refused with the key it needs. Bare numbers are dimensionless:
+# the hydrodynamic derivatives (nondimensional, prime system), the drag coefficients
+# Cdy, Cdz and Cd0, the strip count and the variant switches.
 #
 # A different vehicle (e.g. the UTM-AUV once its coefficients exist) is a new file
 # with the same keys: nothing in the code is specific to this data set.
@@ -13,20 +22,20 @@ name: nps_auv2
 description: "NPS AUV II, 5.3 m, 5.44 t swimmer delivery vehicle (Healey & Lienard 1993)"
 
 constants:
-  L: 5.3            # m, length (also the reference length of the prime system)
-  g: 9.81           # m/s^2
-  rho: 1025.0       # kg/m^3 (legacy MSS and the 1993 paper era used 1000)
-  W: 53400.0        # N, weight; mass = W/g = 5443.4 kg
-  B: 53400.0        # N, buoyancy (neutrally buoyant)
-  mass: null        # kg; null = W/g (mss_head). The legacy file uses 5454.54.
-  r_g: [0.0, 0.0, 0.061]   # m, CG in body axes (0.061 m below CB)
-  r_b: [0.0, 0.0, 0.0]     # m, CB in body axes
-  Ix: 2038.0        # kg m^2
-  Iy: 13587.0
-  Iz: 13587.0
-  Ixy: -13.58       # products of inertia; I_g = [Ix -Ixy -Ixz; -Ixy Iy -Iyz; -Ixz -Iyz Iz]
-  Iyz: -13.58
-  Ixz: -13.58
+  L_m: 5.3          # length (also the reference length of the prime system)
+  g_m_s2: 9.81
+  rho_kg_m3: 1025.0   # legacy MSS and the 1993 paper era used 1000
+  W_N: 53400.0      # weight; mass = W/g = 5443.4 kg
+  B_N: 53400.0      # buoyancy (neutrally buoyant)
+  mass_kg: null     # null = W/g (mss_head). The legacy file uses 5454.54.
+  r_g_m: [0.0, 0.0, 0.061]   # CG in body axes (0.061 m below CB)
+  r_b_m: [0.0, 0.0, 0.0]     # CB in body axes
+  Ix_kg_m2: 2038.0
+  Iy_kg_m2: 13587.0
+  Iz_kg_m2: 13587.0
+  Ixy_kg_m2: -13.58   # products of inertia; I_g = [Ix -Ixy -Ixz; -Ixy Iy -Iyz; -Ixz -Iyz Iz]
+  Iyz_kg_m2: -13.58
+  Ixz_kg_m2: -13.58
 
 hydrodynamics:      # nondimensional derivatives, names as in the MSS source
   # surge
@@ -132,19 +141,21 @@ hydrodynamics:      # nondimensional derivatives, names as in the MSS source
 cross_flow_drag:    # strip theory over the hull, MSS head
   Cdy: 0.5
   Cdz: 0.6
-  Hx: 0.53          # m, average height of the submerged body
-  Bx: 0.53          # m, average width
+  Hx_m: 0.53        # average height of the submerged body
+  Bx_m: 0.53        # average width
   stations: 11      # x_k = -L/2 + k L/10, each with weight L/10 (integrates over 1.1 L, as MSS)
-  guard: 1.0e-6     # m/s added to the cross-flow speed to avoid 0/0
+  guard_m_s: 1.0e-6   # added to the cross-flow speed to avoid 0/0
 
 propulsion:
   Cd0: 0.00385      # hull drag / thrust coefficient; Xprop = Cd0 (|eta| eta - 1), eta = 0.012 n/u
-  eta_coefficient: 0.012   # m/rad: advance-ratio scale (n in rad/s)
-  Ct_coefficient: 0.008    # thrust coefficient, Ct = 0.008 L^2 |eta| eta / 2
-  guard: 1.0e-10    # m/s added to u in eta = 0.012 n / (u + guard)
+  eta_coefficient_m_rad: 0.012   # advance-ratio scale: eta = c n / u is dimensionless for
+                                 # n in rad/s and u in m/s, so c is in m/rad
+  Ct_coefficient_per_m2: 0.008   # thrust coefficient Ct = c L^2 |eta| eta / 2 (MSS), which is
+                                 # dimensionless for L in m, so c is in 1/m^2
+  guard_m_s: 1.0e-10   # added to u in eta = 0.012 n / (u + guard)
 
 actuators:
-  time_constant: 0.1       # s, first-order lag shared by all five channels (MSS head)
+  time_constant_s: 0.1     # first-order lag shared by all five channels (MSS head)
   fin_limit_deg: 20.0      # rudder, stern plane, both bow planes: +-20 deg
   fin_rate_limit_deg_s: 40.0   # fin servo slew rate the plant applies (a typical small-AUV
                                # fin drive); 0 or null: none, as in MSS (not in the model)

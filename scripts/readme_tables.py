@@ -21,6 +21,8 @@ Tables:
                 (utm_auv_sim/config/environment.yaml over the built-in defaults of
                 sensor_errors.py, exactly as the plant merges them, at the plant's
                 default sensor rates): what is on, what is given but off.
+  linear-table  what `scripts/design_loops.py` prints for the default vehicle at
+                1.5 m/s and 10 m: trim and the decoupled linear subsystems.
 
 The fault table (scripts/fault_table.py) and the link table (benchmarks/bench_link.py)
 have their own generators. Exit codes: 0 fine, 1 stale tables (--check) or a failed
@@ -49,7 +51,7 @@ README = ROOT / 'README.md'
 SIM_CONFIG = ROOT / 'ros2_ws/src/utm_auv_sim/utm_auv_sim/config'
 ENVIRONMENT = SIM_CONFIG / 'environment.yaml'
 PLANT_DEFAULTS = SIM_CONFIG / 'plant.yaml'
-TABLES = ('paper-table', 'sensor-table', 'perf-table')
+TABLES = ('paper-table', 'sensor-table', 'perf-table', 'linear-table')
 RESULTS = ROOT / 'benchmarks' / 'results'
 # Result file name -> the command that writes it (the Performance table's rows).
 PERF_BENCHMARKS = (
@@ -313,12 +315,23 @@ def perf_table(results: Path = RESULTS) -> str:
 
 
 # ---------------------------------------------------------------------- main
+def linear_block() -> str:
+    """scripts/design_loops.py's report of the default vehicle (1.5 m/s, 10 m), with the
+    command that prints it."""
+    import design_loops
+    models = design_loops.linear_models(design_loops.DEFAULT_VEHICLE_FILE, 1.5, 10.0)
+    return ('`./auv exec python scripts/design_loops.py` (NPS AUV II, 1.5 m/s, 10 m):\n\n'
+            + design_loops.markdown(models))
+
+
 def render(names, bag: Path | None = None) -> dict:
     out = {}
     if 'perf-table' in names:
         out['perf-table'] = perf_table()
     if 'sensor-table' in names:
         out['sensor-table'] = sensor_block()
+    if 'linear-table' in names:
+        out['linear-table'] = linear_block()
     if 'paper-table' in names:
         if bag is None:
             with tempfile.TemporaryDirectory(prefix='readme-paper-') as tmp:

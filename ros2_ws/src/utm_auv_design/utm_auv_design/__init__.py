@@ -1,0 +1,1 @@
+"""Controller design from the vehicle model (scipy): trim, linearisation, gains."""

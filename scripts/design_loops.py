@@ -1,18 +1,23 @@
 #!/usr/bin/env python3
-"""Linear models of a vehicle for loop design: its trim at a speed and depth, the
-Jacobians of the 6-DOF model there, and the design study's three decoupled subsystems
-(speed; steering v, r, psi; diving w, q, theta, z) with their poles, zeros, transfer
-functions and the coupling the decoupling neglects (utm_auv_design, scipy).
+"""Loop design from a vehicle's model: its trim at a speed and depth, the Jacobians of
+the 6-DOF model there, the design study's three decoupled subsystems (speed; steering
+v, r, psi; diving w, q, theta, z) with their poles, zeros, transfer functions and the
+coupling the decoupling neglects, and gains of today's three laws by pole placement on
+them (utm_auv_design, scipy).
 
     python3 scripts/design_loops.py                                  # NPS AUV II, 1.5 m/s, 10 m
     python3 scripts/design_loops.py my_vehicle.yaml --speed 1.2 --depth 20 --output out/
+    python3 scripts/design_loops.py --output out/ --fly              # and fly the gains
 
-Prints a Markdown report (the README's "Linear models" table is the default vehicle's)
-and, with --output, writes linear_models.json there: trim, A (17 x 17), B (17 x 5) and
-each subsystem's A, B, C, poles, zeros and transfer function, SI units, angles in rad.
+Prints a Markdown report (the README's linear-table and gain-table are the default
+vehicle's) and, with --output, writes there linear_models.json (trim, A (17 x 17),
+B (17 x 5), each subsystem's A, B, C, poles, zeros and transfer function; SI, rad) and
+designed_gains.yaml (a ROS 2 parameters file the controllers take: run_mission.py
+--controller-params). --fly (needs --output) flies the design study's mission with
+those gains through the node graph (run_mission.py, lockstep, default sensor errors)
+and prints the predicted linear step responses against the flown ones, with a figure.
 
-Not yet here (issue 15): gains from the linear models, sliding-mode laws and their
-comparison in flight.
+Not yet here (issue 15): sliding-mode laws and their comparison.
 """
 from __future__ import annotations
 
@@ -26,7 +31,12 @@ import _auv_env
 
 _auv_env.ensure()
 
+import numpy as np  # noqa: E402
 
+
+from utm_auv_design.gain_design import (DEFAULT_SPECS, LAWS, closed_loop, damping,  # noqa: E402
+                                       place, predicted_step)
+from utm_auv_design.gain_file import NODES, params_file  # noqa: E402
 from utm_auv_design.linear_model import SUBSYSTEMS, coupling, jacobians, subsystem  # noqa: E402
 from utm_auv_design.trim import TrimError, trim  # noqa: E402
 from utm_auv_sim.vehicle_model import (DEFAULT_VEHICLE_FILE, STATE_NAMES, NpsAuv2Model,  # noqa: E402
@@ -64,6 +74,84 @@ def _poly(coefficients) -> str:
         s = '' if power == 0 else 's' if power == 1 else f's^{power}'
         terms.append(f'{c:.4g}' + (f' {s}' if s else ''))
     return ' + '.join(terms).replace('+ -', '− ')
+
+
+LAW_SUBSYSTEM = {'speed': 'speed', 'heading': 'steering', 'depth': 'diving'}
+DESIGNED = {'speed': ('kp', 'ki'), 'heading': ('kp', 'ki', 'kd'),
+            'depth': ('kp', 'ki', 'k_theta', 'k_q')}
+# The design study's manoeuvres (mission paper.yaml): step (SI), window s, display scale.
+MANOEUVRES = {'speed': (0.5, 50.0, 1.0, 'm/s', None), 'heading': (math.radians(10.0), 100.0,
+                                                                   DEG, 'deg', 0.5),
+              'depth': (20.0, 200.0, 1.0, 'm', 0.25)}
+
+
+def today(law: str) -> dict:
+    """Today's hand-tuned gains of ``law`` (the controllers' declared defaults)."""
+    specs = NODES[law][1]
+    return {k: specs[k].default for k in DESIGNED[law]}
+
+
+def designs(models: dict) -> dict:
+    """law -> (designed Design, today's closed loop) on the models' subsystems."""
+    out = {}
+    for law in LAWS:
+        sub = models['subsystems'][LAW_SUBSYSTEM[law]]
+        d = place(sub, law, DEFAULT_SPECS[law])
+        gains = dict(d.gains)
+        base = dict(today(law))
+        if law == 'speed':        # the feed-forward inverts the trim: u = c n
+            c = models['trim'].speed / models['trim'].state[16]
+            gains['feedforward_coefficient'] = base['feedforward_coefficient'] = c
+            d = _with(closed_loop(sub, law, gains), d)
+        out[law] = (d, closed_loop(sub, law, base))
+    return out
+
+
+def _with(design, placed):
+    """``design`` with the wanted poles of ``placed``."""
+    from dataclasses import replace
+    return replace(design, wanted=placed.wanted)
+
+
+def predicted_metrics(design) -> object:
+    """StepMetrics of the linear closed loop on the design study's manoeuvre."""
+    from utm_auv_control.step_metrics import step_metrics
+    step, window, scale, _, band = MANOEUVRES[design.law]
+    t, y = predicted_step(design, step, window)
+    return step_metrics(t, y * scale, initial=0.0, setpoint=step * scale, t_step=0.0,
+                        t_end=window + 1e-9, absolute_band=band)
+
+
+def _pole_text(poles) -> str:
+    parts = []
+    for z in poles:
+        if abs(z.imag) < 1e-9:
+            parts.append(f'{z.real:.3g}')
+        elif z.imag > 0:
+            wn, zeta = damping(z)
+            parts.append(f'{wn:.3g} rad/s at ζ {zeta:.2f}')
+    return ', '.join(parts)
+
+
+def _metrics_text(m, unit) -> str:
+    rise = f'{m.rise_time:.1f} s' if m.rise_time is not None else 'not reached'
+    settle = f'{m.settling_time:.1f} s' if m.settling_time is not None else 'not settled'
+    return f'rise {rise}, overshoot {m.overshoot_percent:.1f} %, settling (2 %) {settle}'
+
+
+def gain_markdown(found: dict) -> str:
+    """The gains table: spec, gains (designed and today's), closed-loop poles and the
+    predicted step of the design study's manoeuvre, for both."""
+    lines = ['| loop | asked for | gains | closed-loop poles (1/s) | predicted step |',
+             '|---|---|---|---|---|']
+    for law, (designed, base) in found.items():
+        _, _, _, unit, _ = MANOEUVRES[law]
+        for label, d in (('designed', designed), ("today's", base)):
+            gains = ', '.join(f'{k} {d.gains[k]:.4g}' for k in DESIGNED[law])
+            asked = _pole_text(d.wanted) if label == 'designed' else '(hand-tuned)'
+            lines.append(f'| {law}, {label} | {asked} | {gains} | {_pole_text(d.poles)} | '
+                         f'{_metrics_text(predicted_metrics(d), unit)} |')
+    return '\n'.join(lines) + '\n'
 
 
 def linear_models(vehicle: Path, speed: float, depth: float) -> dict:
@@ -126,20 +214,136 @@ def main(argv=None) -> int:
                     help='vehicle YAML (default: the NPS AUV II)')
     ap.add_argument('--speed', type=float, default=1.5, help='trim speed, m/s (default 1.5)')
     ap.add_argument('--depth', type=float, default=10.0, help='trim depth, m (default 10)')
-    ap.add_argument('--output', type=Path, help='write linear_models.json into this folder')
+    ap.add_argument('--output', type=Path,
+                    help='write linear_models.json and designed_gains.yaml into this folder')
+    ap.add_argument('--fly', action='store_true',
+                    help='fly the design study mission with the designed gains (node graph) '
+                         'and compare with the prediction')
     args = ap.parse_args(argv)
     try:
         models = linear_models(args.vehicle, args.speed, args.depth)
     except (VehicleFileError, TrimError, ValueError, OSError) as e:
         print(f'design_loops: {e}', file=sys.stderr)
         return 2
-    print(markdown(models), end='')
+    try:
+        found = designs(models)
+    except ValueError as e:
+        print(f'design_loops: {e}', file=sys.stderr)
+        return 2
+    print(markdown(models))
+    print(gain_markdown(found), end='')
+    if args.fly and not args.output:
+        print('design_loops: --fly needs --output', file=sys.stderr)
+        return 2
     if args.output:
         args.output.mkdir(parents=True, exist_ok=True)
         path = args.output / 'linear_models.json'
         path.write_text(json.dumps(as_json(models), indent=1) + '\n')
         print(f'written: {path}')
+        gains_path = args.output / 'designed_gains.yaml'
+        gains_path.write_text(gains_yaml(models, found))
+        print(f'written: {gains_path}')
+    if args.fly:
+        return fly(args.output, gains_path, found)
     return 0
+
+
+def gains_yaml(models: dict, found: dict) -> str:
+    t = models['trim']
+    header = (f"Gains designed by scripts/design_loops.py for {models['name']} at {t.speed:g} "
+              f'm/s, {t.depth:g} m: pole placement on the linear subsystems\n'
+              '(utm_auv_design/gain_design.py). Use with\n'
+              '  python3 scripts/run_mission.py --controller-params <this file>\n'
+              '  ros2 run utm_auv_control heading_controller --ros-args --params-file '
+              '<this file>')
+    gains = {}
+    for law, (d, _) in found.items():
+        gains[law] = {k: d.gains[k] for k in DESIGNED[law]}
+        if law == 'speed':
+            gains[law]['feedforward_coefficient'] = d.gains['feedforward_coefficient']
+    return params_file(gains, header)
+
+
+def fly(out: Path, gains_path: Path, found: dict) -> int:
+    """The design study's mission with the designed gains through the node graph; the
+    predicted and flown step metrics side by side, and a figure."""
+    try:
+        table, data = flight_comparison(out, gains_path, found)
+    except RuntimeError as e:
+        print(f'design_loops: {e}', file=sys.stderr)
+        return 1
+    print(table, end='')
+    figure = out / 'predicted_vs_flown.png'
+    plot_comparison(found, data, figure)
+    print(f'figure: {figure}')
+    return 0
+
+
+def flight_comparison(out: Path, gains_path: Path, found: dict) -> tuple:
+    """(Markdown table, bag data): run_mission.py (lockstep, the paper mission, default
+    sensor errors, seed 0) with the gains file, into out/flight."""
+    import subprocess
+
+    import mission_report
+    run = out / 'flight'
+    r = subprocess.run([sys.executable, str(Path(__file__).parent / 'run_mission.py'),
+                        '--output', str(run), '--no-figures', '--controller-params',
+                        str(gains_path)], capture_output=True, text=True)
+    if r.returncode != 0:
+        raise RuntimeError(f'the flight failed (run_mission.py exit code {r.returncode}):\n'
+                           + (r.stdout + r.stderr)[-2000:])
+    data = mission_report.read_bag(run / 'bag')
+    flown = {m.loop: m for m, _ in mission_report.manoeuvre_metrics(data).values()}
+    return comparison_markdown(found, flown), data
+
+
+def default_design() -> tuple:
+    """(models, designs) of the default vehicle at 1.5 m/s, 10 m (the README's tables)."""
+    models = linear_models(DEFAULT_VEHICLE_FILE, 1.5, 10.0)
+    return models, designs(models)
+
+
+def comparison_markdown(found: dict, flown: dict) -> str:
+    """Predicted (linear) against flown (node graph) metrics per manoeuvre."""
+    lines = ['| manoeuvre | | rise 10–90 % | overshoot | settling, 2 % |', '|---|---|---|---|---|']
+    for law, (d, _) in found.items():
+        p, f = predicted_metrics(d), flown.get(law)
+        for label, m in (('predicted (linear)', p), ('flown (node graph)', f)):
+            if m is None:
+                lines.append(f'| {law} | {label} | – | – | – |')
+                continue
+            rise = f'{m.rise_time:.1f} s' if m.rise_time is not None else 'not reached'
+            settle = f'{m.settling_time:.1f} s' if m.settling_time is not None else 'not settled'
+            lines.append(f'| {law} | {label} | {rise} | {m.overshoot_percent:.1f} % | {settle} |')
+    return '\n'.join(lines) + '\n'
+
+
+def plot_comparison(found: dict, data: dict, path: Path) -> None:
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    import mission_report
+    timeline = mission_report.mission_timeline(data)
+    fig, axes = plt.subplots(3, 1, figsize=(8, 9))
+    starts = {'speed': 0.0, 'heading': 50.0, 'depth': 150.0}   # paper.yaml's steps
+    signals = {'speed': 'true_speed', 'heading': 'true_heading', 'depth': 'true_depth'}
+    for ax, law in zip(axes, LAWS):
+        d = found[law][0]
+        step, window, scale, unit, _ = MANOEUVRES[law]
+        t, y = predicted_step(d, step, window)
+        s = data[signals[law]]
+        ts = timeline.time(s)
+        sel = (ts >= starts[law]) & (ts <= starts[law] + window)
+        ys = np.unwrap(s.y[sel]) if law == 'heading' else s.y[sel]
+        ax.plot(ts[sel] - starts[law], (ys - ys[0]) * scale, label='flown (node graph)')
+        ax.plot(t, y * scale, '--', label='predicted (linear, no limits)')
+        ax.axhline(step * scale, color='0.6', lw=0.8)
+        ax.set_ylabel(f'{law} change ({unit})')
+        ax.legend()
+    axes[-1].set_xlabel('time since the step (s)')
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
 
 
 if __name__ == '__main__':

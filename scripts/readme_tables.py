@@ -23,6 +23,9 @@ Tables:
                 default sensor rates): what is on, what is given but off.
   linear-table  what `scripts/design_loops.py` prints for the default vehicle at
                 1.5 m/s and 10 m: trim and the decoupled linear subsystems.
+  gain-table    the same run's gains by pole placement, against today's.
+  design-flight-table  `design_loops.py --fly`: the predicted linear steps against the
+                paper mission flown with the designed gains (lockstep; ~60 s).
 
 The fault table (scripts/fault_table.py) and the link table (benchmarks/bench_link.py)
 have their own generators. Exit codes: 0 fine, 1 stale tables (--check) or a failed
@@ -51,7 +54,8 @@ README = ROOT / 'README.md'
 SIM_CONFIG = ROOT / 'ros2_ws/src/utm_auv_sim/utm_auv_sim/config'
 ENVIRONMENT = SIM_CONFIG / 'environment.yaml'
 PLANT_DEFAULTS = SIM_CONFIG / 'plant.yaml'
-TABLES = ('paper-table', 'sensor-table', 'perf-table', 'linear-table')
+TABLES = ('paper-table', 'sensor-table', 'perf-table', 'linear-table', 'gain-table',
+          'design-flight-table')
 RESULTS = ROOT / 'benchmarks' / 'results'
 # Result file name -> the command that writes it (the Performance table's rows).
 PERF_BENCHMARKS = (
@@ -324,6 +328,28 @@ def linear_block() -> str:
             + design_loops.markdown(models))
 
 
+def gain_block() -> str:
+    """design_loops.py's gains table of the default vehicle, with its command."""
+    import design_loops
+    _, found = design_loops.default_design()
+    return ('`./auv exec python scripts/design_loops.py` (gains, the default '
+            'specifications of `utm_auv_design/gain_design.py`):\n\n'
+            + design_loops.gain_markdown(found))
+
+
+def design_flight_block() -> str:
+    """design_loops.py --fly's comparison of the default vehicle, with its command."""
+    import design_loops
+    models, found = design_loops.default_design()
+    with tempfile.TemporaryDirectory(prefix='readme-design-') as tmp:
+        gains = Path(tmp) / 'designed_gains.yaml'
+        gains.write_text(design_loops.gains_yaml(models, found))
+        table, _ = design_loops.flight_comparison(Path(tmp), gains, found)
+    return ('`./auv exec python scripts/design_loops.py --output DIR --fly` (the paper '
+            'mission, lockstep, default sensor errors, the designed gains; step metrics '
+            'on the ground truth):\n\n' + table)
+
+
 def render(names, bag: Path | None = None) -> dict:
     out = {}
     if 'perf-table' in names:
@@ -332,6 +358,10 @@ def render(names, bag: Path | None = None) -> dict:
         out['sensor-table'] = sensor_block()
     if 'linear-table' in names:
         out['linear-table'] = linear_block()
+    if 'gain-table' in names:
+        out['gain-table'] = gain_block()
+    if 'design-flight-table' in names:
+        out['design-flight-table'] = design_flight_block()
     if 'paper-table' in names:
         if bag is None:
             with tempfile.TemporaryDirectory(prefix='readme-paper-') as tmp:

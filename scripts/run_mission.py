@@ -318,6 +318,10 @@ def parse_args(argv):
                     help='extra plant parameter (repeatable)')
     ap.add_argument('--controller-arg', action='append', default=[], metavar='NODE:NAME:=VALUE',
                     help='extra controller parameter, e.g. heading:kp:=2.0 (repeatable)')
+    ap.add_argument('--controller-params', type=Path, metavar='FILE',
+                    help='a ROS 2 parameters file every controller takes (--params-file), '
+                         'e.g. the gains scripts/design_loops.py writes; --controller-arg '
+                         'still overrides it')
     return ap.parse_args(argv)
 
 
@@ -358,6 +362,10 @@ def make_plan(args) -> Plan | int:
                 ' (the mission node and the plant read it too: give a regular file)')
         print(f'run_mission: {exc}{hint}', file=sys.stderr)
         return 2
+    if args.controller_params is not None and not args.controller_params.is_file():
+        print(f'run_mission: --controller-params {args.controller_params}: not a regular file',
+              file=sys.stderr)
+        return 2
     max_duration = sum(leg.end.timeout if isinstance(leg.end, ReachedEnd) else leg.end.duration
                        for leg in mission.legs)
     external = {e for e in args.external.split(',') if e}
@@ -397,8 +405,10 @@ def make_plan(args) -> Plan | int:
     # Lockstep runs are reproducible to the byte, their run id too: it names what was
     # flown (mission file and extra parameters); other runs get a random one. Never
     # digits alone (nor 1e5): as a ROS parameter that would be a number, not a string.
+    params = (args.controller_params.read_bytes(),) if args.controller_params else ()
     run_id = ('ls-' + hashlib.sha256(repr((args.mission.read_bytes(), args.plant_arg,
-                                           args.controller_arg)).encode()).hexdigest()[:12]
+                                           args.controller_arg, *params)).encode()
+                                     ).hexdigest()[:12]
               if lockstep else 'run-' + uuid.uuid4().hex[:12])
     return Plan(args, mission, max_duration, kills, sim, lockstep, factor, out, env, run_id,
                 external)
@@ -500,8 +510,10 @@ class Run:
             extra.setdefault(node, []).extend(['-p', param])
         for loop in CONTROLLERS:
             if loop not in plan.external:
+                params = (['--params-file', str(args.controller_params.resolve())]
+                          if args.controller_params else [])
                 group.start(loop, f'{loop}_controller.py', *ros, *sim_arg, *lockstep_arg,
-                            *extra.get(loop, []))
+                            *params, *extra.get(loop, []))
         group.start('mission', 'mission.py', *ros, *sim_arg, '-p', f'run_id:={plan.run_id}',
                     *lockstep_arg, '-p', f'mission_file:={args.mission.resolve()}',
                     *(['-p', 'autostart:=false'] if args.wait_for_start else []))

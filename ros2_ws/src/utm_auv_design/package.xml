@@ -9,6 +9,7 @@
 
   <exec_depend>utm_auv_common</exec_depend>
   <exec_depend>utm_auv_sim</exec_depend>
+  <exec_depend>utm_auv_control</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
 

@@ -180,7 +180,7 @@ class ControllerNode(Node):
                             measurement=s.measurement, error=s.error, output=s.output,
                             output_unsaturated=s.output_unsaturated, saturated=s.saturated,
                             integral=s.integral, inner_setpoint=s.inner_setpoint,
-                            active=s.active)
+                            sliding_surface=s.sliding_surface, active=s.active)
         set_stamp(m.header.stamp, s.stamp_ns)
         return m
 

@@ -30,9 +30,18 @@ pressure depth low-passed (depth_filter_time), the pitch from a complementary fi
 inclinometer and gyro (pitch_filter_time), the pitch rate low-passed (rate_filter_time);
 the stern plane command held within +-output_deadband of the demand.
 
+Sliding mode (``law: sliding_mode``; sliding_mode.py): the same filtered depth, pitch
+and pitch rate, the state x = (q, theta, z - z_d) with the depth deviation clipped to
++-max_pitch |s_theta / s_z|, so that at rest on the surface the pitch it asks for,
+-s_z (z - z_d) / s_theta (``inner_setpoint``), stays within max_pitch; delta_s =
+-smc_k . x - eta sat(sigma / phi), sigma = smc_surface . x; no integrator. The defaults
+are the design of scripts/design_loops.py for the NPS AUV II at 1.5 m/s
+(utm_auv_design/sliding_mode_design.py, a test keeps them equal): depth and pitch decay
+at 0.3 and 0.5 1/s on the surface, the boundary layer is a 0.5 m band.
+
 ``ABORT_GAINS``: the fixed conservative set a diverging abort switches to (supervisor
-stage 2, ``supervisor.LoopStage``): kp 0.1 rad/m, no integrator, k_theta 2, k_q 2 s,
-max_pitch 15 deg (or the configured one if lower).
+stage 2, ``supervisor.LoopStage``): the PID law, kp 0.1 rad/m, no integrator, k_theta 2,
+k_q 2 s, max_pitch 15 deg (or the configured one if lower).
 """
 
 from __future__ import annotations
@@ -43,7 +52,8 @@ from utm_auv_common.parameters import Param
 from utm_auv_control.filters import Complementary, Deadband, LowPass
 from utm_auv_control.parameters import (
     ControlOutput, Controller, clamp, common_parameters, fin_filter_parameters,
-    integrate_with_clamping, require_finite)
+    integrate_with_clamping, law_parameters, require_finite)
+from utm_auv_control.sliding_mode import sliding_mode
 
 PARAMETERS: dict[str, Param] = {
     'kp': Param('kp', 0.09, 'outer loop proportional gain: pitch command per depth error',
@@ -73,9 +83,15 @@ PARAMETERS: dict[str, Param] = {
     'max_stern_plane': Param('max_stern_plane', math.radians(20.0),
                              'stern plane command limit (symmetric)', unit='rad',
                              minimum=0.001, maximum=math.pi / 2.0, read_only=False),
+    **law_parameters(
+        states='(pitch rate q, pitch theta, depth deviation z - z_d)',
+        k_unit='rad/(rad/s), rad/rad, rad/m', s_unit='s^2, s, s^2/m',
+        k=(1.0021332362691593, -0.4432850483749301, 0.0),
+        s=(-5.607675618953621, -4.21897980865329, 0.5263352802570153),
+        phi=0.26316764012850763),
     **common_parameters(control_period=0.1, max_dt=1.0),
 }
-ABORT_GAINS = {'kp': 0.1, 'ki': 0.0, 'k_theta': 2.0, 'k_q': 2.0,
+ABORT_GAINS = {'law': 'pid', 'kp': 0.1, 'ki': 0.0, 'k_theta': 2.0, 'k_q': 2.0,
                'max_pitch': math.radians(15.0)}
 
 
@@ -107,6 +123,21 @@ class DepthController(Controller):
         pitch = self._pitch.update(pitch, pitch_rate, dt, p['pitch_filter_time'])
         measured_depth = self._depth.update(measured_depth, dt, p['depth_filter_time'])
         error = setpoint_depth - measured_depth
+        if p['law'] == 'sliding_mode':
+            s = p['smc_surface']
+            reach = p['max_pitch'] * abs(s[1] / s[2]) if s[2] != 0.0 else math.inf
+            deviation = clamp(-error, reach)
+            unsaturated, sigma = sliding_mode(
+                (pitch_rate, pitch, deviation), p['smc_k'], s,
+                p['smc_switching_gain'], p['smc_boundary_layer'])
+            limit = p['max_stern_plane']
+            output = clamp(self._deadband.update(unsaturated, p['output_deadband']), limit)
+            asked = -s[2] * deviation / s[1] if s[1] != 0.0 else math.nan
+            return ControlOutput(
+                setpoint=setpoint_depth, measurement=measured_depth, error=error,
+                output=output, output_unsaturated=unsaturated,
+                saturated=abs(unsaturated) >= limit, integral=0.0,
+                inner_setpoint=asked, sliding_surface=sigma)
         # Outer loop in the nose-down sense (the negated pitch); the limit is symmetric.
         unintegrated = p['kp'] * error
         if abs(error) <= p['integral_band']:

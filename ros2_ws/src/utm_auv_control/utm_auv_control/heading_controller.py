@@ -31,8 +31,17 @@ heading from a complementary filter of compass and gyro (heading_filter_time), t
 rate low-passed (rate_filter_time); the rudder command held within +-output_deadband of
 the demand. ``ControlOutput.measurement`` is the filtered heading.
 
+Sliding mode (``law: sliding_mode``; sliding_mode.py): the same filtered heading and
+rate, the state x = (r, psi - psi_d) with the heading deviation (the negated error, the
+turn latch applied) clipped to +-smc_max_error, which bounds the turn rate the surface
+asks for (the sliding pole times smc_max_error); delta_r = -smc_k . x - eta sat(sigma /
+phi), sigma = smc_surface . x; no integrator. The defaults are the design of
+scripts/design_loops.py for the NPS AUV II at 1.5 m/s (utm_auv_design/
+sliding_mode_design.py, a test keeps them equal): the heading error decays at 0.2 1/s
+on the surface, the boundary layer is a 5 deg band.
+
 ``ABORT_GAINS``: the fixed conservative set a diverging abort switches to (supervisor
-stage 2, ``supervisor.LoopStage``): kp 1, kd 10 s, no integrator.
+stage 2, ``supervisor.LoopStage``): the PID law, kp 1, kd 10 s, no integrator.
 """
 
 from __future__ import annotations
@@ -45,7 +54,8 @@ from utm_auv_common.parameters import Param
 from utm_auv_control.filters import Complementary, Deadband, LowPass
 from utm_auv_control.parameters import (
     ControlOutput, Controller, clamp, common_parameters, fin_filter_parameters,
-    integrate_with_clamping, require_finite)
+    integrate_with_clamping, law_parameters, require_finite)
+from utm_auv_control.sliding_mode import sliding_mode
 
 PARAMETERS: dict[str, Param] = {
     'kp': Param('kp', 1.5, 'proportional gain: rudder per heading error', unit='rad/rad',
@@ -69,9 +79,17 @@ PARAMETERS: dict[str, Param] = {
     **fin_filter_parameters('yaw', 'rudder'),
     'max_rudder': Param('max_rudder', math.radians(20.0), 'rudder command limit (symmetric)',
                         unit='rad', minimum=0.001, maximum=math.pi / 2.0, read_only=False),
+    **law_parameters(
+        states='(yaw rate r, heading deviation psi - psi_d)', k_unit='rad/(rad/s), rad/rad',
+        s_unit='s^2, s', k=(1.3904810514874952, 0.0),
+        s=(-8.154896505717778, -1.6309793011435558), phi=0.14189519919948934),
+    'smc_max_error': Param('smc_max_error', math.radians(20.0),
+                           'sliding mode: the heading deviation in the surface is clipped to '
+                           '+-this (bounds the turn rate the surface asks for)',
+                           unit='rad', minimum=0.01, maximum=math.pi, read_only=False),
     **common_parameters(control_period=0.1, max_dt=1.0),
 }
-ABORT_GAINS = {'kp': 1.0, 'ki': 0.0, 'kd': 10.0}
+ABORT_GAINS = {'law': 'pid', 'kp': 1.0, 'ki': 0.0, 'kd': 10.0}
 
 
 wrap_angle = wrap_pi        # (-pi, pi], utm_auv_common.units
@@ -120,6 +138,17 @@ class HeadingController(Controller):
         heading = self._heading.update(wrap_angle(measured_heading), yaw_rate, dt,
                                        p['heading_filter_time'])
         error = self._latched(wrap_angle(setpoint_heading - heading))
+        if p['law'] == 'sliding_mode':
+            deviation = clamp(-error, p['smc_max_error'])
+            unsaturated, sigma = sliding_mode(
+                (yaw_rate, deviation), p['smc_k'], p['smc_surface'],
+                p['smc_switching_gain'], p['smc_boundary_layer'])
+            output = clamp(self._deadband.update(unsaturated, p['output_deadband']), limit)
+            return ControlOutput(
+                setpoint=setpoint_heading, measurement=heading, error=error,
+                output=output, output_unsaturated=unsaturated,
+                saturated=abs(unsaturated) >= limit, integral=0.0,
+                inner_setpoint=math.nan, sliding_surface=sigma)
         # Work in the turn-to-starboard sense (the negated rudder); the limit is symmetric.
         unintegrated = p['kp'] * error - p['kd'] * yaw_rate
         if abs(error) <= p['integral_band']:

@@ -474,7 +474,8 @@ class LoopRuntime:
             what = f'fixed output {fixed:g}'
         elif self.controller is not ls.normal:
             what = 'abort gains ' + ', '.join(
-                f'{k} {v:g}' for k, v in self.controller.parameters.items()
+                f'{k} {v}' if isinstance(v, str) else f'{k} {v:g}'
+                for k, v in self.controller.parameters.items()
                 if k in type(self.controller).ABORT_GAINS)
         else:
             what = 'own gains'
@@ -746,7 +747,8 @@ class LoopRuntime:
                                    f'{t_ns * 1e-9 - health.saturated_since:.1f} s', ''))
         return out.output, UPDATE, State(
             out.setpoint, out.measurement, out.error, out.output, out.output_unsaturated,
-            out.saturated, out.integral, out.inner_setpoint, stamp_ns=t_ns, active=True)
+            out.saturated, out.integral, out.inner_setpoint, out.sliding_surface,
+            stamp_ns=t_ns, active=True)
 
     def _release(self, t_ns: int, setpoint: float):
         """A released loop (setpoint not enabled): the neutral output, controller reset."""

@@ -47,7 +47,9 @@ class ControlOutput:
     (``|output_unsaturated| >= limit``). ``error`` is the loop's error as the
     controller uses it (setpoint - measurement, wrapped for heading). ``integral`` is
     the integrator state (error unit times seconds). ``inner_setpoint`` is the
-    commanded pitch (rad) of the depth cascade, NaN for the other loops.
+    commanded pitch (rad) of the depth cascade, NaN for the other loops (the sliding-
+    mode depth law: the pitch its surface asks for at rest). ``sliding_surface`` is
+    sigma of the sliding-mode law (sliding_mode.py), NaN for the PID laws.
     """
 
     setpoint: float
@@ -58,6 +60,36 @@ class ControlOutput:
     saturated: bool
     integral: float
     inner_setpoint: float = math.nan
+    sliding_surface: float = math.nan     # sigma of the sliding-mode law (rad s); NaN: pid
+
+
+LAWS = ('pid', 'sliding_mode')
+
+
+def law_parameters(states: str, k_unit: str, s_unit: str, k: tuple, s: tuple,
+                   phi: float) -> dict:
+    """The ``law`` choice and the sliding-mode law's parameters of a fin loop
+    (sliding_mode.py), with the designed defaults ``k``, ``s`` and ``phi``."""
+    n = len(k)
+    return {
+        'law': Param('law', 'pid', "control law: 'pid' (kp, ki, ...) or 'sliding_mode' "
+                     '(smc_*, sliding_mode.py); chosen at start', choices=LAWS),
+        'smc_k': Param('smc_k', k, f'sliding mode: equivalent-control gains on {states}',
+                       unit=k_unit, type='float_array', length=n, minimum=-1000.0,
+                       maximum=1000.0, read_only=False),
+        'smc_surface': Param('smc_surface', s,
+                             f'sliding mode: the surface sigma = s . {states}, s . b = 1 '
+                             '(scripts/design_loops.py)', unit=s_unit, type='float_array',
+                             length=n, minimum=-1000.0, maximum=1000.0, read_only=False),
+        'smc_switching_gain': Param('smc_switching_gain', 0.2,
+                                    'sliding mode: the switching term eta sat(sigma / phi), '
+                                    'eta', unit='rad', minimum=0.0, maximum=1.0,
+                                    read_only=False),
+        'smc_boundary_layer': Param('smc_boundary_layer', phi,
+                                    'sliding mode: the boundary layer phi of sat(sigma / phi)',
+                                    unit='rad s', minimum=1e-6, maximum=100.0,
+                                    read_only=False),
+    }
 
 
 def clamp(value: float, limit: float) -> float:

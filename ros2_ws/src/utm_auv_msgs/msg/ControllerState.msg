@@ -24,6 +24,9 @@ float64 integral              # integrator state: the loop error integrated over
                               # m*s); 0 when active = false
 float64 inner_setpoint        # depth loop: commanded pitch (rad); NaN for the other loops
                               # and when active = false
+float64 sliding_surface       # sigma of the sliding-mode law (rad s; heading and depth loops
+                              # with law sliding_mode); NaN for the PID laws and when
+                              # active = false
 bool active                   # false when the loop is released (output 0), its inputs are
                               # missing/stale (the safe output) or in safety stage 3 (its
                               # fixed output)

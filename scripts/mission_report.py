@@ -169,6 +169,9 @@ def read_bag(bag: Path, prefix: str = '/auv', water_density=1025.0,
               + ', '.join(f'{k} {n}' for k, n in skipped.items()), file=sys.stderr)
     out['skipped_setpoints'] = skipped
     out['inner_pitch_setpoint'] = series('control/depth/state', lambda m: m.inner_setpoint)
+    for loop in ('heading', 'depth'):       # sigma of the sliding-mode law (NaN: pid)
+        out[f'{loop}_surface'] = series(f'control/{loop}/state',
+                                        lambda m: getattr(m, 'sliding_surface', math.nan))
     status = raw.get(p + 'mission/status', [])
     out['mission_states'] = [(round(_t(m), 6), m.state_name, m.leg_name, m.message)
                              for m in status]

@@ -27,7 +27,7 @@ import pytest  # noqa: E402
 LONGEST_FIRST = ('test_lockstep_determinism.py', 'test_process_death.py',
                  'test_offline_matches_nodes.py', 'test_fault_reactions.py', 'test_mission.py',
                  'test_hostile_input.py', 'test_recorder_safety.py', 'test_run_mission.py',
-                 'test_gain_design.py', 'test_operator_graph.py')
+                 'test_gain_design.py', 'test_operator_graph.py', 'test_sliding_mode.py')
 
 
 def pytest_collection_modifyitems(config, items):

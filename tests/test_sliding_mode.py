@@ -1,0 +1,167 @@
+"""The sliding-mode law (utm_auv_control/sliding_mode.py) and its design
+(utm_auv_design/sliding_mode_design.py): on the linear model the surface is reached at
+the switching rate and held within the boundary layer; the controllers' defaults are
+the design; the law flies the design study's manoeuvres within their specifications,
+offline and through the node graph."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from utm_auv_control.depth_controller import DepthController
+from utm_auv_control.heading_controller import HeadingController
+from utm_auv_control.sliding_mode import sliding_mode
+from utm_auv_design.linear_model import jacobians, subsystem
+from utm_auv_design.sliding_mode_design import DEFAULT_SPECS, SlidingSpec, design
+from utm_auv_design.trim import trim
+from utm_auv_sim.vehicle_model import NpsAuv2Model, load_vehicle
+
+DEG = math.pi / 180
+
+
+@pytest.fixture(scope='module')
+def designs():
+    m = NpsAuv2Model(load_vehicle())
+    A, B = jacobians(m, trim(m, 1.5, 10.0))
+    return {'heading': design(subsystem(A, B, 'steering'), 'heading', DEFAULT_SPECS['heading']),
+            'depth': design(subsystem(A, B, 'diving'), 'depth', DEFAULT_SPECS['depth'])}
+
+
+def test_the_law_is_equivalent_control_plus_a_saturated_switching_term():
+    u, sigma = sliding_mode((0.1, -0.2), (2.0, 0.5), (3.0, 1.0), 0.2, 0.5)
+    assert sigma == pytest.approx(0.1)                       # 0.3 - 0.2
+    assert u == pytest.approx(-(0.2 - 0.1) - 0.2 * 0.1 / 0.5)
+    u, sigma = sliding_mode((1.0, 0.0), (0.0, 0.0), (3.0, 1.0), 0.2, 0.5)
+    assert (u, sigma) == (pytest.approx(-0.2), 3.0)           # outside the layer: -eta
+    with pytest.raises(ValueError, match='boundary layer must be > 0'):
+        sliding_mode((0.0,), (0.0,), (1.0,), 0.2, 0.0)
+
+
+@pytest.mark.parametrize('law', ['heading', 'depth'])
+def test_the_design_puts_a_pole_at_zero_and_the_sliding_poles(designs, law):
+    d = designs[law]
+    wanted = sorted((0.0, *DEFAULT_SPECS[law].poles))
+    assert sorted(d.closed_loop_poles.real) == pytest.approx(wanted, abs=1e-9)
+    assert float(np.dot(d.s, d.b)) == pytest.approx(1.0, rel=1e-12)
+    # s . (A - b k) = 0: sigma_dot = k . x + u whatever the state.
+    assert np.max(np.abs(np.array(d.s) @ (d.A - np.outer(d.b, d.k)))) < 1e-9
+
+
+@pytest.mark.parametrize('law, x0', [('heading', (0.0, 10 * DEG)), ('depth', (0.0, 0.0, 2.0))])
+def test_on_the_linear_model_the_surface_is_reached_and_held(designs, law, x0):
+    """x_dot = A x + b u with the law, from a setpoint step (the deviation x0): sigma
+    falls at the switching rate eta until the boundary layer, then stays in it, and the
+    deviation decays (the sliding dynamics)."""
+    d = designs[law]
+    A, b = d.A, d.b
+    x, dt = np.array(x0, dtype=float), 0.001
+    sigmas = []
+    for _ in range(int(120 / dt)):
+        u, sigma = sliding_mode(tuple(x), d.k, d.s, d.eta, d.phi)
+        sigmas.append(sigma)
+        x = x + dt * (A @ x + b * u)           # Euler at 1 ms
+    sigmas = np.abs(np.array(sigmas))
+    s0 = sigmas[0]
+    assert s0 > d.phi                           # the step starts outside the layer
+    reached = int(np.argmax(sigmas <= d.phi))
+    assert reached * dt == pytest.approx((s0 - d.phi) / d.eta, rel=0.02)   # |sigma|' = -eta
+    assert np.all(sigmas[reached:] <= d.phi * (1 + 1e-9))                 # held
+    assert abs(x[-1]) < 0.01 * abs(x0[-1])      # the output's deviation decayed
+
+
+def test_the_controllers_defaults_are_the_design(designs):
+    for cls, law in ((HeadingController, 'heading'), (DepthController, 'depth')):
+        p, d = cls.PARAMETERS, designs[law]
+        assert p['law'].default == 'pid' and p['law'].choices == ('pid', 'sliding_mode')
+        assert p['smc_k'].default == pytest.approx(list(d.k), abs=1e-12)
+        assert p['smc_surface'].default == pytest.approx(list(d.s), rel=1e-12)
+        assert p['smc_boundary_layer'].default == pytest.approx(d.phi, rel=1e-12)
+        assert p['smc_switching_gain'].default == d.eta
+        assert cls.ABORT_GAINS['law'] == 'pid'
+
+
+def test_the_heading_controller_flies_the_law_with_its_sign_conventions():
+    c = HeadingController(law='sliding_mode', heading_filter_time=0.0, rate_filter_time=0.0,
+                          output_deadband=0.0)
+    out = c.update(0.0, 10 * DEG, 0.0, 0.0)           # 10 deg to starboard to go
+    # A turn to starboard is a negative rudder; sigma = s_psi * (psi - psi_d).
+    s = HeadingController.PARAMETERS['smc_surface'].default
+    assert out.sliding_surface == pytest.approx(s[1] * -10 * DEG)
+    assert out.output < 0 and out.integral == 0.0
+    big = c.update(0.1, 90 * DEG, 0.0, 0.0)           # clipped to smc_max_error (20 deg)
+    assert big.sliding_surface == pytest.approx(s[1] * -20 * DEG)
+    # Outside the layer, at rest (r = 0, k_psi = 0): the switching term alone, -eta.
+    assert big.output == pytest.approx(-0.2)
+    assert math.isnan(HeadingController().update(0.0, 10 * DEG, 0.0, 0.0).sliding_surface)
+
+
+def test_the_depth_law_asks_for_no_more_pitch_than_max_pitch():
+    c = DepthController(law='sliding_mode', depth_filter_time=0.0, pitch_filter_time=0.0,
+                        rate_filter_time=0.0, output_deadband=0.0)
+    out = c.update(0.0, 30.0, 10.0, 0.0, 0.0)          # 20 m to dive
+    assert out.inner_setpoint == pytest.approx(-15 * DEG)   # nose down at max_pitch
+    assert out.output > 0                               # stern plane + dives
+    near = c.update(0.1, 10.5, 10.0, 0.0, 0.0)
+    s = DepthController.PARAMETERS['smc_surface'].default
+    assert near.inner_setpoint == pytest.approx(-s[2] * -0.5 / s[1])
+
+
+def test_a_design_that_cannot_be_made_is_refused(designs):
+    m = NpsAuv2Model(load_vehicle())
+    A, B = jacobians(m, trim(m, 1.5, 10.0))
+    with pytest.raises(ValueError, match='needs 2 distinct sliding poles < 0'):
+        design(subsystem(A, B, 'diving'), 'depth', SlidingSpec((-0.3,), 0.2, 0.5))
+    with pytest.raises(ValueError, match='no sliding-mode law'):
+        design(subsystem(A, B, 'speed'), 'speed', SlidingSpec((), 0.2, 0.5))
+
+
+def _metrics(trace, signal, t0, t1, initial, setpoint, scale, band):
+    from utm_auv_control.step_metrics import step_metrics
+    t = trace.t
+    sel = (t >= t0) & (t < t1)
+    return step_metrics(t[sel], signal[sel] * scale, initial=initial * scale,
+                        setpoint=setpoint * scale, t_step=t0, t_end=t1, absolute_band=band)
+
+
+def test_offline_the_sliding_mode_loops_meet_the_paper_specifications():
+    from utm_auv_bringup.offline_graph import OfflineGraph
+    from utm_auv_control.mission import load_mission
+    from ros_helpers import ROOT
+    mission = load_mission(ROOT / 'ros2_ws/src/utm_auv_control/utm_auv_control/missions/'
+                                  'paper.yaml')
+    tr = OfflineGraph(mission, controller_params={'heading': {'law': 'sliding_mode'},
+                                                  'depth': {'law': 'sliding_mode'}}).run()
+    h = _metrics(tr, tr.heading, 50.0, 150.0, 0.0, 10 * DEG, 1 / DEG, 0.5)
+    assert h.overshoot_percent < 15.0 and h.settling_time_absolute < 60.0
+    assert abs(h.steady_state_error) < 0.5
+    d = _metrics(tr, tr.depth, 150.0, 350.0, 10.0, 30.0, 1.0, 0.25)
+    assert d.overshoot < 1.0 and d.settling_time_absolute < 150.0
+    assert np.all(np.abs(tr.depth[tr.t >= 300.0] - 30.0) < 0.25)
+    assert not [e for e in tr.events if e[1] == 'supervisor']
+
+
+def test_the_node_graph_flies_the_paper_mission_with_the_sliding_mode_laws(tmp_path):
+    """run_mission.py --controller-arg heading:law:=sliding_mode --controller-arg
+    depth:law:=sliding_mode (lockstep, default sensor errors): the paper's
+    specifications on the ground truth, and sigma in the controller states."""
+    import mission_report
+    from ros_helpers import MissionRun, fresh_domain_id
+    run = MissionRun(tmp_path, fresh_domain_id(), '--no-figures',
+                     '--controller-arg', 'heading:law:=sliding_mode',
+                     '--controller-arg', 'depth:law:=sliding_mode')
+    out = run.finish(400)
+    assert run.returncode == 0, out[-3000:]
+    data = mission_report.read_bag(tmp_path / 'bag')
+    metrics = mission_report.manoeuvre_metrics(data)
+    h, _ = metrics['heading@50s']
+    assert h.overshoot_percent < 15.0 and h.settling_time_absolute < 60.0
+    assert abs(h.steady_state_error) < 0.5
+    d, _ = metrics['depth@150s']
+    assert d.overshoot < 1.0 and d.settling_time_absolute < 150.0
+    for loop, layer in (('heading', 0.14189519919948934), ('depth', 0.26316764012850763)):
+        sigma = data[f'{loop}_surface']
+        assert np.all(np.isfinite(sigma.y)) and len(sigma.y) > 3000, loop
+        late = np.abs(sigma.y[sigma.t >= 300.0])
+        assert np.all(late <= layer), (loop, late.max())     # held in the boundary layer

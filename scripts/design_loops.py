@@ -8,6 +8,7 @@ them (utm_auv_design, scipy).
     python3 scripts/design_loops.py                                  # NPS AUV II, 1.5 m/s, 10 m
     python3 scripts/design_loops.py my_vehicle.yaml --speed 1.2 --depth 20 --output out/
     python3 scripts/design_loops.py --output out/ --fly              # and fly the gains
+    python3 scripts/design_loops.py my_vehicle.yaml --output out/ --fly --compare
 
 Prints a Markdown report (the README's linear-table and gain-table are the default
 vehicle's) and, with --output, writes there linear_models.json (trim, A (17 x 17),
@@ -17,7 +18,10 @@ designed_gains.yaml (a ROS 2 parameters file the controllers take: run_mission.p
 those gains through the node graph (run_mission.py, lockstep, default sensor errors)
 and prints the predicted linear step responses against the flown ones, with a figure.
 
-Not yet here (issue 15): sliding-mode laws and their comparison.
+The sliding-mode surfaces of the heading and depth laws (utm_auv_design/
+sliding_mode_design.py) are printed and written into the same file (smc_*; the law
+itself is chosen with the parameter law). --compare flies both laws with these gains,
+nominal and with the vehicle's coefficients 30 % wrong (scripts/compare_laws.py).
 """
 from __future__ import annotations
 
@@ -25,6 +29,7 @@ import argparse
 import json
 import math
 import sys
+import tempfile
 from pathlib import Path
 
 import _auv_env
@@ -32,12 +37,14 @@ import _auv_env
 _auv_env.ensure()
 
 import numpy as np  # noqa: E402
+import yaml  # noqa: E402
 
 
 from utm_auv_design.gain_design import (DEFAULT_SPECS, LAWS, closed_loop, damping,  # noqa: E402
                                        place, predicted_step)
 from utm_auv_design.gain_file import NODES, params_file  # noqa: E402
 from utm_auv_design.linear_model import SUBSYSTEMS, coupling, jacobians, subsystem  # noqa: E402
+from utm_auv_design import sliding_mode_design  # noqa: E402
 from utm_auv_design.trim import TrimError, trim  # noqa: E402
 from utm_auv_sim.vehicle_model import (DEFAULT_VEHICLE_FILE, STATE_NAMES, NpsAuv2Model,  # noqa: E402
                                        VehicleFileError, load_vehicle)
@@ -105,6 +112,24 @@ def designs(models: dict) -> dict:
             d = _with(closed_loop(sub, law, gains), d)
         out[law] = (d, closed_loop(sub, law, base))
     return out
+
+
+def sliding_designs(models: dict) -> dict:
+    """law -> SlidingDesign of the heading and depth sliding-mode laws."""
+    return {law: sliding_mode_design.design(models['subsystems'][LAW_SUBSYSTEM[law]], law,
+                                            sliding_mode_design.DEFAULT_SPECS[law])
+            for law in ('heading', 'depth')}
+
+
+def sliding_markdown(found: dict) -> str:
+    lines = ['| loop | states (residualised) | sliding poles (1/s) | smc_k | smc_surface | '
+             'η (rad) | φ (rad s) |', '|---|---|---|---|---|---|---|']
+    for law, d in found.items():
+        poles = ', '.join(f'{p.real:.3g}' for p in d.closed_loop_poles if abs(p) > 1e-9)
+        lines.append(f"| {law} | ({', '.join(d.states)}) | {poles} | "
+                     f"{', '.join(f'{x:.4g}' for x in d.k)} | "
+                     f"{', '.join(f'{x:.4g}' for x in d.s)} | {d.eta:g} | {d.phi:.4g} |")
+    return '\n'.join(lines) + '\n'
 
 
 def _with(design, placed):
@@ -219,6 +244,10 @@ def main(argv=None) -> int:
     ap.add_argument('--fly', action='store_true',
                     help='fly the design study mission with the designed gains (node graph) '
                          'and compare with the prediction')
+    ap.add_argument('--compare', action='store_true',
+                    help='PID against sliding mode with the designed gains, nominal and with '
+                         'the coefficients 30 %% wrong (scripts/compare_laws.py, offline '
+                         'graph; about 2 minutes)')
     args = ap.parse_args(argv)
     try:
         models = linear_models(args.vehicle, args.speed, args.depth)
@@ -230,8 +259,10 @@ def main(argv=None) -> int:
     except ValueError as e:
         print(f'design_loops: {e}', file=sys.stderr)
         return 2
+    sliding = sliding_designs(models)
     print(markdown(models))
-    print(gain_markdown(found), end='')
+    print(gain_markdown(found))
+    print(sliding_markdown(sliding), end='')
     if args.fly and not args.output:
         print('design_loops: --fly needs --output', file=sys.stderr)
         return 2
@@ -241,14 +272,23 @@ def main(argv=None) -> int:
         path.write_text(json.dumps(as_json(models), indent=1) + '\n')
         print(f'written: {path}')
         gains_path = args.output / 'designed_gains.yaml'
-        gains_path.write_text(gains_yaml(models, found))
+        gains_path.write_text(gains_yaml(models, found, sliding))
         print(f'written: {gains_path}')
     if args.fly:
-        return fly(args.output, gains_path, found)
+        code = fly(args.output, gains_path, found)
+        if code:
+            return code
+    if args.compare:
+        import compare_laws
+        gains = yaml.safe_load(gains_yaml(models, found, sliding))
+        params = {law: gains[f'/**/{NODES[law][0]}']['ros__parameters'] for law in LAWS}
+        folder = args.output or Path(tempfile.mkdtemp(prefix='design-loops-'))
+        print(compare_laws.markdown(compare_laws.campaign(folder, args.vehicle, params)),
+              end='')
     return 0
 
 
-def gains_yaml(models: dict, found: dict) -> str:
+def gains_yaml(models: dict, found: dict, sliding: dict | None = None) -> str:
     t = models['trim']
     header = (f"Gains designed by scripts/design_loops.py for {models['name']} at {t.speed:g} "
               f'm/s, {t.depth:g} m: pole placement on the linear subsystems\n'
@@ -261,6 +301,9 @@ def gains_yaml(models: dict, found: dict) -> str:
         gains[law] = {k: d.gains[k] for k in DESIGNED[law]}
         if law == 'speed':
             gains[law]['feedforward_coefficient'] = d.gains['feedforward_coefficient']
+    for law, d in (sliding or {}).items():     # both laws' parameters; law picks one
+        gains[law].update(smc_k=list(d.k), smc_surface=list(d.s), smc_switching_gain=d.eta,
+                          smc_boundary_layer=d.phi)
     return params_file(gains, header)
 
 

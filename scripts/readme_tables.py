@@ -26,6 +26,8 @@ Tables:
   gain-table    the same run's gains by pole placement, against today's.
   design-flight-table  `design_loops.py --fly`: the predicted linear steps against the
                 paper mission flown with the designed gains (lockstep; ~60 s).
+  law-table     `scripts/compare_laws.py`: PID against sliding mode, nominal and with
+                the coefficients 30 % wrong (offline graph, 20 flights; ~2 min).
 
 The fault table (scripts/fault_table.py) and the link table (benchmarks/bench_link.py)
 have their own generators. Exit codes: 0 fine, 1 stale tables (--check) or a failed
@@ -55,7 +57,7 @@ SIM_CONFIG = ROOT / 'ros2_ws/src/utm_auv_sim/utm_auv_sim/config'
 ENVIRONMENT = SIM_CONFIG / 'environment.yaml'
 PLANT_DEFAULTS = SIM_CONFIG / 'plant.yaml'
 TABLES = ('paper-table', 'sensor-table', 'perf-table', 'linear-table', 'gain-table',
-          'design-flight-table')
+          'design-flight-table', 'law-table')
 RESULTS = ROOT / 'benchmarks' / 'results'
 # Result file name -> the command that writes it (the Performance table's rows).
 PERF_BENCHMARKS = (
@@ -350,6 +352,15 @@ def design_flight_block() -> str:
             'on the ground truth):\n\n' + table)
 
 
+def law_block() -> str:
+    """scripts/compare_laws.py's table, with its command."""
+    import compare_laws
+    with tempfile.TemporaryDirectory(prefix='readme-laws-') as tmp:
+        results = compare_laws.campaign(Path(tmp))
+    return ('`./auv exec python scripts/compare_laws.py` (offline graph, default sensor '
+            'errors, seed 0; metrics on the ground truth):\n\n' + compare_laws.markdown(results))
+
+
 def render(names, bag: Path | None = None) -> dict:
     out = {}
     if 'perf-table' in names:
@@ -362,6 +373,8 @@ def render(names, bag: Path | None = None) -> dict:
         out['gain-table'] = gain_block()
     if 'design-flight-table' in names:
         out['design-flight-table'] = design_flight_block()
+    if 'law-table' in names:
+        out['law-table'] = law_block()
     if 'paper-table' in names:
         if bag is None:
             with tempfile.TemporaryDirectory(prefix='readme-paper-') as tmp:

@@ -65,8 +65,8 @@ def test_parameter_specs_are_complete_and_consistent(specs):
         assert spec.name == name
         assert spec.description
         assert validate(specs, name, spec.default) is None
-        assert type(spec.default).__name__ == spec.type
-        if spec.type != 'bool':
+        assert type(spec.default).__name__ == {'float_array': 'list'}.get(spec.type, spec.type)
+        if spec.type not in ('bool', 'str'):        # a str is a choice (law)
             assert spec.unit
             assert spec.minimum < spec.maximum
 

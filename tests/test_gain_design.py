@@ -104,9 +104,12 @@ def test_the_controller_node_takes_the_designed_gains_file(tmp_path, procs):
         assert client.wait_for_service(timeout_sec=60.0)
         future = client.call_async(GetParameters.Request(names=list(wanted)))
         assert probe.spin_for(30.0, until=future.done)
-        got = [v.double_value for v in future.result().values]
-    assert got == pytest.approx([wanted[k] for k in wanted], rel=1e-12)
+        got = {k: (list(v.double_array_value) if v.type == 8 else v.double_value)
+               for k, v in zip(wanted, future.result().values)}
+    for k, v in wanted.items():
+        assert got[k] == pytest.approx(v, rel=1e-12), k
     assert wanted['k_theta'] != 2.0                    # not today's default
+    assert len(wanted['smc_surface']) == 3             # the sliding-mode surface too
 
 
 def test_the_readme_gain_table_is_the_design():

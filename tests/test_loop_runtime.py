@@ -227,7 +227,7 @@ def test_stage_2_abort_gains_stage_3_fixed_output_also_for_the_watchdog():
     assert commands(instant(rt, 100 * MS, 1)) == [20 * DEG]      # saturated
     [ev] = rt.set_stage(2)
     assert ev.text == ('depth loop: safety stage 2 (abort gains): abort gains kp 0.1, ki 0, '
-                       'max_pitch 0.261799, k_theta 2, k_q 2')
+                       'max_pitch 0.261799, k_theta 2, k_q 2, law pid')
     out = instant(rt, 200 * MS, 2)
     expected = DepthController(**abort_parameters(DepthController(**wild).parameters,
                                                   DepthController.ABORT_GAINS)).update(

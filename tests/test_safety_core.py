@@ -355,7 +355,7 @@ def test_abort_parameters_and_loop_stage():
         stage.set_stage(4)
     with pytest.raises(ValueError, match='stage-3 output'):
         LoopStage(HeadingController(), math.nan)
-    assert HeadingController.ABORT_GAINS == {'kp': 1.0, 'ki': 0.0, 'kd': 10.0}
+    assert HeadingController.ABORT_GAINS == {'law': 'pid', 'kp': 1.0, 'ki': 0.0, 'kd': 10.0}
 
 
 def test_escalation_envelope_values_are_validated():

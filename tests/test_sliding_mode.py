@@ -165,3 +165,27 @@ def test_the_node_graph_flies_the_paper_mission_with_the_sliding_mode_laws(tmp_p
         assert np.all(np.isfinite(sigma.y)) and len(sigma.y) > 3000, loop
         late = np.abs(sigma.y[sigma.t >= 300.0])
         assert np.all(late <= layer), (loop, late.max())     # held in the boundary layer
+
+
+def test_the_perturbed_vehicles_scale_only_added_mass_and_damping(tmp_path):
+    import compare_laws
+    import yaml as _yaml
+    path = compare_laws.perturbed_vehicle(1.3, 0.7, tmp_path / 'v.yaml')
+    base = _yaml.safe_load(compare_laws.DEFAULT_VEHICLE_FILE.read_text())['hydrodynamics']
+    new = _yaml.safe_load(path.read_text())['hydrodynamics']
+    assert new['Zwdot'] == pytest.approx(base['Zwdot'] * 1.3)     # added mass
+    assert new['Mqdot'] == pytest.approx(base['Mqdot'] * 1.3)
+    assert new['Nr'] == pytest.approx(base['Nr'] * 0.7)           # damping
+    assert new['Zw'] == pytest.approx(base['Zw'] * 0.7)
+    for control in ('Ydr', 'Zds', 'Mds', 'Ndr', 'Xqds', 'Xdsds', 'Mdb2', 'Xwdsn'):
+        assert new[control] == base[control], control
+    v = load_vehicle(path)                                         # a valid vehicle file
+    assert v.hydro['Nr'] == pytest.approx(load_vehicle().hydro['Nr'] * 0.7)
+
+
+def test_the_readme_law_table_is_what_compare_laws_prints():
+    """20 offline flights (about 2 minutes)."""
+    import readme_tables
+    assert readme_tables.readme_block('law-table') == readme_tables.law_block(), (
+        'README law-table is stale: ./auv exec python scripts/readme_tables.py --only '
+        'law-table --write')

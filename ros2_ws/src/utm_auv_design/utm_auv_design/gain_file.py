@@ -29,7 +29,13 @@ def params_file(gains: dict, header: str = '') -> str:
             reason = check(spec, value)
             if reason:
                 raise ValueError(f'designed {node} gain refused: {reason}')
-            text = ('true' if value else 'false') if isinstance(value, bool) else repr(float(value))
+            if isinstance(value, bool):
+                text = 'true' if value else 'false'
+            elif isinstance(value, (list, tuple)):
+                text = '[' + ', '.join(repr(float(v)) for v in value) + ']'
+            else:
+                text = repr(float(value))
             comment = ' '.join(x for x in (spec.description, spec.unit, spec.range_text) if x)
-            lines.append(f'    {name}: {text}'.ljust(46) + f'# {comment}')
+            entry = f'    {name}: {text}'
+            lines.append(f'{entry.ljust(45)} # {comment}')     # a space before the '#'
     return '\n'.join(lines) + '\n'

@@ -61,14 +61,16 @@ def _residual(t) -> str:
     return 'every residual below 1e-12' if worst < 1e-12 else f'largest residual {worst:.1e}'
 
 
-def _roots(values) -> str:
-    parts = []
-    for z in values:
-        if abs(z.imag) < 1e-12:
-            parts.append(f'{z.real:.4g}')
-        elif z.imag > 0:
-            parts.append(f'{z.real:.4g} ± {z.imag:.4g}j')
+def _complex_list(values, real, pair, tiny=1e-12) -> str:
+    """Real values by ``real(x)``, conjugate pairs once by ``pair(z)``."""
+    parts = [real(z.real) if abs(z.imag) < tiny else pair(z) for z in values
+             if abs(z.imag) < tiny or z.imag > 0]
     return ', '.join(parts) or '–'
+
+
+def _roots(values) -> str:
+    return _complex_list(values, lambda x: f'{x:.4g}',
+                         lambda z: f'{z.real:.4g} ± {z.imag:.4g}j')
 
 
 def _poly(coefficients) -> str:
@@ -148,14 +150,10 @@ def predicted_metrics(design) -> object:
 
 
 def _pole_text(poles) -> str:
-    parts = []
-    for z in poles:
-        if abs(z.imag) < 1e-9:
-            parts.append(f'{z.real:.3g}')
-        elif z.imag > 0:
-            wn, zeta = damping(z)
-            parts.append(f'{wn:.3g} rad/s at ζ {zeta:.2f}')
-    return ', '.join(parts)
+    def pair(z):
+        wn, zeta = damping(z)
+        return f'{wn:.3g} rad/s at ζ {zeta:.2f}'
+    return _complex_list(poles, lambda x: f'{x:.3g}', pair, tiny=1e-9)
 
 
 def _metrics_text(m, unit) -> str:

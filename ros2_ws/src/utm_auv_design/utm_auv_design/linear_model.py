@@ -56,24 +56,23 @@ TYPICAL = {U: 0.1, V: 0.1, W: 0.1, 3: 0.05, Q: 0.05, R: 0.05, THETA: 0.1, 9: 0.1
 loops do not move them."""
 
 
+def _central(f, base: list, j: int, h: float) -> np.ndarray:
+    """(f(base + h e_j) - f(base - h e_j)) / 2h."""
+    plus, minus = list(base), list(base)
+    plus[j] += h
+    minus[j] -= h
+    return (np.array(f(plus)) - np.array(f(minus))) / (2.0 * h)
+
+
 def jacobians(model: NpsAuv2Model, trim: Trim, steps=DEFAULT_STEPS,
               command_steps=DEFAULT_COMMAND_STEPS) -> tuple[np.ndarray, np.ndarray]:
     """(A, B) at the trim by central differences (steps in SI per variable)."""
     x0, u0 = list(trim.state), list(trim.command)
-    A = np.zeros((STATE_SIZE, STATE_SIZE))
-    B = np.zeros((STATE_SIZE, COMMAND_SIZE))
-    for j, h in enumerate(steps):
-        xp, xm = list(x0), list(x0)
-        xp[j] += h
-        xm[j] -= h
-        A[:, j] = (np.array(model.derivatives(xp, u0)) -
-                   np.array(model.derivatives(xm, u0))) / (2.0 * h)
-    for j, h in enumerate(command_steps):
-        up, um = list(u0), list(u0)
-        up[j] += h
-        um[j] -= h
-        B[:, j] = (np.array(model.derivatives(x0, up)) -
-                   np.array(model.derivatives(x0, um))) / (2.0 * h)
+    A = np.column_stack([_central(lambda x: model.derivatives(x, u0), x0, j, h)
+                         for j, h in enumerate(steps)])
+    B = np.column_stack([_central(lambda u: model.derivatives(x0, u), u0, j, h)
+                         for j, h in enumerate(command_steps)])
+    assert A.shape == (STATE_SIZE, STATE_SIZE) and B.shape == (STATE_SIZE, COMMAND_SIZE)
     return A, B
 
 

@@ -17,6 +17,7 @@ them over the four variants, and the nominal fin activity of the loop's fin
 
     python3 scripts/compare_laws.py                  # the README's law-table
     python3 scripts/compare_laws.py --variants out/  # also keep the variant vehicle files
+    python3 scripts/compare_laws.py --figures out/   # and plot every flight
 """
 from __future__ import annotations
 
@@ -134,19 +135,22 @@ def measure(trace, loop: str, t0: float, t1: float, initial: float, setpoint: fl
 
 
 def campaign(folder: Path, vehicle_file: Path = DEFAULT_VEHICLE_FILE,
-             gains: dict | None = None) -> dict:
+             gains: dict | None = None, traces: dict | None = None) -> dict:
     """(manoeuvre label, law, variant) -> Result, flying every combination for
     ``vehicle_file`` and its variants, with ``gains`` (loop -> parameters; default: the
-    controllers' defaults)."""
+    controllers' defaults). ``traces``, when given, receives (mission, law, variant) ->
+    the offline graph's Trace."""
     out = {}
     for variant, factors in VARIANTS.items():
         vehicle = load_vehicle(vehicle_file) if factors is None else load_vehicle(
             perturbed_vehicle(*factors, folder / f"vehicle_am{factors[0]:g}_d{factors[1]:g}"
                               '.yaml', source=vehicle_file))
         for law in LAWS:
-            traces = {name: fly(name, law, vehicle, gains) for name in ('paper', 'hard')}
+            flown = {name: fly(name, law, vehicle, gains) for name in ('paper', 'hard')}
+            if traces is not None:
+                traces.update({(name, law, variant): tr for name, tr in flown.items()})
             for mission, label, loop, t0, t1, y0, y1 in MANOEUVRES:
-                out[label, law, variant] = measure(traces[mission], loop, t0, t1, y0, y1,
+                out[label, law, variant] = measure(flown[mission], loop, t0, t1, y0, y1,
                                                    vehicle.fin_limit)
     return out
 
@@ -178,19 +182,61 @@ def markdown(results: dict) -> str:
     return '\n'.join(lines) + '\n'
 
 
+def figures(traces: dict, folder: Path) -> list:
+    """One figure per mission: heading, depth and the two fins against time, PID and
+    sliding mode, the nominal vehicle bold and the four variants thin."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    paths = []
+    for mission in ('paper', 'hard'):
+        fig, axes = plt.subplots(4, 1, figsize=(9, 11), sharex=True)
+        for law, colour in zip(LAWS, ('tab:blue', 'tab:red')):
+            for variant in VARIANTS:
+                tr = traces[mission, law, variant]
+                nominal = variant == 'nominal'
+                style = dict(color=colour, lw=1.4 if nominal else 0.5,
+                             alpha=1.0 if nominal else 0.6,
+                             label=('PID' if law == 'pid' else 'sliding mode')
+                             if nominal else None)
+                axes[0].plot(tr.t, tr.heading * DEG, **style)
+                axes[1].plot(tr.t, tr.depth, **style)
+                axes[2].plot(tr.t, tr.commands[:, 1] * DEG, **style)
+                axes[3].plot(tr.t, tr.commands[:, 2] * DEG, **style)
+        for ax, label in zip(axes, ('heading (°)', 'depth (m)', 'rudder command (°)',
+                                    'stern plane command (°)')):
+            ax.set_ylabel(label)
+        axes[1].invert_yaxis()
+        axes[0].legend(title='bold: nominal; thin: the four ±30 % variants')
+        axes[-1].set_xlabel('mission time (s)')
+        fig.tight_layout()
+        path = folder / f'laws_{mission}.png'
+        fig.savefig(path, dpi=80)
+        plt.close(fig)
+        paths.append(path)
+    return paths
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--variants', type=Path,
                     help='write the variant vehicle files into this folder (default: a '
                          'temporary one)')
+    ap.add_argument('--figures', type=Path,
+                    help='write laws_paper.png and laws_hard.png into this folder')
     args = ap.parse_args(argv)
+    traces = {} if args.figures else None
     if args.variants:
         args.variants.mkdir(parents=True, exist_ok=True)
-        results = campaign(args.variants)
+        results = campaign(args.variants, traces=traces)
     else:
         with tempfile.TemporaryDirectory(prefix='compare-laws-') as tmp:
-            results = campaign(Path(tmp))
+            results = campaign(Path(tmp), traces=traces)
     print(markdown(results), end='')
+    if args.figures:
+        args.figures.mkdir(parents=True, exist_ok=True)
+        for path in figures(traces, args.figures):
+            print(f'figure: {path}')
     return 0
 
 

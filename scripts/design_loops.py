@@ -281,8 +281,12 @@ def main(argv=None) -> int:
         gains = yaml.safe_load(gains_yaml(models, found, sliding))
         params = {law: gains[f'/**/{NODES[law][0]}']['ros__parameters'] for law in LAWS}
         folder = args.output or Path(tempfile.mkdtemp(prefix='design-loops-'))
-        print(compare_laws.markdown(compare_laws.campaign(folder, args.vehicle, params)),
-              end='')
+        traces = {}
+        print(compare_laws.markdown(compare_laws.campaign(folder, args.vehicle, params,
+                                                          traces)), end='')
+        if args.output:
+            for path in compare_laws.figures(traces, args.output):
+                print(f'figure: {path}')
     return 0
 
 

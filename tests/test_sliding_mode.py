@@ -189,3 +189,16 @@ def test_the_readme_law_table_is_what_compare_laws_prints():
     assert readme_tables.readme_block('law-table') == readme_tables.law_block(), (
         'README law-table is stale: ./auv exec python scripts/readme_tables.py --only '
         'law-table --write')
+
+
+def test_compare_laws_draws_every_flight(tmp_path):
+    import compare_laws
+    from utm_auv_bringup.offline_graph import Trace
+    t = np.arange(0.0, 20.0, 0.1)
+    traces = {(m, law, v): Trace(t=t, heading=0.01 * t * (1 + i), depth=10 + 0.1 * t,
+                                 commands=np.zeros((len(t), 3)) + 0.01 * i)
+              for m in ('paper', 'hard') for law in compare_laws.LAWS
+              for i, v in enumerate(compare_laws.VARIANTS)}
+    paths = compare_laws.figures(traces, tmp_path)
+    assert [p.name for p in paths] == ['laws_paper.png', 'laws_hard.png']
+    assert all(p.stat().st_size > 20_000 for p in paths)

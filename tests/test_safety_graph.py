@@ -218,9 +218,11 @@ def test_killed_controller_is_restarted_and_flies_on(killed):
     assert not gap
     after = [t for t in cmds if t >= 13.0]
     assert after and after[0] <= 13.0 + 16.0
-    # The restarted controller took the latched setpoint (10 m) and holds the depth.
+    # The restarted controller took the latched setpoint (10 m) and holds the depth,
+    # until the abort (requested once the mission time reached 45 s: it can take
+    # effect at 45.0 s itself, whose setpoint is then the abort ramp's).
     states = [m for m in bag['/auv/control/depth/state']
-              if after[0] < stamp(m) <= 45.0 and m.active]
+              if after[0] < stamp(m) < 45.0 and m.active]
     assert states and all(s.setpoint == pytest.approx(10.0) for s in states)
     odo = [(stamp(m), -m.pose.pose.position.z) for m in bag['/auv/ground_truth/odometry']]
     assert all(abs(z - 10.0) <= 1.0 for t, z in odo if 10.0 <= t <= 45.0)

@@ -30,6 +30,7 @@ import json
 import math
 import sys
 import tempfile
+from dataclasses import replace
 from pathlib import Path
 
 import _auv_env
@@ -40,8 +41,9 @@ import numpy as np  # noqa: E402
 import yaml  # noqa: E402
 
 
-from utm_auv_design.gain_design import (DEFAULT_SPECS, LAWS, closed_loop, damping,  # noqa: E402
-                                       place, predicted_step)
+import compare_laws  # noqa: E402
+from utm_auv_design.gain_design import (DEFAULT_SPECS, GAINS, LAWS, SUBSYSTEM,  # noqa: E402
+                                       closed_loop, damping, place, predicted_step)
 from utm_auv_design.gain_file import NODES, params_file  # noqa: E402
 from utm_auv_design.linear_model import SUBSYSTEMS, coupling, jacobians, subsystem  # noqa: E402
 from utm_auv_design import sliding_mode_design  # noqa: E402
@@ -85,40 +87,38 @@ def _poly(coefficients) -> str:
     return ' + '.join(terms).replace('+ -', '− ')
 
 
-LAW_SUBSYSTEM = {'speed': 'speed', 'heading': 'steering', 'depth': 'diving'}
-DESIGNED = {'speed': ('kp', 'ki'), 'heading': ('kp', 'ki', 'kd'),
-            'depth': ('kp', 'ki', 'k_theta', 'k_q')}
-# The design study's manoeuvres (mission paper.yaml): step (SI), window s, display scale.
-MANOEUVRES = {'speed': (0.5, 50.0, 1.0, 'm/s', None), 'heading': (math.radians(10.0), 100.0,
-                                                                   DEG, 'deg', 0.5),
-              'depth': (20.0, 200.0, 1.0, 'm', 0.25)}
+# The design study's manoeuvres (compare_laws.MANOEUVRES of paper.yaml): loop ->
+# (start s, window s, step SI).
+PAPER_STEPS = {loop: (t0, t1 - t0, y1 - y0)
+               for mission, _, loop, t0, t1, y0, y1 in compare_laws.MANOEUVRES
+               if mission == 'paper'}
 
 
 def today(law: str) -> dict:
     """Today's hand-tuned gains of ``law`` (the controllers' declared defaults)."""
     specs = NODES[law][1]
-    return {k: specs[k].default for k in DESIGNED[law]}
+    return {k: specs[k].default for k in GAINS[law]}
 
 
 def designs(models: dict) -> dict:
     """law -> (designed Design, today's closed loop) on the models' subsystems."""
     out = {}
     for law in LAWS:
-        sub = models['subsystems'][LAW_SUBSYSTEM[law]]
+        sub = models['subsystems'][SUBSYSTEM[law]]
         d = place(sub, law, DEFAULT_SPECS[law])
         gains = dict(d.gains)
         base = dict(today(law))
         if law == 'speed':        # the feed-forward inverts the trim: u = c n
             c = models['trim'].speed / models['trim'].state[16]
             gains['feedforward_coefficient'] = base['feedforward_coefficient'] = c
-            d = _with(closed_loop(sub, law, gains), d)
+            d = replace(closed_loop(sub, law, gains), wanted=d.wanted)
         out[law] = (d, closed_loop(sub, law, base))
     return out
 
 
 def sliding_designs(models: dict) -> dict:
     """law -> SlidingDesign of the heading and depth sliding-mode laws."""
-    return {law: sliding_mode_design.design(models['subsystems'][LAW_SUBSYSTEM[law]], law,
+    return {law: sliding_mode_design.design(models['subsystems'][SUBSYSTEM[law]], law,
                                             sliding_mode_design.DEFAULT_SPECS[law])
             for law in ('heading', 'depth')}
 
@@ -134,19 +134,14 @@ def sliding_markdown(found: dict) -> str:
     return '\n'.join(lines) + '\n'
 
 
-def _with(design, placed):
-    """``design`` with the wanted poles of ``placed``."""
-    from dataclasses import replace
-    return replace(design, wanted=placed.wanted)
-
-
 def predicted_metrics(design) -> object:
     """StepMetrics of the linear closed loop on the design study's manoeuvre."""
     from utm_auv_control.step_metrics import step_metrics
-    step, window, scale, _, band = MANOEUVRES[design.law]
+    _, window, step = PAPER_STEPS[design.law]
+    scale = compare_laws.SCALE[design.law]
     t, y = predicted_step(design, step, window)
     return step_metrics(t, y * scale, initial=0.0, setpoint=step * scale, t_step=0.0,
-                        t_end=window + 1e-9, absolute_band=band)
+                        t_end=window + 1e-9, absolute_band=compare_laws.BANDS[design.law])
 
 
 def _pole_text(poles) -> str:
@@ -168,9 +163,9 @@ def gain_markdown(found: dict) -> str:
     lines = ['| loop | asked for | gains | closed-loop poles (1/s) | predicted step |',
              '|---|---|---|---|---|']
     for law, (designed, base) in found.items():
-        _, _, _, unit, _ = MANOEUVRES[law]
+        unit = compare_laws.UNITS[law]
         for label, d in (('designed', designed), ("today's", base)):
-            gains = ', '.join(f'{k} {d.gains[k]:.4g}' for k in DESIGNED[law])
+            gains = ', '.join(f'{k} {d.gains[k]:.4g}' for k in GAINS[law])
             asked = _pole_text(d.wanted) if label == 'designed' else '(hand-tuned)'
             lines.append(f'| {law}, {label} | {asked} | {gains} | {_pole_text(d.poles)} | '
                          f'{_metrics_text(predicted_metrics(d), unit)} |')
@@ -277,7 +272,6 @@ def main(argv=None) -> int:
         if code:
             return code
     if args.compare:
-        import compare_laws
         gains = yaml.safe_load(gains_yaml(models, found, sliding))
         params = {law: gains[f'/**/{NODES[law][0]}']['ros__parameters'] for law in LAWS}
         folder = args.output or Path(tempfile.mkdtemp(prefix='design-loops-'))
@@ -300,7 +294,7 @@ def gains_yaml(models: dict, found: dict, sliding: dict | None = None) -> str:
               '<this file>')
     gains = {}
     for law, (d, _) in found.items():
-        gains[law] = {k: d.gains[k] for k in DESIGNED[law]}
+        gains[law] = {k: d.gains[k] for k in GAINS[law]}
         if law == 'speed':
             gains[law]['feedforward_coefficient'] = d.gains['feedforward_coefficient']
     for law, d in (sliding or {}).items():     # both laws' parameters; law picks one
@@ -370,17 +364,17 @@ def plot_comparison(found: dict, data: dict, path: Path) -> None:
     import mission_report
     timeline = mission_report.mission_timeline(data)
     fig, axes = plt.subplots(3, 1, figsize=(8, 9))
-    starts = {'speed': 0.0, 'heading': 50.0, 'depth': 150.0}   # paper.yaml's steps
     signals = {'speed': 'true_speed', 'heading': 'true_heading', 'depth': 'true_depth'}
     for ax, law in zip(axes, LAWS):
         d = found[law][0]
-        step, window, scale, unit, _ = MANOEUVRES[law]
+        start, window, step = PAPER_STEPS[law]
+        scale, unit = compare_laws.SCALE[law], compare_laws.UNITS[law]
         t, y = predicted_step(d, step, window)
         s = data[signals[law]]
         ts = timeline.time(s)
-        sel = (ts >= starts[law]) & (ts <= starts[law] + window)
+        sel = (ts >= start) & (ts <= start + window)
         ys = np.unwrap(s.y[sel]) if law == 'heading' else s.y[sel]
-        ax.plot(ts[sel] - starts[law], (ys - ys[0]) * scale, label='flown (node graph)')
+        ax.plot(ts[sel] - start, (ys - ys[0]) * scale, label='flown (node graph)')
         ax.plot(t, y * scale, '--', label='predicted (linear, no limits)')
         ax.axhline(step * scale, color='0.6', lw=0.8)
         ax.set_ylabel(f'{law} change ({unit})')

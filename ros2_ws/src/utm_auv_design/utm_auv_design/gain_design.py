@@ -31,7 +31,7 @@ damping ratio, real poles by their value (1/s). Units SI.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy import linalg, signal
@@ -39,6 +39,11 @@ from scipy import linalg, signal
 from .linear_model import Subsystem
 
 LAWS = ('speed', 'heading', 'depth')
+SUBSYSTEM = {'speed': 'speed', 'heading': 'steering', 'depth': 'diving'}
+"""The linear subsystem (linear_model.SUBSYSTEMS) each law flies on."""
+GAINS = {'speed': ('kp', 'ki'), 'heading': ('kp', 'ki', 'kd'),
+         'depth': ('kp', 'ki', 'k_theta', 'k_q')}
+"""The gains each law's design sets (the controllers' parameter names)."""
 
 
 @dataclass(frozen=True)
@@ -92,21 +97,24 @@ class Design:
     wanted: tuple                     # the poles the spec asked for
     A: np.ndarray = field(repr=False)     # closed loop, regulation (augmented state)
     reference: np.ndarray = field(repr=False)   # input of a setpoint step, per unit
+    C: np.ndarray = field(repr=False)     # the output row (augmented state)
 
     @property
     def stable(self) -> bool:
         return bool(np.all(self.poles.real < 0.0))
 
 
-def _augmented(sub: Subsystem, output_index: int) -> tuple:
-    """(A, b) of the subsystem with an integrator of e = -y appended."""
+def _augmented(sub: Subsystem) -> tuple:
+    """(A, b, c) of the subsystem with an integrator of e = -y appended; c the output
+    row (y = c x)."""
     n = sub.A.shape[0]
+    c = np.append(sub.C[0], 0.0)
     A = np.zeros((n + 1, n + 1))
     A[:n, :n] = sub.A
-    A[n, output_index] = -1.0
+    A[n, :] = -c
     b = np.zeros(n + 1)
     b[:n] = sub.B[:, 0]
-    return A, b
+    return A, b, c
 
 
 def _structure(law: str, n: int) -> list:
@@ -142,35 +150,26 @@ def _theta(law: str, gains: dict) -> np.ndarray:
                      gains['k_theta'] * gains['ki']])
 
 
-_OUTPUT = {'speed': 0, 'heading': 2, 'depth': 3}       # y in the subsystem's states
-
-
 def closed_loop(sub: Subsystem, law: str, gains: dict) -> Design:
     """The closed loop of ``law`` with ``gains`` on ``sub`` (no pole asked for)."""
-    A, b = _augmented(sub, _OUTPUT[law])
+    A, b, c = _augmented(sub)
     basis = _structure(law, A.shape[0])
     K = sum(t * v for t, v in zip(_theta(law, gains), basis))
     Acl = A + np.outer(b, K)
     # A setpoint step r: the law sees e = r - y, i.e. its feedback of -y plus r through
     # the error terms (the same K with y -> -r, xi_dot gets +r).
-    reference = -(b * float(K @ _unit_output(A.shape[0], law)))
+    reference = -(b * float(K @ c))
     reference[-1] += 1.0
     if law == 'speed' and gains.get('feedforward_coefficient'):
         reference += b / gains['feedforward_coefficient']     # n_ff = u_setpoint / c
     poles = np.array(sorted(np.linalg.eigvals(Acl), key=lambda z: (z.real, z.imag)))
-    return Design(law, dict(gains), poles, (), Acl, reference)
-
-
-def _unit_output(n: int, law: str) -> np.ndarray:
-    v = np.zeros(n)
-    v[_OUTPUT[law]] = 1.0
-    return v
+    return Design(law, dict(gains), poles, (), Acl, reference, c)
 
 
 def place(sub: Subsystem, law: str, spec: Spec) -> Design:
     """The gains of ``law`` on ``sub`` that put the closed-loop poles of ``spec`` where
     asked (exactly; the law's parameter count must equal ``spec.conditions``)."""
-    A, b = _augmented(sub, _OUTPUT[law])
+    A, b, _ = _augmented(sub)
     n = A.shape[0]
     basis = _structure(law, n)
     if spec.conditions != len(basis):
@@ -196,17 +195,15 @@ def place(sub: Subsystem, law: str, spec: Spec) -> Design:
     if negative:
         raise ValueError(f'the {law} spec needs negative gains ({", ".join(negative)}), '
                          'which the law does not take: ask for other poles')
-    return Design(law, design.gains, design.poles, tuple(spec.poles()), design.A,
-                  design.reference)
+    return replace(design, wanted=tuple(spec.poles()))
 
 
 def predicted_step(design: Design, step: float, duration: float, dt: float = 0.1) -> tuple:
     """(t, y): the linear closed loop's response of the loop's output to a setpoint
     step of ``step`` (SI) at t = 0 (``scipy.signal.lsim``)."""
-    n = design.A.shape[0]
-    C = _unit_output(n, design.law)[None, :]
     t = np.arange(0.0, duration + dt / 2, dt)
-    sys = signal.StateSpace(design.A, design.reference[:, None], C, np.zeros((1, 1)))
+    sys = signal.StateSpace(design.A, design.reference[:, None], design.C[None, :],
+                            np.zeros((1, 1)))
     _, y, _ = signal.lsim(sys, np.full_like(t, step), t)
     return t, np.asarray(y, dtype=float)
 
@@ -217,5 +214,5 @@ def damping(pole: complex) -> tuple:
     return wn, (-pole.real / wn if wn > 0 else 1.0)
 
 
-__all__ = ['DEFAULT_SPECS', 'Design', 'LAWS', 'Spec', 'closed_loop', 'damping', 'place',
+__all__ = ['DEFAULT_SPECS', 'Design', 'GAINS', 'LAWS', 'SUBSYSTEM', 'Spec', 'closed_loop', 'damping', 'place',
            'predicted_step']

@@ -7,7 +7,9 @@ it, rather than by the node at start.
 """
 from __future__ import annotations
 
-from utm_auv_common.parameters import check
+from dataclasses import replace
+
+from utm_auv_common.parameters import check, params_yaml
 from utm_auv_control.depth_controller import PARAMETERS as DEPTH
 from utm_auv_control.heading_controller import PARAMETERS as HEADING
 from utm_auv_control.speed_controller import PARAMETERS as SPEED
@@ -17,11 +19,13 @@ NODES = {'speed': ('speed_controller', SPEED), 'heading': ('heading_controller',
 
 
 def params_file(gains: dict, header: str = '') -> str:
-    """``gains``: law ('speed', 'heading', 'depth') -> {parameter: value}; the YAML."""
-    lines = [f'# {line}' if line else '#' for line in header.splitlines()]
+    """``gains``: law ('speed', 'heading', 'depth') -> {parameter: value}; the YAML
+    (``utm_auv_common.parameters.params_yaml`` of each node's specs with the designed
+    values as their defaults)."""
+    sections = []
     for law, values in gains.items():
         node, specs = NODES[law]
-        lines += [f'/**/{node}:', '  ros__parameters:']
+        designed = {}
         for name, value in values.items():
             spec = specs.get(name)
             if spec is None:
@@ -29,13 +33,6 @@ def params_file(gains: dict, header: str = '') -> str:
             reason = check(spec, value)
             if reason:
                 raise ValueError(f'designed {node} gain refused: {reason}')
-            if isinstance(value, bool):
-                text = 'true' if value else 'false'
-            elif isinstance(value, (list, tuple)):
-                text = '[' + ', '.join(repr(float(v)) for v in value) + ']'
-            else:
-                text = repr(float(value))
-            comment = ' '.join(x for x in (spec.description, spec.unit, spec.range_text) if x)
-            entry = f'    {name}: {text}'
-            lines.append(f'{entry.ljust(45)} # {comment}')     # a space before the '#'
-    return '\n'.join(lines) + '\n'
+            designed[name] = replace(spec, default=value)
+        sections.append(params_yaml(node, designed, header if not sections else ''))
+    return ''.join(sections)

@@ -187,12 +187,14 @@ def test_spin_ready_takes_every_topic_waiting_before_it_returns(three_nodes):
     while not all(p.wait_for_all_acked() for p in pubs):     # all 10 in the reader
         assert time.monotonic() < deadline
     assert ex.spin_ready(0.0) == 0                           # no budget: nothing runs
+    assert ex.drained is False                               # ... and it says so
     ex.spin_once(timeout_sec=5.0)
     ran = ex.spin_ready(5.0)
     assert got == {'a': [str(k) for k in range(5)], 'b': [str(k) for k in range(5)]}
-    assert ran >= 1
+    assert ran >= 1 and ex.drained is True
     t0 = time.monotonic()
     assert ex.spin_ready(5.0) == 0 and time.monotonic() - t0 < 1.0   # returns when idle
+    assert ex.drained is True
     ex.shutdown()
 
 
@@ -230,3 +232,19 @@ def test_a_held_message_is_delivered_once_its_publisher_is_named_without_another
         ex.spin_once(timeout_sec=0.05)
     assert got == ['the only one'] and trusted._held == []
     ex.shutdown()
+
+
+def test_on_loop_waits_for_a_backlog_longer_than_one_budget_but_not_forever():
+    """run_node's rule (node_runtime.loop_due): a node whose backlog outlasts one
+    spin_ready budget (a controller after a 0.65 s stall at x2 sim time) does not run its
+    clock-driven checks between its topics; a topic kept busy for good (a flood) defers
+    them by at most MAX_DEFER_S of wall time."""
+    from utm_auv_common.node_runtime import MAX_DEFER_S, loop_due
+    assert loop_due(True, None, 10.0) == (True, None)
+    due, since = loop_due(False, None, 10.0)                 # budget spent: wait
+    assert (due, since) == (False, 10.0)
+    due, since = loop_due(False, since, 10.0 + MAX_DEFER_S / 2)
+    assert (due, since) == (False, 10.0)                     # still the first deferral
+    assert loop_due(True, since, 10.0 + MAX_DEFER_S / 2) == (True, None)   # caught up
+    assert loop_due(False, 10.0, 10.0 + MAX_DEFER_S) == (True, None)       # flood: run anyway
+    assert 0.1 <= MAX_DEFER_S <= 1.0

@@ -163,6 +163,7 @@ class SourceAwareExecutor(SingleThreadedExecutor):
     def __init__(self, *args, drain_max: int = DRAIN_MAX, **kwargs):
         super().__init__(*args, **kwargs)
         self.drain_max = max(1, int(drain_max))
+        self.drained = True
 
     def spin_ready(self, budget_s: float = 0.05) -> int:
         """Run, without waiting, every callback ready now and those that become ready
@@ -170,12 +171,18 @@ class SourceAwareExecutor(SingleThreadedExecutor):
         clock-driven checks called after this see every message that had arrived by
         then: a node that fell behind (the machine stalled it) takes its backlog before
         it judges an input stale, instead of judging between one topic's messages and
-        the next topic's."""
+        the next topic's.
+
+        ``self.drained`` tells afterwards whether it stopped because nothing was ready
+        (True) or because the budget was spent with work perhaps still waiting (False): a
+        node that took a long backlog calls again before it judges (``run_node``)."""
         ran, deadline = 0, time.monotonic() + budget_s
+        self.drained = False
         while time.monotonic() < deadline:
             try:
                 handler, _entity, _node = self.wait_for_ready_callbacks(timeout_sec=0.0)
             except (TimeoutException, ShutdownException, ConditionReachedException):
+                self.drained = True
                 break
             handler()
             if handler.exception() is not None:

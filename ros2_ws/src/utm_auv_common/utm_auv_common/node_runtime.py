@@ -8,8 +8,11 @@ mission node all go through :func:`run_node`.
 - Periodic work: a node may define ``on_loop()``, called between executor turns (the
   controllers' and the mission node's work on the node clock) once every callback ready
   by then has run (``SourceAwareExecutor.spin_ready``, at most ``READY_BUDGET_S`` of
-  wall time): after a stall of the machine the node takes its backlog first, so a
-  clock-driven check never judges an input stale whose samples are waiting. A node may
+  wall time per turn): after a stall of the machine the node takes its backlog first, so
+  a clock-driven check never judges an input stale whose samples are waiting. A backlog
+  longer than one turn's budget defers ``on_loop`` to the next turn, for at most
+  ``MAX_DEFER_S`` of wall time in a row (:func:`loop_due`): a peer that keeps a topic
+  busy (a flood) delays the node's clock-driven checks by that much, never stops them. A node may
   define ``tick()`` with ``next_tick_time(now)`` instead (wall clock, ``time.monotonic``:
   the plant's model steps, which pace the sim clock itself). A node that sets
   ``done = True`` stops the loop.
@@ -33,6 +36,21 @@ import time
 
 FLUSH_S = 1.0
 READY_BUDGET_S = 0.05
+MAX_DEFER_S = 0.5
+
+
+def loop_due(drained: bool, deferred_since: float | None, now: float,
+             max_defer_s: float = MAX_DEFER_S) -> tuple[bool, float | None]:
+    """Whether a node's ``on_loop`` runs now, and since when it has been deferred: it runs
+    once the executor has taken everything that was waiting (``drained``), or when it has
+    been put off for ``max_defer_s`` of wall time in a row."""
+    if drained:
+        return True, None
+    if deferred_since is None:
+        return False, now
+    if now - deferred_since >= max_defer_s:
+        return True, None
+    return False, deferred_since
 
 
 def flush_publishers(node, timeout_s: float = FLUSH_S) -> bool:
@@ -93,6 +111,7 @@ def run_node(node_factory, args=None, *, name: str = '', error_types: tuple = ()
         on_loop = getattr(node, 'on_loop', None)
         tick = getattr(node, 'tick', None)
         next_tick = time.monotonic()
+        deferred_since = None
         while rclpy.ok() and stop.requested is None and not getattr(node, 'done', False):
             timeout = 0.02
             if tick is not None:
@@ -104,7 +123,10 @@ def run_node(node_factory, args=None, *, name: str = '', error_types: tuple = ()
             executor.spin_once(timeout_sec=timeout)
             if on_loop is not None:
                 executor.spin_ready(READY_BUDGET_S)
-                on_loop()
+                due, deferred_since = loop_due(executor.drained, deferred_since,
+                                               time.monotonic())
+                if due:
+                    on_loop()
     except (ValueError, *error_types) as exc:
         print(f'{name or "node"}: error: {exc}', file=sys.stderr)
         code = 2

@@ -2,7 +2,8 @@
 # Project environment: sourced by ./auv. Defines auv_setup, which
 #   1. makes a virtual environment with the pinned dependencies (once),
 #   2. colcon-builds the packages of ros2_ws whose sources changed,
-#   3. exports the environment the nodes, scripts and tests run in.
+#   3. exports the environment the nodes, scripts and tests run in,
+#   4. compiles the vehicle model's kernel into its cache (when it changed).
 # Everything it creates stays inside the repository (.venv, ros2_ws/{build,install,log}).
 
 _auv_log() { echo "[auv] $*" >&2; }
@@ -93,6 +94,31 @@ _auv_build() {
   _auv_log "colcon build finished in $(( $(date +%s) - t0 )) s"
 }
 
+# The vehicle model's compiled kernel (utm_auv_sim/model_kernel.py, numba): compiled here,
+# once, into numba's on-disk cache beside it (utm_auv_sim/__pycache__, the same folder
+# whether the package is imported from the source tree or through the colcon install
+# space, whose build/utm_auv_sim/utm_auv_sim is a link to it), so that no run pays for
+# it; again when the kernel or the dependencies change, or the cache is gone. Without
+# numba the set-up fails here.
+_auv_compile_kernel() {
+  local src="$AUV_ROOT/ros2_ws/src/utm_auv_sim/utm_auv_sim" stamp h t0
+  stamp="$AUV_ROOT/ros2_ws/build/.auv-stamps/model_kernel"
+  h="$(_auv_hash_files "$src/model_kernel.py")-$AUV_REQ_HASH"
+  if [ "$(cat "$stamp" 2>/dev/null)" = "$h" ] && \
+     compgen -G "$src/__pycache__/model_kernel.*.nbi" >/dev/null; then
+    return 0
+  fi
+  t0=$(date +%s)
+  _auv_log "compiling the model kernel (numba; cached in $src/__pycache__)"
+  if ! python -c 'from utm_auv_sim import model_kernel; model_kernel.compile_all()'; then
+    _auv_log "error: the model kernel did not compile (numba missing? requirements/python.txt pins it)"
+    return 1
+  fi
+  mkdir -p "$(dirname "$stamp")"
+  echo "$h" > "$stamp"
+  _auv_log "model kernel compiled in $(( $(date +%s) - t0 )) s"
+}
+
 auv_setup() {
   AUV_ROOT="${AUV_ROOT:-$ROOT}"
   export AUV_ROOT
@@ -126,4 +152,5 @@ auv_setup() {
     export FASTDDS_DEFAULT_PROFILES_FILE="$FASTRTPS_DEFAULT_PROFILES_FILE"
   fi
   export UTM_AUV_ENV="$AUV_ROOT"
+  _auv_compile_kernel
 }

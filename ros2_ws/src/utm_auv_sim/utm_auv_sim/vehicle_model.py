@@ -1,7 +1,9 @@
-"""NPS AUV II 6-DOF nonlinear vehicle model (Healey & Lienard 1993), plain Python.
+"""NPS AUV II 6-DOF nonlinear vehicle model (Healey & Lienard 1993): its parameters.
 
 The equations follow Fossen's MSS ``npsauv.m`` (newest revision, "mss_head"), written
-out term by term so they can be read against the textbook:
+out term by term so they can be read against the textbook, once, in ``model_kernel``
+(compiled; this module loads and validates the vehicle file, folds the coefficients into
+the kernel's parameter row and gives ``NpsAuv2Model``, one vehicle):
 
     M nu_dot = tau_hydro + tau_rigid_body + tau_fins + tau_prop + tau_crossflow + tau_restoring
     nu_dot  += [v_c r, -u_c r, 0, 0, 0, 0]          (current in the body frame)
@@ -47,6 +49,8 @@ from pathlib import Path
 from typing import Sequence
 
 import numpy as np
+
+from . import model_kernel
 
 # State indices.
 U, V, W, P, Q, R, X, Y, Z, PHI, THETA, PSI, DR, DS, DBP, DBS, N = range(17)
@@ -297,24 +301,9 @@ def load_vehicle(path: str | Path = DEFAULT_VEHICLE_FILE, **variant_overrides) -
 
 def submerged_fraction(depth, radius):
     """The fraction (0 ... 1) of a circle of ``radius`` (m) under the water when its
-    centre is at ``depth`` (m, positive down): the segment below the surface, of central
-    angle a = 2 acos(-depth / radius), has the area R^2 (a - sin a) / 2. Floats or numpy
-    arrays."""
-    a = 2.0 * np.arccos(-np.clip(np.asarray(depth, dtype=float) / radius, -1.0, 1.0))
-    return (a - np.sin(a)) / (2.0 * math.pi)
-
-
-def surface_restoring(depth, sth, ctsp, ctcp, B, r_b, radius) -> tuple:
-    """The change of the six restoring forces and moments (N, N m; body FRD) when the
-    hull at ``depth`` (m) breaks the surface: the buoyancy B f(depth) instead of B, at
-    the CB ``r_b`` (sth = sin theta, ctsp = cos theta sin phi, ctcp = cos theta cos phi).
-    Fossen's restoring forces are -g(eta), g linear in B: this is -dB dg/dB with
-    dB = B (f - 1) <= 0. Zero for depth >= radius. Floats or numpy arrays."""
-    dB = B * (submerged_fraction(depth, radius) - 1.0)
-    xb, yb, zb = r_b
-    return (dB * sth, -dB * ctsp, -dB * ctcp,
-            -dB * (yb * ctcp - zb * ctsp), dB * (zb * sth + xb * ctcp),
-            -dB * (xb * ctsp + yb * sth))
+    centre is at ``depth`` (m, positive down): ``model_kernel.submerged_fraction``, the
+    function the model uses, for floats or numpy arrays of depths."""
+    return np.vectorize(model_kernel.submerged_fraction, otypes=[float])(depth, radius)
 
 
 def mass_matrix(p: VehicleParams) -> np.ndarray:
@@ -343,7 +332,7 @@ def mass_matrix(p: VehicleParams) -> np.ndarray:
 
 
 # The terms of tau, equation by equation (names: see ``dimensional_coefficients``, which
-# returns them in this order; ``_build_rhs`` unpacks them in this order, and checks it).
+# returns them in this order; ``model_kernel._rhs`` unpacks them in this order).
 _X_TERMS = ('Xvv Xww Xvr Xwq Xvp Xqq Xrr Xpq Xpr Xpp Xrdr Xqds Xqdb2 Xvdr Xwds Xwdb2 '
             'Xdsds Xdrdr Xqdsn Xwdsn Xdsdsn Xprop Xst').split()
 _Y_TERMS = 'Yv Yvw Ydr Yp Yr Yvq Ywp Ywr Ypq Yqr Ypp Yrr Yctsp'.split()
@@ -481,229 +470,39 @@ def model_constants(p: VehicleParams) -> dict:
     }
 
 
-def _build_rhs(params: VehicleParams):
-    """The right-hand side of one vehicle as a closure over its folded coefficients.
-
-    Every coefficient product is computed once here (``dimensional_coefficients``,
-    ``model_constants``) and bound to a local of this factory named after it; the
-    inner function reads them as closure cells, which costs no more than a local.
-    (Attribute and dict look-ups per call used to cost more than the arithmetic.)
-
-    ``rhs(x, cmd, current)`` returns dx/dt as a 17-tuple;
-    ``rhs(x, None, current, True)`` stops after the forces and returns
-    ``(tau, u_c, v_c)`` (``generalized_forces``); ``rhs(x, cmd, current, False, k, c)``
-    is dx/dt at the state x + c k (an RK4 stage, without building that state).
-    """
-    coef = dimensional_coefficients(params)
-    (Xvv, Xww, Xvr, Xwq, Xvp, Xqq, Xrr, Xpq, Xpr, Xpp, Xrdr, Xqds, Xqdb2, Xvdr, Xwds,
-     Xwdb2, Xdsds, Xdrdr, Xqdsn, Xwdsn, Xdsdsn, Xprop, Xst,
-     Yv, Yvw, Ydr, Yp, Yr, Yvq, Ywp, Ywr, Ypq, Yqr, Ypp, Yrr, Yctsp,
-     Zw, Zvv, Zds, Zdb2, Zq, Zvp, Zvr, Zpp, Zpr, Zrr, Zqr, Zqq, Zqn, Zwn, Zdsn, Zcf, Zctcp,
-     Kv, Kvw, Kdb2, Kprop, Kp, Kr, Kvq, Kwp, Kwr, Kpq, Kqr, Kpr, Krr, Kqq, Kvp, Kq, Kpn,
-     Kctcp, Kctsp,
-     Muw, Mvv, Mds, Mdb2, Muq, Mvp, Mvr, Mpp, Mpr, Mrr, Mqr, Mpq, Mwq, Mqn, Mwn, Mdsn,
-     Mst, Mctcp,
-     Nv, Nvw, Ndr, Nprop, Np, Nr, Nvq, Nwp, Nwr, Npq, Nqr, Npp, Nqq, Npr, Nwq, Nvr,
-     Nctsp, Nst) = coef.values()
-    _bound = locals()
-    if any(_bound[name] is not value for name, value in coef.items()):
-        raise AssertionError('coefficient unpacking out of step with TERM_NAMES')
-    del _bound
-
-    const = model_constants(params)
-    fore, centre = const['fore_stations'], const['centre_station']
-    cf_y, cf_z, cf_guard = const['cf_y'], const['cf_z'], const['cf_guard']
-    prop_guard, eta_coefficient, Ct1, Ct1_den = (
-        const['prop_guard'], const['eta_coefficient'], const['Ct1'], const['Ct1_den'])
-    fl, nl, inv_T = const['fin_limit'], const['propeller_limit'], const['inv_T']
-    nfl, nnl = -fl, -nl
-    (m00, m01, m02, m03, m04, m05,
-     m10, m11, m12, m13, m14, m15,
-     m20, m21, m22, m23, m24, m25,
-     m30, m31, m32, m33, m34, m35,
-     m40, m41, m42, m43, m44, m45,
-     m50, m51, m52, m53, m54, m55) = (float(v) for v in np.linalg.inv(mass_matrix(params)).ravel())
-    sqrt, sin, cos = math.sqrt, math.sin, math.cos
-    surface = params.sea_surface
-    hull_radius, buoyancy, r_b = params.hull_radius, params.B, params.r_b
-
-    def rhs(x, cmd, current, forces_only=False, k=None, c=0.0):
-        if k is None:
-            u, v, w, p, q, r = x[0], x[1], x[2], x[3], x[4], x[5]
-            phi, theta, psi = x[9], x[10], x[11]
-            dr, ds, dbp, dbs, n = x[12], x[13], x[14], x[15], x[16]
-            z = x[8]
-        else:
-            # At the RK4 stage state x + c k (formed here: the position is not needed).
-            u, v, w = x[0] + c * k[0], x[1] + c * k[1], x[2] + c * k[2]
-            p, q, r = x[3] + c * k[3], x[4] + c * k[4], x[5] + c * k[5]
-            phi, theta, psi = x[9] + c * k[9], x[10] + c * k[10], x[11] + c * k[11]
-            dr, ds = x[12] + c * k[12], x[13] + c * k[13]
-            dbp, dbs, n = x[14] + c * k[14], x[15] + c * k[15], x[16] + c * k[16]
-            z = x[8] + c * k[8]
-        # The model sees the actuator states saturated (fins +-20 deg, +-1500 rpm).
-        dr = fl if dr > fl else (nfl if dr < nfl else dr)
-        ds = fl if ds > fl else (nfl if ds < nfl else ds)
-        dbp = fl if dbp > fl else (nfl if dbp < nfl else dbp)
-        dbs = fl if dbs > fl else (nfl if dbs < nfl else dbs)
-        n = nl if n > nl else (nnl if n < nnl else n)
-        db = dbp + dbs
-
-        # Current: horizontal part rotated into the body by yaw only (as MSS).
-        Vc, beta_c, w_c = current
-        u_c = Vc * cos(beta_c - psi)
-        v_c = Vc * sin(beta_c - psi)
-        u_rel, v_rel, w_rel = u - u_c, v - v_c, w - w_c
-
-        # Propulsion: advance ratio eta uses the ground-relative u (as MSS).
-        u_eta = u + prop_guard
-        eta = eta_coefficient * n / u_eta
-        ae = abs(eta) * eta                 # |eta| eta; Xprop = Cd0 (|eta| eta - 1)
-        Ct1p = Ct1 * ae + 1.0               # Ct + 1, Ct = 0.008 L^2 |eta| eta / 2
-        sgn_n = 1.0 if n > 0.0 else (-1.0 if n < 0.0 else 0.0)
-        sgn_u = -1.0 if u_eta < 0.0 else 1.0        # sign(u), 0 counted as +
-        # The formula is only defined for Ct > -1 (reverse thrust is outside the
-        # model's validity; keep it finite there: max(Ct + 1, 0)).
-        eps = -1.0 + sgn_n / sgn_u * (sqrt(0.0 if Ct1p < 0.0 else Ct1p) - 1.0) / Ct1_den
-
-        # Cross-flow drag, strip theory (MSS head, including its pitch integrand):
-        #   D_k = rho/2 dx (Cdy Hx v_k^2 + Cdz Bx w_k^2) / |(v_k, w_k)|,
-        #   v_k = v + x_k r, w_k = w - x_k q;  Cy = sum D_k v_k, Cz = sum D_k w_k,
-        #   Cm = sum D_k (w + x_k q) x_k, Cn = sum D_k v_k x_k.
-        # cf_y, cf_z carry rho/2, dx and Cdy Hx, Cdz Bx. The strips are summed in
-        # fore/aft pairs at +x and -x (x r and x q shared), the centre strip first.
-        if centre:
-            vk2, wk2 = v_rel * v_rel, w_rel * w_rel
-            D = (cf_y * vk2 + cf_z * wk2) / (sqrt(vk2 + wk2) + cf_guard)
-            Cy, Cz, Cm, Cn = D * v_rel, D * w_rel, 0.0, 0.0
-        else:
-            Cy = Cz = Cm = Cn = 0.0
-        for x in fore:
-            xr = x * r
-            xq = x * q
-            vf = v_rel + xr                 # fore strip, +x
-            wf = w_rel - xq
-            va = v_rel - xr                 # aft strip, -x
-            wa = w_rel + xq
-            vf2 = vf * vf
-            wf2 = wf * wf
-            va2 = va * va
-            wa2 = wa * wa
-            Df = (cf_y * vf2 + cf_z * wf2) / (sqrt(vf2 + wf2) + cf_guard)
-            Da = (cf_y * va2 + cf_z * wa2) / (sqrt(va2 + wa2) + cf_guard)
-            Dvf = Df * vf
-            Dva = Da * va
-            Cy += Dvf + Dva
-            Cz += Df * wf + Da * wa
-            Cm += (Df * wa - Da * wf) * x   # w + x q is wa at +x; w - x q is wf at -x
-            Cn += (Dvf - Dva) * x
-
-        # Attitude for the restoring forces (W, B) and the kinematics.
-        sphi, cphi = sin(phi), cos(phi)
-        sth, cth = sin(theta), cos(theta)
-        ctsp, ctcp = cth * sphi, cth * cphi
-
-        # Monomials: u v w here are the relative velocities u_r v_r w_r.
-        uu, uv, uw, up, uq, ur = (u_rel * u_rel, u_rel * v_rel, u_rel * w_rel,
-                                  u_rel * p, u_rel * q, u_rel * r)
-        vv, vw, vp, vq, vr = v_rel * v_rel, v_rel * w_rel, v_rel * p, v_rel * q, v_rel * r
-        ww, wp, wq, wr = w_rel * w_rel, w_rel * p, w_rel * q, w_rel * r
-        pp, qq, rr, pq, pr, qr = p * p, q * q, r * r, p * q, p * r, q * r
-        uudr, uuds, uudb = uu * dr, uu * ds, uu * db
-
-        # Surge: hydrodynamic and rigid-body velocity terms, then per fin
-        # (rudder; stern plane with its propeller-induced eps part; bow planes).
-        tX = (Xvv * vv + Xww * ww + Xvr * vr + Xwq * wq + Xvp * vp
-              + Xqq * qq + Xrr * rr + Xpq * pq + Xpr * pr + Xpp * pp
-              + dr * (Xrdr * ur + Xvdr * uv + Xdrdr * uudr)
-              + ds * (Xqds * uq + Xwds * uw + Xdsds * uuds
-                      + eps * (Xqdsn * uq + Xwdsn * uw + Xdsdsn * uuds))
-              + db * (Xqdb2 * uq + Xwdb2 * uw)
-              + Xprop * uu * (ae - 1.0)
-              + Xst * sth)
-        # Sway.
-        tY = (Yv * uv + Yvw * vw + Ydr * uudr
-              + Yp * up + Yr * ur + Yvq * vq + Ywp * wp + Ywr * wr
-              + Ypq * pq + Yqr * qr + Ypp * pp + Yrr * rr
-              - Cy
-              + Yctsp * ctsp)
-        # Heave (the rigid-body sign variant is in Zq Zvp Zpp Zpr Zqr Zqq).
-        tZ = (Zw * uw + Zvv * vv + Zds * uuds + Zdb2 * uudb
-              + Zq * uq + Zvp * vp + Zvr * vr
-              + Zpp * pp + Zpr * pr + Zrr * rr + Zqr * qr + Zqq * qq
-              + eps * (Zqn * uq + Zwn * uw + Zdsn * uuds)
-              + Zcf * Cz
-              + Zctcp * ctcp)
-        # Roll.
-        tK = (Kv * uv + Kvw * vw + Kdb2 * uudb + Kprop * uu
-              + Kp * up + Kr * ur + Kvq * vq + Kwp * wp + Kwr * wr
-              + Kpq * pq + Kqr * qr + Kpr * pr + Krr * rr + Kqq * qq
-              + Kvp * vp + Kq * uq
-              + eps * Kpn * up
-              + Kctcp * ctcp + Kctsp * ctsp)
-        # Pitch (the gyroscopic sign variant is in Mpr).
-        tM = (Muw * uw + Mvv * vv + Mds * uuds + Mdb2 * uudb
-              + Muq * uq + Mvp * vp + Mvr * vr
-              + Mpp * pp + Mpr * pr + Mrr * rr + Mqr * qr + Mpq * pq + Mwq * wq
-              + eps * (Mqn * uq + Mwn * uw + Mdsn * uuds)
-              - Cm
-              + Mst * sth + Mctcp * ctcp)
-        # Yaw.
-        tN = (Nv * uv + Nvw * vw + Ndr * uudr + Nprop * uu
-              + Np * up + Nr * ur + Nvq * vq + Nwp * wp + Nwr * wr
-              + Npq * pq + Nqr * qr + Npp * pp + Nqq * qq + Npr * pr
-              + Nwq * wq + Nvr * vr
-              - Cn
-              + Nctsp * ctsp + Nst * sth)
-        # The sea surface: the hull partly out of the water has less buoyancy.
-        if surface:
-            if z < hull_radius:
-                dX, dY, dZ, dK, dM, dN = (float(f) for f in surface_restoring(
-                    z, sth, ctsp, ctcp, buoyancy, r_b, hull_radius))
-                tX += dX
-                tY += dY
-                tZ += dZ
-                tK += dK
-                tM += dM
-                tN += dN
-        if forces_only:
-            return (tX, tY, tZ, tK, tM, tN), u_c, v_c
-
-        # nu_dot = M^-1 tau, plus the current term [v_c r, -u_c r, 0, 0, 0, 0].
-        udot = m00 * tX + m01 * tY + m02 * tZ + m03 * tK + m04 * tM + m05 * tN + v_c * r
-        vdot = m10 * tX + m11 * tY + m12 * tZ + m13 * tK + m14 * tM + m15 * tN - u_c * r
-        wdot = m20 * tX + m21 * tY + m22 * tZ + m23 * tK + m24 * tM + m25 * tN
-        pdot = m30 * tX + m31 * tY + m32 * tZ + m33 * tK + m34 * tM + m35 * tN
-        qdot = m40 * tX + m41 * tY + m42 * tZ + m43 * tK + m44 * tM + m45 * tN
-        rdot = m50 * tX + m51 * tY + m52 * tZ + m53 * tK + m54 * tM + m55 * tN
-
-        # Kinematics: NED position rate R_zyx nu_1 = R_z(psi) R_y(theta) R_x(phi) nu_1
-        # (absolute velocity), one elementary rotation at a time; Euler rates T_zyx nu_2.
-        cpsi, spsi = cos(psi), sin(psi)
-        vy = cphi * v - sphi * w                # R_x(phi) nu_1 = (u, vy, vz)
-        vz = sphi * v + cphi * w
-        ux = cth * u + sth * vz                 # R_y(theta): (ux, vy, zdot)
-        xdot = cpsi * ux - spsi * vy            # R_z(psi)
-        ydot = spsi * ux + cpsi * vy
-        zdot = cth * vz - sth * u
-        sq_cr = sphi * q + cphi * r
-        phidot = p + sq_cr * (sth / cth)
-        thetadot = cphi * q - sphi * r
-        psidot = sq_cr / cth
-
-        # Actuators: first-order lag towards the command, from the saturated state.
-        return (udot, vdot, wdot, pdot, qdot, rdot, xdot, ydot, zdot,
-                phidot, thetadot, psidot,
-                (cmd[0] - dr) * inv_T, (cmd[1] - ds) * inv_T, (cmd[2] - dbp) * inv_T,
-                (cmd[3] - dbs) * inv_T, (cmd[4] - n) * inv_T)
-
-    return rhs
+def kernel_parameters(p: VehicleParams) -> np.ndarray:
+    """The parameter row of ``model_kernel`` for one vehicle: every coefficient of tau
+    (``dimensional_coefficients``, TERM_NAMES order), the folded constants
+    (``model_constants``), M^-1 and the fore strip stations, as float64."""
+    coef = dimensional_coefficients(p)
+    const = model_constants(p)
+    fore = const['fore_stations']
+    row = np.zeros(model_kernel.row_length(len(fore)))
+    row[:model_kernel.TERM_COUNT] = [coef[name] for name in TERM_NAMES]
+    k = model_kernel
+    for offset, value in ((k.K_CF_Y, const['cf_y']), (k.K_CF_Z, const['cf_z']),
+                          (k.K_CF_GUARD, const['cf_guard']),
+                          (k.K_PROP_GUARD, const['prop_guard']),
+                          (k.K_ETA, const['eta_coefficient']), (k.K_CT1, const['Ct1']),
+                          (k.K_CT1_DEN, const['Ct1_den']),
+                          (k.K_FIN_LIMIT, const['fin_limit']),
+                          (k.K_PROP_LIMIT, const['propeller_limit']),
+                          (k.K_INV_T, const['inv_T']),
+                          (k.K_SURFACE, 1.0 if p.sea_surface else 0.0),
+                          (k.K_HULL_RADIUS, p.hull_radius), (k.K_BUOYANCY, p.B),
+                          (k.K_XB, p.r_b[0]), (k.K_YB, p.r_b[1]), (k.K_ZB, p.r_b[2]),
+                          (k.K_CENTRE, 1.0 if const['centre_station'] else 0.0),
+                          (k.K_N_FORE, len(fore))):
+        row[offset] = value
+    row[k.MINV:k.MINV + 36] = np.linalg.inv(mass_matrix(p)).ravel()
+    row[k.FORE:] = fore
+    return row
 
 
 class NpsAuv2Model:
     """The 6-DOF model with its actuators; ``derivatives`` and ``rk4_step`` are the
-    whole interface. Pure Python scalars: at this size numpy's per-call overhead costs
-    more than the arithmetic (the right-hand side is ``_build_rhs``)."""
+    whole interface, the compiled ``model_kernel`` for one vehicle (states and commands
+    as sequences of floats; lists back)."""
 
     def __init__(self, params: VehicleParams | None = None):
         self.params = params if params is not None else load_vehicle()
@@ -715,7 +514,7 @@ class NpsAuv2Model:
         self.r5 = 0.5 * p.rho * L ** 5
         self.M = mass_matrix(p)
         self.coefficients = dimensional_coefficients(p)
-        self._rhs = _build_rhs(p)
+        self.kernel_row = kernel_parameters(p)
         self._limits = (p.fin_limit,) * 4 + (p.propeller_limit,)
 
     # ------------------------------------------------------------------ helpers
@@ -738,46 +537,21 @@ class NpsAuv2Model:
         """tau (6) acting on the vehicle for state x; also returns the body-frame current
         (u_c, v_c). ``current`` = (speed m/s, direction rad the current flows TOWARDS,
         clockwise from north, vertical component w_c m/s in the body z axis)."""
-        return self._rhs(x, None, current, True)
+        f = model_kernel.generalized_forces(tuple(x), tuple(current), self.kernel_row)
+        return f[:6], f[6], f[7]
 
     def derivatives(self, x: Sequence[float], cmd: Sequence[float],
                     current=(0.0, 0.0, 0.0)) -> list:
         """dx/dt for state x (17) and actuator command cmd (5)."""
-        return list(self._rhs(x, cmd, current))
+        return list(model_kernel.derivatives(tuple(x), tuple(cmd), tuple(current),
+                                             self.kernel_row))
 
     def rk4_step(self, x: Sequence[float], cmd: Sequence[float], h: float,
                  current=(0.0, 0.0, 0.0)) -> list:
         """One classical Runge-Kutta step of length h (s); the command and current are
         held constant over the step (zero-order hold)."""
-        f = self._rhs
-        hh = 0.5 * h
-        k1 = f(x, cmd, current)
-        k2 = f(x, cmd, current, False, k1, hh)     # at x + h/2 k1
-        k3 = f(x, cmd, current, False, k2, hh)     # at x + h/2 k2
-        k4 = f(x, cmd, current, False, k3, h)      # at x + h k3
-        h6 = h / 6.0
-        # x + h/6 (k1 + 2 (k2 + k3) + k4), written out (no zip/comprehension per step).
-        (a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14, a15, a16) = k1
-        (b0, b1, b2, b3, b4, b5, b6, b7, b8, b9, b10, b11, b12, b13, b14, b15, b16) = k2
-        (c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11, c12, c13, c14, c15, c16) = k3
-        (d0, d1, d2, d3, d4, d5, d6, d7, d8, d9, d10, d11, d12, d13, d14, d15, d16) = k4
-        return [x[0] + h6 * (a0 + 2.0 * (b0 + c0) + d0),
-                x[1] + h6 * (a1 + 2.0 * (b1 + c1) + d1),
-                x[2] + h6 * (a2 + 2.0 * (b2 + c2) + d2),
-                x[3] + h6 * (a3 + 2.0 * (b3 + c3) + d3),
-                x[4] + h6 * (a4 + 2.0 * (b4 + c4) + d4),
-                x[5] + h6 * (a5 + 2.0 * (b5 + c5) + d5),
-                x[6] + h6 * (a6 + 2.0 * (b6 + c6) + d6),
-                x[7] + h6 * (a7 + 2.0 * (b7 + c7) + d7),
-                x[8] + h6 * (a8 + 2.0 * (b8 + c8) + d8),
-                x[9] + h6 * (a9 + 2.0 * (b9 + c9) + d9),
-                x[10] + h6 * (a10 + 2.0 * (b10 + c10) + d10),
-                x[11] + h6 * (a11 + 2.0 * (b11 + c11) + d11),
-                x[12] + h6 * (a12 + 2.0 * (b12 + c12) + d12),
-                x[13] + h6 * (a13 + 2.0 * (b13 + c13) + d13),
-                x[14] + h6 * (a14 + 2.0 * (b14 + c14) + d14),
-                x[15] + h6 * (a15 + 2.0 * (b15 + c15) + d15),
-                x[16] + h6 * (a16 + 2.0 * (b16 + c16) + d16)]
+        return list(model_kernel.rk4_step(tuple(x), tuple(cmd), h, tuple(current),
+                                          self.kernel_row))
 
 
 _STATE_NAMES = ('u v w p q r x y z phi theta psi delta_r delta_s delta_bp delta_bs n').split()

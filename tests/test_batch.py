@@ -1,4 +1,5 @@
-"""The vectorised BatchModel against the scalar NpsAuv2Model, vehicle by vehicle."""
+"""The BatchModel against the scalar NpsAuv2Model, vehicle by vehicle: the same compiled
+kernel (model_kernel), so the same floats, bit for bit."""
 import math
 
 import numpy as np
@@ -11,7 +12,6 @@ DEG = math.pi / 180.0
 RPM = vm.RPM_TO_RAD_S
 H = 0.01
 STEPS = 1000
-TOL = 1e-9
 
 
 def scalar_trajectory(model, x0, cmd, steps=STEPS, h=H, current=(0.0, 0.0, 0.0)):
@@ -24,14 +24,10 @@ def scalar_trajectory(model, x0, cmd, steps=STEPS, h=H, current=(0.0, 0.0, 0.0))
     return np.array(out)
 
 
-def assert_trajectories_match(batch_log, scalar_logs, tol=TOL):
-    """Relative to each state's largest magnitude along the scalar trajectory (a state
-    that crosses zero is compared on its own scale, not pointwise)."""
+def assert_trajectories_match(batch_log, scalar_logs):
+    """Exactly: each vehicle of the batch is the scalar model's trajectory."""
     for i, ref in enumerate(scalar_logs):
-        got = batch_log[:, i, :]
-        scale = np.maximum(np.abs(ref).max(axis=0), 1e-12)
-        rel = (np.abs(got - ref) / scale).max(axis=0)
-        assert rel.max() < tol, (i, vm.STATE_NAMES[int(rel.argmax())], rel.max())
+        np.testing.assert_array_equal(batch_log[:, i, :], ref, err_msg=f'vehicle {i}')
 
 
 def states_and_commands(model, n, seed):
@@ -76,10 +72,8 @@ def test_batch_rk4_step_and_derivatives_match_scalar(params):
     D = batch.derivatives(X, U)
     X1 = batch.rk4_step(X, U, 0.05)
     for i in range(4):
-        np.testing.assert_allclose(D[i], scalar.derivatives(X[i].tolist(), U[i].tolist()),
-                                   rtol=1e-12, atol=1e-15)
-        np.testing.assert_allclose(X1[i], scalar.rk4_step(X[i].tolist(), U[i].tolist(), 0.05),
-                                   rtol=1e-12, atol=1e-15)
+        assert D[i].tolist() == scalar.derivatives(X[i].tolist(), U[i].tolist())
+        assert X1[i].tolist() == scalar.rk4_step(X[i].tolist(), U[i].tolist(), 0.05)
 
 
 def test_per_vehicle_coefficient_override_matches_scalar(params):
@@ -114,12 +108,12 @@ def test_parameter_list_and_variants_match_scalar():
     head = BatchModel(vm.load_vehicle(mss_head_signs=True))
     X1 = head.rk4_step(np.tile(x0, (2, 1)), cmd, H)
     ref = vm.NpsAuv2Model(plist[1]).rk4_step(list(x0), list(cmd), H)
-    np.testing.assert_allclose(X1[1], ref, rtol=1e-12, atol=1e-15)
+    assert X1[1].tolist() == ref
 
 
 def test_generic_vehicle_every_term_matches_scalar(params):
     """All coefficients non-zero and distinct, CG/CB off-axis, W != B, L differs per
-    vehicle: every term of the batch's regressor table meets the scalar equations."""
+    vehicle: each vehicle's own parameter row gives its scalar model's derivatives."""
     rng = np.random.default_rng(7)
     plist = []
     for i in range(3):
@@ -136,7 +130,7 @@ def test_generic_vehicle_every_term_matches_scalar(params):
     D = batch.derivatives(X, U, current)
     for i, p in enumerate(plist):
         ref = vm.NpsAuv2Model(p).derivatives(X[i].tolist(), U[i].tolist(), tuple(current[i]))
-        np.testing.assert_allclose(D[i], ref, rtol=1e-10, atol=1e-13)
+        assert D[i].tolist() == ref
 
 
 def test_simulate_log_layout_and_command_forms(params):
@@ -176,9 +170,7 @@ def test_batch_size_and_shape_errors(params):
 
 
 def test_derivatives_match_scalar_at_extreme_angles(params):
-    """sin/cos of the Euler angles come from tan(angle / 2) in the batch: check headings
-    at and beyond +-pi (unwrapped), pitch near +-80 deg and large roll against the scalar
-    model's math.sin / math.cos."""
+    """Headings at and beyond +-pi (unwrapped), pitch near +-80 deg and large roll."""
     scalar = vm.NpsAuv2Model(params)
     angles = [(0.0, 0.0, math.pi), (0.0, 0.0, -math.pi), (0.1, 1.4, 1.5 * math.pi),
               (-0.3, -1.4, 7.0), (math.pi - 1e-9, 0.2, -20.0), (1.0, -0.7, 2 * math.pi),
@@ -190,8 +182,7 @@ def test_derivatives_match_scalar_at_extreme_angles(params):
     current = (0.3, 0.7, 0.02)
     D = BatchModel(params).derivatives(X, U, current)
     for i in range(len(angles)):
-        ref = scalar.derivatives(X[i].tolist(), U[i].tolist(), current)
-        np.testing.assert_allclose(D[i], ref, rtol=1e-12, atol=1e-15)
+        assert D[i].tolist() == scalar.derivatives(X[i].tolist(), U[i].tolist(), current)
 
 
 def test_the_sea_surface_in_the_batch_is_the_scalar_one():
@@ -206,6 +197,19 @@ def test_the_sea_surface_in_the_batch_is_the_scalar_one():
     U = np.tile([0.05, -0.1, 0.0, 0.0, 100.0], (len(plist), 1))
     D = BatchModel(plist).derivatives(X, U)
     for i, p in enumerate(plist):
-        np.testing.assert_allclose(D[i], vm.NpsAuv2Model(p).derivatives(X[i].tolist(), U[i].tolist()),
-                                   rtol=1e-12, atol=1e-12)
+        assert D[i].tolist() == vm.NpsAuv2Model(p).derivatives(X[i].tolist(), U[i].tolist())
     assert D[0, vm.W] > D[1, vm.W]                     # half out of the water: it sinks
+
+
+def test_parallel_and_serial_batches_agree(params):
+    """Above model_kernel.PARALLEL_MIN_STEPS vehicle-steps a call the vehicles run on
+    numba's threads, below in one loop: the same numbers either way."""
+    from utm_auv_sim import model_kernel
+    scalar = vm.NpsAuv2Model(params)
+    X, U = states_and_commands(scalar, 40, seed=6)
+    batch = BatchModel(params)
+    steps = model_kernel.PARALLEL_MIN_STEPS // 40 + 1          # parallel
+    par = batch.simulate(X, U, H, steps, log_every=steps)
+    ser = [batch.simulate(X[i:i + 1], U[i], H, steps, log_every=steps) for i in range(3)]
+    for i in range(3):                                         # serial, one vehicle each
+        np.testing.assert_array_equal(par.final[i], ser[i].final[0])

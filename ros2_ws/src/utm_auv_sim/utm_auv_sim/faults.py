@@ -117,6 +117,11 @@ class FaultInjector:
         """Every fault held, in start order (also those ended or cleared)."""
         return tuple(e.fault for e in self._entries)
 
+    @property
+    def holds_faults(self) -> bool:
+        """bool(faults), without building the tuple (asked at every plant step)."""
+        return bool(self._entries)
+
     def add(self, fault: Fault) -> None:
         """Add a fault (runtime injection); validated as parse_fault validates entries."""
         if len(self._entries) >= MAX_FAULTS:

@@ -165,24 +165,33 @@ class Plant:
         """The commands the actuator models get this step: the held commands within the
         fins' slew rate (the vehicle's ``fin_rate_limit``, 0: none), then after the
         active actuator faults."""
-        c, x, t, f = self.command, self.state, self.time_ns, self.faults
-        rate, T = self.model.params.fin_rate_limit, self.model.params.actuator_time_constant
-        fins = ((c['rudder'], x[DR]), (c['stern_plane'], x[DS]), (c['bow_planes'], x[DBP]),
-                (c['bow_planes'], x[DBS]))
+        c, x, f = self.command, self.state, self.faults
+        p = self.model.params
+        rate = p.fin_rate_limit
+        rudder, stern, bow = c['rudder'], c['stern_plane'], c['bow_planes']
         if rate > 0.0:
-            fins = tuple((rate_limited(cmd, a, rate, T), a) for cmd, a in fins)
-        if not f.faults:
-            return (*(cmd for cmd, _ in fins), c['propeller'])
-        channels = ('rudder', 'stern_plane', 'bow_planes', 'bow_planes')
-        return (*(f.actuator(ch, t, cmd, a) for ch, (cmd, a) in zip(channels, fins)),
+            T = p.actuator_time_constant
+            rudder = rate_limited(rudder, x[DR], rate, T)
+            stern = rate_limited(stern, x[DS], rate, T)
+            bow_p = rate_limited(bow, x[DBP], rate, T)
+            bow_s = rate_limited(bow, x[DBS], rate, T)
+        else:
+            bow_p = bow_s = bow
+        if not f.holds_faults:
+            return (rudder, stern, bow_p, bow_s, c['propeller'])
+        t = self.time_ns
+        return (f.actuator('rudder', t, rudder, x[DR]),
+                f.actuator('stern_plane', t, stern, x[DS]),
+                f.actuator('bow_planes', t, bow_p, x[DBP]),
+                f.actuator('bow_planes', t, bow_s, x[DBS]),
                 f.actuator('propeller', t, c['propeller'], x[N]))
 
     def step(self):
         current = self.current
-        if self.faults.faults:
+        if self.faults.holds_faults:
             current = self.faults.current(self.time_ns, current)
         self.state = self.model.rk4_step(self.state, self.actuator_vector(), self.dt, current)
         self.step_index += 1
-        if not all(math.isfinite(v) for v in self.state):
+        if not all(map(math.isfinite, self.state)):
             raise FloatingPointError(f'model state became non-finite at t = '
                                      f'{self.time_ns * 1e-9:.3f} s: {self.state}')

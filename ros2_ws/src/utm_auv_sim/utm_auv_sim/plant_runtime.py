@@ -282,7 +282,7 @@ class PlantRuntime:
         """An error-model sample after the sensor faults; None when nothing is
         published (dropped), except for the DVL, which then reports no lock."""
         v = s.value
-        if self.injector.faults:
+        if self.injector.holds_faults:
             v = self.injector.sensor(name, s.stamp_ns, v)
         var = self.variances[name]
         if name == 'dvl':
@@ -311,7 +311,7 @@ class PlantRuntime:
                 COMMAND_LOST, p.time_ns, channel,
                 f'no {channel} command for {p.command_timeout_ns * 1e-9:g} s: '
                 f'{channel} set to its safe value {p.safe_commands[channel]:g}'))
-        if self.injector.faults:
+        if self.injector.holds_faults:
             events += self._fault_events(p.time_ns)
         self._begun = p.step_index
         return tuple(events)

@@ -568,8 +568,10 @@ class DelayLine:
 
     def pop_due(self, t_now_ns: int) -> list:
         t_now = _stamp(t_now_ns)
-        out = []
         q = self._queue
+        if not q or q[0][0] + self.delay_ns > t_now:
+            return []                   # (called every step: mostly nothing is due)
+        out = []
         while q and q[0][0] + self.delay_ns <= t_now:
             out.append(q.popleft())
         return out
@@ -583,9 +585,31 @@ class DelayLine:
 
 
 def _stamp(t_ns) -> int:
+    if type(t_ns) is int:               # the common case, checked first (bool is not int)
+        return t_ns
     if not isinstance(t_ns, Integral) or isinstance(t_ns, bool):
         raise TypeError(f'stamps are integer nanoseconds, got {t_ns!r}')
     return int(t_ns)
+
+
+class _Draws:
+    """One seeded stream read ``size`` draws per sample, taken from its generator in
+    blocks of ``samples`` samples: the same floats in the same order as one call per
+    sample (numpy's Generator fills an array draw by draw, with nothing cached between
+    calls), for a fraction of the calls. ``draw``: the generator's ``standard_normal``
+    or ``random``."""
+
+    def __init__(self, draw, size: int, samples: int = 256):
+        self._draw, self._size, self._block = draw, size, size * samples
+        self._buffer: list = []
+        self._next = 0
+
+    def take(self) -> list:
+        i = self._next
+        if i >= len(self._buffer):
+            self._buffer, i = self._draw(self._block).tolist(), 0
+        self._next = i + self._size
+        return self._buffer[i:i + self._size]
 
 
 # ------------------------------------------------------------------------ the model
@@ -617,10 +641,12 @@ class SensorErrorModel:
         self.seed = check_seed(seed)
         c = config
         name = c.sensor
-        self._rng_noise = make_rng(seed, name, 'noise') if c.noise.enabled else None
-        self._rng_rw = make_rng(seed, name, 'bias_random_walk') if c.bias_random_walk.enabled \
-            else None
-        self._rng_drop = make_rng(seed, name, 'dropout') if c.dropout.enabled else None
+        self._rng_noise = _Draws(make_rng(seed, name, 'noise').standard_normal, c.size) \
+            if c.noise.enabled else None
+        self._rng_rw = _Draws(make_rng(seed, name, 'bias_random_walk').standard_normal,
+                              c.size) if c.bias_random_walk.enabled else None
+        self._rng_drop = _Draws(make_rng(seed, name, 'dropout').random, 1) \
+            if c.dropout.enabled else None
         self._rw_bias = [0.0] * c.size
         self._last_ns = None
         self._burst_left = 0
@@ -640,17 +666,17 @@ class SensorErrorModel:
         c = self.config
         size = c.size
         # 1. Advance every enabled stream by its fixed number of draws per sample.
-        z_noise = self._rng_noise.standard_normal(size) if self._rng_noise else None
+        z_noise = self._rng_noise.take() if self._rng_noise else None
         if self._rng_rw is not None:
-            z_rw = self._rng_rw.standard_normal(size)
+            z_rw = self._rng_rw.take()
             if self._last_ns is not None:
                 root_dt = math.sqrt((t - self._last_ns) * 1e-9)
                 sig = c.bias_random_walk.std
                 for i in range(size):
-                    self._rw_bias[i] += sig[i] * root_dt * float(z_rw[i])
+                    self._rw_bias[i] += sig[i] * root_dt * z_rw[i]
         dropped = False
         if self._rng_drop is not None:
-            u = float(self._rng_drop.random())
+            u = self._rng_drop.take()[0]
             if self._burst_left > 0:
                 dropped = True
                 self._burst_left -= 1
@@ -687,7 +713,7 @@ class SensorErrorModel:
             sigma = n.std
             if n.proportional:
                 sigma += n.proportional * math.sqrt(sum(float(v) * float(v) for v in x))
-            y = [y[i] + sigma * float(z_noise[i]) for i in range(size)]
+            y = [y[i] + sigma * z_noise[i] for i in range(size)]
             changed = True
         if changed and c.wrap is not None:
             wrap = wrap_2pi if c.wrap == '2pi' else wrap_pi
@@ -709,7 +735,12 @@ class SensorErrorModel:
     def release(self, t_now_ns: int) -> list:
         """Samples due for publication at t_now_ns (oldest first), each with its
         measurement stamp."""
-        return [s for _, s in self.delay_line.pop_due(t_now_ns)]
+        line = self.delay_line
+        q = line._queue
+        if not q or q[0][0] + line.delay_ns > t_now_ns:      # nothing due (most steps)
+            _stamp(t_now_ns)
+            return []
+        return [s for _, s in line.pop_due(t_now_ns)]
 
     def next_release_ns(self) -> int | None:
         return self.delay_line.next_release_ns()

@@ -139,6 +139,12 @@ class SensorSchedule:
                     f'{name}: rate {rate} Hz must divide the integration rate '
                     f'{self.step_rate_hz} Hz (e.g. {self.step_rate_hz / max(1, round(ratio))} Hz)')
             self.divisors[name] = int(round(ratio))
+        # The due lists repeat with the least common multiple of the divisors.
+        cycle = math.lcm(*self.divisors.values()) if self.divisors else 1
+        self._cycle = [[name for name, d in self.divisors.items() if i % d == 0]
+                       for i in range(cycle)] if cycle <= 10_000 else None
 
     def due(self, step_index: int) -> list:
+        if self._cycle is not None:
+            return list(self._cycle[step_index % len(self._cycle)])
         return [name for name, d in self.divisors.items() if step_index % d == 0]

@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
-"""Benchmark: throughput of the vectorised batch model (BatchModel, numpy) and the
-linearity of its cost in simulated time.
+"""Benchmark: throughput of the batch model (BatchModel: the compiled model kernel, one
+vehicle per numba thread) and the linearity of its cost in simulated time.
 
     ./auv exec python benchmarks/bench_batch.py [--repeats 7] [--quick]
         [--sizes 1 10 100 1000] [--scaling-n 1000] [--short 60] [--long 600]
@@ -9,7 +9,7 @@ linearity of its cost in simulated time.
    initial states and commands (turning and diving, current 0.2 m/s, every term of the
    model active), h = 0.01 s, logging every 10th step; vehicle-steps per second =
    N * steps / wall time. Median over --repeats, with the min/max spread. Target at
-   N = 1000: >= 1,000,000 vehicle-steps/s.
+   N = 1000: >= 5,000,000 vehicle-steps/s (issue 18).
 2. Scaling: wall time of --short and --long seconds simulated (h = 0.01, N =
    --scaling-n, log every 100th step = 1 Hz into the preallocated log), run in turn
    --scaling-repeats times; the ratio of the medians should be long/short (10 by
@@ -32,6 +32,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / 'ros2_ws/src/utm_auv_sim'))
 
+import numba  # noqa: E402
 import numpy as np  # noqa: E402
 
 from utm_auv_sim.batch import BatchModel  # noqa: E402
@@ -40,7 +41,7 @@ from _machine import measured_utc  # noqa: E402  (benchmarks/ is on sys.path: th
 
 H = 0.01
 CURRENT = (0.2, 0.5, 0.0)
-TARGET = 1_000_000.0
+TARGET = 5_000_000.0
 
 
 
@@ -166,7 +167,9 @@ def main():
               'python': platform.python_version(), 'numpy': np.__version__,
               'machine': platform.machine(), 'cpus': os.cpu_count(),
               'loadavg_start': load0, 'loadavg_end': os.getloadavg(),
-              'openblas_coretype': os.environ.get('OPENBLAS_CORETYPE')}
+              'openblas_coretype': os.environ.get('OPENBLAS_CORETYPE'),
+              'numba': numba.__version__, 'numba_threads': numba.get_num_threads(),
+              'numba_threading_layer': numba.threading_layer()}
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(result, indent=2))
     print(f'wrote {args.json}')

@@ -8,7 +8,10 @@
    over --repeats after one warm-up run; the real-time factor (350 s / wall time) and
    the runs per CPU minute it allows one core. Target (issue 16): 300 runs a minute on
    the 2 cores, i.e. at most 0.4 s of CPU per run.
-2. Where the time goes: one more run under cProfile, its time split by who spends it
+2. The plant alone, without the profiler: the same 35,000 steps of the plant runtime
+   (sensor instants with their error models, begin_step, RK4) with the commands held,
+   and the 35,000 model RK4 steps alone; their CPU time against the whole run's.
+3. Where the time goes: one more run under cProfile, its time split by who spends it
    (own time of each function, grouped by module): the model's RK4 step (the compiled
    kernel and its Python wrapper), the rest of the plant step (plant.py), the sensors and
    their error models, the plant runtime's per-instant work, the loops, the mission and
@@ -62,6 +65,34 @@ def timed():
     w0, c0 = time.perf_counter(), time.process_time()
     trace = fly()
     return time.perf_counter() - w0, time.process_time() - c0, trace
+
+
+def plant_alone():
+    """(CPU s of the plant runtime alone, CPU s of the model steps alone) over the
+    mission's 35,000 steps: the offline graph's plant, commands held."""
+    from utm_auv_bringup.offline_graph import default_environment
+    from utm_auv_sim import sensors
+    from utm_auv_sim.plant import InitialConditions
+    from utm_auv_sim.plant_runtime import PlantRuntime
+    from utm_auv_sim.vehicle_model import NpsAuv2Model, load_vehicle
+    params = load_vehicle()
+    model = NpsAuv2Model(params)
+    rt = PlantRuntime(model, InitialConditions(), 100.0,
+                      sensor_config=sensors.SensorConfig(sea_floor_depth=60.0,
+                                                         gravity=params.g),
+                      environment=default_environment(), seed=0, command_timeout=2.0)
+    steps = int(round(MISSION_S * 100.0))
+    c0 = time.process_time()
+    rt.instant()
+    for _ in range(steps):
+        rt.begin_step()
+        rt.integrate()
+    c1 = time.process_time()
+    x, cmd = model.initial_state(u=1.0, depth=10.0, rpm=1000.0), (0.01, 0.02, 0.0, 0.0, 100.0)
+    c2 = time.process_time()
+    for _ in range(steps):
+        x = model.rk4_step(x, cmd, 0.01, (0.1, 0.5, 0.0))
+    return c1 - c0, time.process_time() - c2
 
 
 def group_of(filename: str) -> str:
@@ -123,6 +154,18 @@ def main():
               'samples_in_trace': len(trace.t),
               'python': platform.python_version(), 'machine': platform.machine(),
               'cpus': os.cpu_count(), 'loadavg_start': load0}
+    plant_cpu, model_cpu = zip(*(plant_alone() for _ in range(args.repeats)))
+    plant_cpu, model_cpu = statistics.median(plant_cpu), statistics.median(model_cpu)
+    print(f'  the plant runtime alone (35,000 steps, commands held): CPU {plant_cpu:.3f} s '
+          f'({100 * plant_cpu / cpu:.0f} % of the run), of which the model RK4 steps '
+          f'{model_cpu:.3f} s ({100 * model_cpu / cpu:.0f} %)')
+    metrics += [
+        {'metric': 'plant runtime alone, 35,000 steps: CPU time', 'unit': 's',
+         'median': plant_cpu},
+        {'metric': 'model RK4 steps alone, 35,000: CPU time', 'unit': 's',
+         'median': model_cpu}]
+    result.update(plant_alone_cpu_s=plant_cpu, model_alone_cpu_s=model_cpu,
+                  plant_share=plant_cpu / cpu, model_share=model_cpu / cpu)
     if not args.no_profile:
         total, split, top = profile_split()
         print(f'\nWhere the time goes (one run under cProfile, {total:.2f} s of own time):')

@@ -57,12 +57,13 @@ SIM_CONFIG = ROOT / 'ros2_ws/src/utm_auv_sim/utm_auv_sim/config'
 ENVIRONMENT = SIM_CONFIG / 'environment.yaml'
 PLANT_DEFAULTS = SIM_CONFIG / 'plant.yaml'
 TABLES = ('paper-table', 'sensor-table', 'perf-table', 'linear-table', 'gain-table',
-          'design-flight-table', 'law-table')
+          'design-flight-table', 'law-table', 'offline-profile-table')
 RESULTS = ROOT / 'benchmarks' / 'results'
 # Result file name -> the command that writes it (the Performance table's rows).
 PERF_BENCHMARKS = (
     ('model', './auv exec python benchmarks/bench_model.py'),
     ('batch', './auv exec python benchmarks/bench_batch.py --quick'),
+    ('offline', './auv exec python benchmarks/bench_offline.py'),
     ('record', './auv exec python benchmarks/bench_record.py --runs 2 --no-bag-runs 1'),
     ('graph', './auv exec python benchmarks/bench_graph.py'),
     ('realtime', './auv exec python benchmarks/bench_realtime.py'),
@@ -361,8 +362,24 @@ def law_block() -> str:
             'errors, seed 0; metrics on the ground truth):\n\n' + compare_laws.markdown(results))
 
 
+def offline_profile_table(results: Path = RESULTS) -> str:
+    """benchmarks/bench_offline.py's split of the paper mission's time (its committed
+    result), with the command and the date."""
+    import json
+    data = json.loads((results / 'offline.json').read_text())
+    lines = [f"`./auv exec python benchmarks/bench_offline.py` "
+             f"({data.get('measured_utc', 'date not recorded')[:10]}; one run under "
+             f"cProfile, {data['profile_total_s']:.2f} s of own time):", '',
+             '| part | own time | share |', '|---|---|---|']
+    for row in data['profile_split']:
+        lines.append(f"| {row['part']} | {row['own_s']:.2f} s | {100 * row['share']:.1f} % |")
+    return '\n'.join(lines) + '\n'
+
+
 def render(names, bag: Path | None = None) -> dict:
     out = {}
+    if 'offline-profile-table' in names:
+        out['offline-profile-table'] = offline_profile_table()
     if 'perf-table' in names:
         out['perf-table'] = perf_table()
     if 'sensor-table' in names:

@@ -30,6 +30,16 @@ def test_batch_benchmark_prints_and_writes_its_fields(tmp_path):
     assert result['benchmark'] and result['throughput'] and result['scaling']
 
 
+def test_offline_benchmark_prints_and_writes_its_fields(tmp_path):
+    stdout, result = run(['benchmarks/bench_offline.py', '--repeats', '1'],
+                         tmp_path / 'offline.json')
+    assert 'real-time factor' in stdout and 'Where the time goes' in stdout
+    assert result['samples_in_trace'] == 3501            # 350 s at 10 Hz, both ends
+    parts = {row['part'] for row in result['profile_split']}
+    assert any(p.startswith('model RK4 step') for p in parts)
+    assert abs(sum(row['share'] for row in result['profile_split']) - 1.0) < 1e-9
+
+
 def test_link_benchmark_prints_and_writes_its_fields(tmp_path):
     import netns
     import pytest

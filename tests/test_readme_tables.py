@@ -147,3 +147,16 @@ def test_performance_and_link_tables_are_those_of_the_committed_results():
         if path.exists():
             date = json.loads(path.read_text())['measured_utc'][:10]
             assert f'({date})' in readme_tables.readme_block('perf-table'), name
+
+
+def test_offline_profile_table_is_that_of_the_committed_result():
+    """The split of the offline graph's time (benchmarks/bench_offline.py) in the README
+    is the committed benchmarks/results/offline.json (python3 scripts/readme_tables.py
+    --only offline-profile-table --write after a run)."""
+    table = readme_tables.offline_profile_table()
+    assert readme_tables.readme_block('offline-profile-table') == table, (
+        'README offline-profile-table is stale: python3 scripts/readme_tables.py --only '
+        'offline-profile-table --write')
+    shares = [float(line.split('|')[3].strip(' %')) for line in table.splitlines()
+              if line.startswith('| ') and line.endswith('% |')]
+    assert len(shares) >= 5 and abs(sum(shares) - 100.0) < 0.5

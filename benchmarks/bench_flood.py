@@ -25,8 +25,8 @@ sys.path.insert(0, str(ROOT / 'benchmarks'))
 import _machine  # noqa: E402
 
 PLANT_ARGS = ['--ros-args', '-p', 'time_mode:=sim', '-p', 'real_time_factor:=2.0',
-              '-p', 'duration:=100000.0', '-p', 'environment_file:=ideal',
-              '-p', 'wait_for_subscribers.all:=0', '-p', 'command_timeout:=0.0',
+              '-p', 'duration_s:=100000.0', '-p', 'environment_file:=ideal',
+              '-p', 'wait_for_subscribers.all:=0', '-p', 'command_timeout_s:=0.0',
               '-p', 'command_sources:=[cmd/rudder=heading_controller]']
 
 

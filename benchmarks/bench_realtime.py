@@ -296,7 +296,7 @@ def phase_graph(domain, work, seconds, warmup, sensor_probe=True):
         wait_for = [a for t, n in consumers.items()
                     for a in ('-p', f'wait_for_subscribers.{t.replace("/", ".")}:={n}')]
         procs.script('plant', 'plant.py', '-p', 'time_mode:=realtime',
-                     '-p', f'duration:={warmup + seconds + 0.5}', *wait_for,
+                     '-p', f'duration_s:={warmup + seconds + 0.5}', *wait_for,
                      '-p', f'summary_file:={work / "graph" / "plant_summary.json"}')
         if not probe.spin(60.0, lambda: procs.dead() or any(got.values())):
             raise RuntimeError('no command within 60 s of starting the plant:\n'
@@ -368,7 +368,7 @@ def phase_plant_jitter(domain, work, seconds, warmup, rate_hz):
                      '-p', 'integration_rate_hz:=100.0',
                      '-p', f'compass_rate_hz:={float(rate_hz)!r}',
                      '-p', f'gyro_rate_hz:={float(rate_hz)!r}',
-                     '-p', f'duration:={float(warmup + seconds + 2)!r}',
+                     '-p', f'duration_s:={float(warmup + seconds + 2)!r}',
                      '-p', 'wait_for_subscribers.sensors.compass:=1',
                      '-p', f'summary_file:={work / "plant_jitter" / "plant_summary.json"}')
         recv, usage = _measure_arrivals(probe, f'{NS}/sensors/compass', CompassHeading,

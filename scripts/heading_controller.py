@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Run the heading controller node (namespace /auv unless --ros-args sets __ns).
 
-    python3 scripts/heading_controller.py [--ros-args -p use_sim_time:=true -p kp:=...]
+    python3 scripts/heading_controller.py [--ros-args -p use_sim_time:=true -p kp_rad_per_rad:=...]
 
 The same node is `ros2 run utm_auv_control heading_controller`.
 """

@@ -317,7 +317,7 @@ def parse_args(argv):
     ap.add_argument('--plant-arg', action='append', default=[], metavar='NAME:=VALUE',
                     help='extra plant parameter (repeatable)')
     ap.add_argument('--controller-arg', action='append', default=[], metavar='NODE:NAME:=VALUE',
-                    help='extra controller parameter, e.g. heading:kp:=2.0 (repeatable)')
+                    help='extra controller parameter, e.g. heading:kp_rad_per_rad:=2.0 (repeatable)')
     ap.add_argument('--controller-params', type=Path, metavar='FILE',
                     help='a ROS 2 parameters file every controller takes (--params-file), '
                          'e.g. the gains scripts/design_loops.py writes; --controller-arg '
@@ -529,9 +529,9 @@ class Run:
                     for topic, users in CONSUMERS.items()]
         params = ['-p', f'time_mode:={plan.time_mode}',
                   '-p', f'summary_file:={self.out / PLANT_SUMMARY}',
-                  '-p', f'wait_for_commands:={args.start_timeout}',
+                  '-p', f'wait_for_commands_s:={args.start_timeout}',
                   '-p', f'real_time_factor:={plan.factor}',
-                  '-p', 'duration:=' + str(
+                  '-p', 'duration_s:=' + str(
                       plan.max_duration + args.operator_time if plan.lockstep
                       else 0.0 if args.wait_for_start
                       else plan.max_duration + args.operator_time + args.after_abort + 5.0),

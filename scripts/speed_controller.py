@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Run the speed controller node (namespace /auv unless --ros-args sets __ns).
 
-    python3 scripts/speed_controller.py [--ros-args -p use_sim_time:=true -p kp:=...]
+    python3 scripts/speed_controller.py [--ros-args -p use_sim_time:=true -p kp_rad_s_per_m_s:=...]
 
 The same node is `ros2 run utm_auv_control speed_controller`.
 """

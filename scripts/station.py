@@ -5,7 +5,7 @@ two-host section for the environment both hosts need).
 
     python3 scripts/station.py                         # live view, refreshed in place
     python3 scripts/station.py watch --once            # one frame, then exit
-    python3 scripts/station.py set heading kp 1.2      # set a controller gain
+    python3 scripts/station.py set heading kp_rad_per_rad 1.2   # set a controller gain
     python3 scripts/station.py get heading kp          # read it back from the vehicle
     python3 scripts/station.py abort                   # abort the mission (surface)
     python3 scripts/station.py start                   # start a mission waiting for it

@@ -198,3 +198,33 @@ class Probe:
 
     def __exit__(self, *exc):
         self.close()
+
+
+# ------------------------------------------------------------ parameter names
+def node_specs(kind: str) -> dict:
+    """The parameters a node declares (core name -> Param): kind 'plant', 'mission',
+    'speed', 'heading' or 'depth'."""
+    if kind == 'plant':
+        from utm_auv_sim.plant_config import PARAMETERS
+        return PARAMETERS
+    if kind == 'mission':
+        from utm_auv_control.mission_node import PARAMETERS
+        return PARAMETERS
+    import param_files
+    return param_files.controller_specs()[f'{kind}_controller']
+
+
+NODE_KINDS = {'PlantNode': 'plant', 'MissionNode': 'mission', 'SpeedNode': 'speed',
+              'HeadingNode': 'heading', 'DepthNode': 'depth'}
+
+
+def ros_name(kind: str, name: str) -> str:
+    """The ROS name (with its unit suffix) of a node's parameter given by its core name;
+    a name the node does not declare (use_sim_time, a typo under test) as it is."""
+    spec = node_specs(kind).get(name)
+    return spec.ros_name if spec is not None else name
+
+
+def ros_params(kind: str, **core) -> dict:
+    """Core name -> value as ROS name -> value for a node of ``kind``."""
+    return {ros_name(kind, k): v for k, v in core.items()}

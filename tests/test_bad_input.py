@@ -19,6 +19,8 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from ros_helpers import NODE_KINDS, ros_name
+
 DEG = math.pi / 180
 RPM_TO_RAD_S = 2 * math.pi / 60
 NAN, INF = math.nan, math.inf
@@ -59,7 +61,9 @@ def make_node(ros_context):
     nodes = []
 
     def make(cls, quiet=True, **params):
-        overrides = [Parameter(k, value=v) for k, v in params.items()]
+        # Parameters by their core names, declared under their ROS names (unit suffix).
+        kind = NODE_KINDS[cls.__name__]
+        overrides = [Parameter(ros_name(kind, k), value=v) for k, v in params.items()]
         node = cls(context=ros_context, parameter_overrides=overrides)
         if quiet:
             node.get_logger().set_level(LoggingSeverity.FATAL)
@@ -462,7 +466,7 @@ def test_lowering_the_output_limit_below_the_safe_output_is_refused_or_clips_it(
     from rclpy.parameter import Parameter
     # (control_period at most half of input_timeout: the start-up cross-check.)
     node, log, cb = _loop_node(make_node, loop, input_timeout=0.05, control_period=0.025)
-    result = node.set_parameters_atomically([Parameter(name, value=value)])
+    result = node.set_parameters_atomically([Parameter(ros_name(loop, name), value=value)])
     limit = node.runtime.output_limit()
     if loop == 'depth':
         cb['sensors/inclinometer'](inclinometer_msg((1, 0), 0.0, 0.0))
@@ -800,16 +804,17 @@ def test_bad_parameter_set_is_refused_with_a_reason_and_changes_nothing(
         make_node, loop, name, value, why):
     node, log, cb = _loop_node(make_node, loop)
     before = dict(node.runtime.controller.parameters), dict(node.runtime.node_values)
-    result = node._on_set_parameters([_param(name, value)])
+    result = node._on_set_parameters([_param(ros_name(loop, name), value)])
     assert result.successful is False
-    assert name in result.reason and why in result.reason, result.reason
+    assert ros_name(loop, name) in result.reason and why in result.reason, result.reason
     assert (node.runtime.controller.parameters, node.runtime.node_values) == before
 
 
 def test_one_bad_parameter_refuses_the_whole_set(make_node):
     node, log, cb = _loop_node(make_node, 'heading')
-    result = node.set_parameters_atomically([_param('kp', 1.0), _param('ki', NAN)])
-    assert not result.successful and 'ki' in result.reason
+    result = node.set_parameters_atomically([_param('kp_rad_per_rad', 1.0),
+                                             _param('ki_rad_per_rad_per_s', NAN)])
+    assert not result.successful and 'ki_rad_per_rad_per_s' in result.reason
     assert node.runtime.controller.parameters['kp'] == 1.5
 
 
@@ -841,6 +846,7 @@ def test_valid_parameter_set_is_accepted_and_takes_effect(make_node, loop, name,
                                                           check):
     node, log, cb = _loop_node(make_node, loop)
     assert not check(node)
+    name = ros_name(loop, name)
     result = node.set_parameters([_param(name, value)])[0]   # through rclpy's checks too
     assert result.successful, result.reason
     assert check(node)
@@ -850,11 +856,11 @@ def test_valid_parameter_set_is_accepted_and_takes_effect(make_node, loop, name,
 def test_heading_gain_set_changes_the_next_command(make_node):
     node, log, cb = _loop_node(make_node, 'heading')
     # The law alone: no deadband holding the rudder near its last command.
-    assert node.set_parameters_atomically([_param('output_deadband', 0.0)]).successful
+    assert node.set_parameters_atomically([_param('output_deadband_rad', 0.0)]).successful
     cb['setpoint/heading'](setpoint_msg((0, 0), 10 * DEG, True))
     for stamp, kp in (((1, 0), None), ((1, 100_000_000), 1.0)):
         if kp is not None:
-            assert node.set_parameters_atomically([_param('kp', kp)]).successful
+            assert node.set_parameters_atomically([_param('kp_rad_per_rad', kp)]).successful
         cb['sensors/gyro'](gyro_msg(stamp, 0.0, 0.0, 0.0))
         cb['sensors/compass'](compass_msg(stamp, 0.0))
     assert _commands(log) == pytest.approx([-15 * DEG, -10 * DEG], abs=1e-3 * DEG)

@@ -93,7 +93,7 @@ def test_validate_rejects_wrong_types():
     assert 'feedforward' in validate(SPEED, 'feedforward', 1)
     assert 'true or false' in validate(SPEED, 'feedforward', 'yes')
     assert validate(SPEED, 'feedforward', False) is None
-    counts = {'count': Param('count', 3, 'an integer', unit='1', minimum=0, maximum=10)}
+    counts = {'count': Param('count', 3, 'an integer', minimum=0, maximum=10)}
     assert 'integer' in validate(counts, 'count', 2.0)
     assert 'integer' in validate(counts, 'count', True)
     assert validate(counts, 'count', 7) is None

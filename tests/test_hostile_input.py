@@ -27,7 +27,7 @@ import time
 import pytest
 import yaml
 
-from ros_helpers import SCRIPTS, MissionRun, Probe, fresh_domain_id, ros_env
+from ros_helpers import NODE_KINDS, SCRIPTS, MissionRun, Probe, fresh_domain_id, ros_env, ros_name
 from utm_auv_common import bounded_yaml
 from utm_auv_common.bounded_yaml import FILE_LIMITS, REQUEST_LIMITS, DocumentError
 
@@ -585,17 +585,20 @@ def test_station_names_an_unknown_parameter_and_sends_the_declared_type(procs):
     assert unknown.returncode == 2, unknown.stderr
     line, = unknown.stderr.strip().splitlines()
     assert line.startswith("set: /auv/heading_controller has no parameter 'kpp' (its "
-                           'parameters: ') and ' kp, ' in line and 'use_sim_time' in line
+                           'parameters: ') and ' kp_rad_per_rad, ' in line \
+        and 'use_sim_time' in line
     assert 'undeclared' not in line
-    word = station('set', 'heading', 'kp', 'fast')
+    bare = station('set', 'heading', 'kp', '2.0')           # the name without its unit
+    assert bare.returncode == 2 and "no parameter 'kp' " in bare.stderr, bare.stderr
+    word = station('set', 'heading', 'kp_rad_per_rad', 'fast')
     assert (word.returncode, word.stderr.strip()) == (
-        2, "set: heading kp must be a number, got 'fast'")
-    whole = station('set', 'heading', 'kp', '2')           # an integer for a double
-    assert (whole.returncode, whole.stdout.strip()) == (0, 'set heading kp = 2.0: ok')
+        2, "set: heading kp_rad_per_rad must be a number, got 'fast'")
+    whole = station('set', 'heading', 'kp_rad_per_rad', '2')           # an int for a double
+    assert (whole.returncode, whole.stdout.strip()) == (0, 'set heading kp_rad_per_rad = 2.0: ok')
     flip = station('set', 'heading', 'use_sim_time', 'true')
     assert flip.returncode == 1 and 'use_sim_time cannot change at run time' in flip.stdout
-    got = station('get', 'heading', 'kp')
-    assert (got.returncode, got.stdout.strip()) == (0, 'heading kp = 2.0')
+    got = station('get', 'heading', 'kp_rad_per_rad')
+    assert (got.returncode, got.stdout.strip()) == (0, 'heading kp_rad_per_rad = 2.0')
     namespace = station('get', 'heading', 'topic_namespace')     # a string parameter
     assert (namespace.returncode, namespace.stdout) == (0, 'heading topic_namespace = \n')
 
@@ -613,7 +616,7 @@ def test_parameter_checks_beyond_one_value():
     assert fixed_at_start('kp', 2.0, 1.5) is None
     assert watchdog_timing(0.1, 1.0) is None and watchdog_timing(0.5, 1.0) is None
     assert watchdog_timing(0.6, 1.0).startswith(
-        'control_period 0.6 s must be at most half of input_timeout 1.0 s')
+        'control_period_s 0.6 must be at most half of input_timeout_s 1.0')
     assert safe_output_direction('depth', -0.1) is None
     assert safe_output_direction('depth', 0.0) is None
     assert 'would dive' in safe_output_direction('depth', 5e-324)
@@ -643,8 +646,8 @@ def build(context, module, cls, **parameters):
     from rclpy.logging import LoggingSeverity
     from rclpy.parameter import Parameter
     node_cls = getattr(importlib.import_module(f'utm_auv_control.{module}'), cls)
-    node = node_cls(context=context, parameter_overrides=[
-        Parameter(k, value=v) for k, v in parameters.items()])
+    node = node_cls(context=context, parameter_overrides=[     # core names, given by ROS name
+        Parameter(ros_name(NODE_KINDS[cls], k), value=v) for k, v in parameters.items()])
     node.get_logger().set_level(LoggingSeverity.FATAL)
     return node
 
@@ -653,18 +656,19 @@ def build(context, module, cls, **parameters):
     ('depth_node', 'DepthNode', {'safe_output': 0.1}, 'would dive while the depth inputs'),
     ('speed_node', 'SpeedNode', {'safe_output': -10.0}, 'would drive astern'),
     ('heading_node', 'HeadingNode', {'control_period': 0.6},
-     'control_period 0.6 s must be at most half of input_timeout 1.0 s'),
+     'control_period_s 0.6 must be at most half of input_timeout_s 1.0'),
     ('depth_node', 'DepthNode', {'input_timeout': 0.15},
-     'control_period 0.1 s must be at most half of input_timeout 0.15 s'),
-    ('heading_node', 'HeadingNode', {'kp': 'fast'}, "parameter kp: must be a number, got 'fast'"),
+     'control_period_s 0.1 must be at most half of input_timeout_s 0.15'),
+    ('heading_node', 'HeadingNode', {'kp': 'fast'},
+     "parameter kp_rad_per_rad: must be a number, got 'fast'"),
     ('mission_node', 'MissionNode', {'max_depth': math.nan},
-     'parameter max_depth: must be finite, got nan'),
+     'parameter max_depth_m: must be finite, got nan'),
     ('mission_node', 'MissionNode', {'water_density': 0.0},
-     'parameter water_density = 0.0 kg/m^3 is out of range [990, 1050] kg/m^3'),
+     'parameter water_density_kg_m3 = 0.0 kg/m^3 is out of range [990, 1050] kg/m^3'),
     ('mission_node', 'MissionNode', {'check_period': 1.5},
-     'check_period 1.5 s must be at most half of max_sensor_age 2.0 s'),
+     'check_period_s 1.5 must be at most half of max_sensor_age_s 2.0'),
     ('mission_node', 'MissionNode', {'max_depth': 50},
-     "expecting type 'DOUBLE': max_depth (write it with a decimal point, e.g. 2.0)"),
+     "expecting type 'DOUBLE': max_depth_m (write it with a decimal point, e.g. 2.0)"),
 ])
 def test_start_up_values_that_would_blind_a_safety_check_stop_the_node(context, module, cls,
                                                                        parameters, why):
@@ -678,11 +682,12 @@ def test_run_time_sets_are_cross_checked_and_fixed_parameters_refused(context):
     node = build(context, 'depth_node', 'DepthNode')
     try:
         def refused(*params):
-            result = node.set_parameters_atomically([Parameter(n, value=v) for n, v in params])
+            result = node.set_parameters_atomically([     # core names, set by ROS name
+                Parameter(ros_name('depth', n), value=v) for n, v in params])
             return None if result.successful else result.reason
         assert 'would dive' in refused(('safe_output', 0.05))
-        assert 'must be at most half of input_timeout' in refused(('control_period', 0.6))
-        assert 'must be at most half of input_timeout 0.15' in refused(('input_timeout', 0.15))
+        assert 'must be at most half of input_timeout_s' in refused(('control_period', 0.6))
+        assert 'must be at most half of input_timeout_s 0.15' in refused(('input_timeout', 0.15))
         # Together they are consistent: accepted, and the watchdog uses the new timeout.
         assert refused(('control_period', 0.05), ('input_timeout', 0.15)) is None
         assert node.runtime.guard.watchdog.timeouts['pressure'] == 0.15

@@ -28,7 +28,7 @@ def test_installed_plant_runs_with_its_shared_params_file(tmp_path):
     assert params.exists()
     out = subprocess.run([str(INSTALL / 'utm_auv_sim/lib/utm_auv_sim/plant'), '--ros-args',
                           '--params-file', str(params), '-r', '__ns:=/auv',
-                          '-p', 'time_mode:=sim', '-p', 'duration:=2.0'],
+                          '-p', 'time_mode:=sim', '-p', 'duration_s:=2.0'],
                          env=install_env(domain), capture_output=True, text=True, timeout=60,
                          cwd=tmp_path)
     assert out.returncode == 0, out.stderr

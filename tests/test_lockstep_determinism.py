@@ -185,7 +185,7 @@ def test_missing_controller_is_reported_not_skipped(tmp_path):
         group.start('mission', 'mission.py', '--ros-args', '-p', 'use_sim_time:=true')
         # No speed controller: every propeller command is missing.
         group.start('plant', 'plant.py', '--ros-args', '-p', 'time_mode:=lockstep',
-                    '-p', 'duration:=1.0', '-p', 'lockstep_timeout:=1.0',
+                    '-p', 'duration_s:=1.0', '-p', 'lockstep_timeout_s:=1.0',
                     '-p', 'wait_for_subscribers.sensors.compass:=2',
                     '-p', 'wait_for_subscribers.sensors.pressure:=3',
                     '-p', 'wait_for_subscribers.sensors.gyro:=2',

@@ -70,8 +70,8 @@ def test_for_loop_builds_each_loop_from_the_node_parameter_specs():
 @pytest.mark.parametrize('name, params, why', [
     ('depth', {'safe_output': 0.1}, 'would dive while the depth inputs'),
     ('speed', {'safe_output': -10.0}, 'would drive astern'),
-    ('heading', {'control_period': 0.6}, 'control_period 0.6 s must be at most half'),
-    ('heading', {'kp': -1.0}, 'parameter kp = -1.0 rad/rad is out of range'),
+    ('heading', {'control_period': 0.6}, 'control_period_s 0.6 must be at most half'),
+    ('heading', {'kp': -1.0}, 'parameter kp_rad_per_rad = -1.0 rad/rad is out of range'),
     ('heading', {'kpp': 1.0}, "unknown parameter 'kpp'"),
     ('speed', {'lockstep': 1}, 'lockstep: must be true or false'),
     ('heading', {'safe_output': 0.5}, 'safe output must be a finite number within +-0.349'),
@@ -186,9 +186,9 @@ def test_a_paired_input_that_stops_gives_the_safe_output_from_the_clock_tick():
 def test_the_safe_output_stays_within_a_lowered_output_limit():
     rt = LoopRuntime.for_loop('depth')             # safe_output -5 deg, max_stern_plane 20
     why = rt.check_parameters({'max_stern_plane': 0.05})
-    assert why == ('max_stern_plane: safe_output -0.08726646259971647 would be beyond the '
-                   'output limit +-0.05 (lower safe_output first)')
-    with pytest.raises(ValueError, match='lower safe_output first'):
+    assert why == ('max_stern_plane_rad: safe_output_rad -0.08726646259971647 would be '
+                   'beyond the output limit +-0.05 (lower safe_output_rad first)')
+    with pytest.raises(ValueError, match='lower safe_output_rad first'):
         rt.set_parameters({'max_stern_plane': 0.05})
     assert rt.output_limit() == pytest.approx(20 * DEG)       # nothing changed
     rt.set_parameters({'safe_output': -0.04, 'max_stern_plane': 0.05})
@@ -381,11 +381,11 @@ def test_lockstep_pairs_each_sample_with_the_setpoint_of_its_stamp_in_any_order(
 def test_parameter_sets_are_checked_as_a_whole_and_applied_at_the_next_sample():
     rt = LoopRuntime.for_loop('heading', {'output_deadband': 0.0})   # the bare law
     assert rt.check_parameters({'kp': 1.0, 'ki': math.nan}) == \
-        'parameter ki: must be finite, got nan'
+        'parameter ki_rad_per_rad_per_s: must be finite, got nan'
     assert rt.check_parameters({'lockstep': True}).startswith(
         'parameter lockstep cannot change at run time (it is False)')
     assert rt.check_parameters({'control_period': 0.6}).startswith(
-        'control_period 0.6 s must be at most half of input_timeout 1.0 s')
+        'control_period_s 0.6 must be at most half of input_timeout_s 1.0')
     assert rt.check_parameters({'control_period': 0.6, 'input_timeout': 1.2}) is None
     assert rt.controller.parameters['kp'] == 1.5
     rt.setpoint(0, 10 * DEG, True, 0)

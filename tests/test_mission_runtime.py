@@ -428,13 +428,13 @@ def test_parameters_one_declaration_defaults_from_the_envelope_and_abort_plan():
         assert spec.description, name
     assert check_parameters(defaults()) is None
     assert check_parameters({'max_depth': math.nan}) == \
-        'parameter max_depth: must be finite, got nan'
+        'parameter max_depth_m: must be finite, got nan'
     assert check_parameters({'water_density': 0.0}) == (
-        'parameter water_density = 0.0 kg/m^3 is out of range [990, 1050] kg/m^3')
+        'parameter water_density_kg_m3 = 0.0 kg/m^3 is out of range [990, 1050] kg/m^3')
     assert check_parameters({'check_period': 1.5}) == (
-        'check_period 1.5 s must be at most half of max_sensor_age 2.0 s')
+        'check_period_s 1.5 must be at most half of max_sensor_age_s 2.0')
     assert check_parameters({'min_depth': 50.0, 'max_depth': 20.0}) == (
-        'min_depth 50.0 m must not exceed max_depth 20.0 m')
+        'min_depth_m 50.0 must not exceed max_depth_m 20.0')
     assert check_parameters({'abort_action': 'dive'}) == (
         "parameter abort_action: must be one of 'surface', 'surface_now', got 'dive'")
     assert check_parameters({'supervised_sensors': ['pressure', 'sonar']}) == (
@@ -447,9 +447,9 @@ def test_parameters_one_declaration_defaults_from_the_envelope_and_abort_plan():
 def test_run_time_changes_are_checked_then_applied():
     rt = runtime()
     assert rt.check_change({'max_depth': 50.0}).startswith(
-        'parameter max_depth cannot change at run time')
-    assert rt.check_change({'check_period': 1.5}).startswith('check_period 1.5 s must be')
-    assert rt.check_change({'abort_pitch': 0.0}).startswith('parameter abort_pitch = 0.0 rad')
+        'parameter max_depth_m cannot change at run time')
+    assert rt.check_change({'check_period': 1.5}).startswith('check_period_s 1.5 must be')
+    assert rt.check_change({'abort_pitch': 0.0}).startswith('parameter abort_pitch_rad = 0.0 rad')
     assert rt.check_change({'check_period': 0.5, 'sync_slop': 0.0}) is None
     rt.apply({'check_period': 0.5, 'sync_slop': 0.0, 'escalation_time': 3.0})
     assert (rt.check_period_ns, rt.sync.slop_ns) == (500_000_000, 0)
@@ -491,10 +491,11 @@ def test_mission_yaml_matches_declared_defaults():
     doc = yaml.safe_load((ROOT / 'ros2_ws/src/utm_auv_control/utm_auv_control/config/'
                                  'mission.yaml').read_text())
     params = doc['/**/mission']['ros__parameters']
-    assert list(params) == list(NODE)
-    for name, spec in NODE.items():
+    assert list(params) == [spec.ros_name for spec in NODE.values()]
+    for spec in NODE.values():
         default = list(spec.default) if isinstance(spec.default, tuple) else spec.default
-        assert params[name] == default and type(params[name]) is type(default), name
+        value = params[spec.ros_name]
+        assert value == default and type(value) is type(default), spec.ros_name
 
 
 # ------------------------------------------------------------------ the node adapter
@@ -540,18 +541,18 @@ def test_the_node_publishes_and_logs_what_the_runtime_returns(tmp_path):
             cbs['sensors/compass'](stamped(CompassHeading(heading=0.0), k))
             cbs['sensors/pressure'](stamped(FluidPressure(
                 fluid_pressure=P_ATM + RHO_G * 10.0), k))
-        assert node.set_parameters([Parameter('abort_pitch', value=0.2)])[0].successful
+        assert node.set_parameters([Parameter('abort_pitch_rad', value=0.2)])[0].successful
         assert node.runtime.abort_plan.abort_pitch == 0.2
-        refused = node.set_parameters([Parameter('max_depth', value=50.0)])[0]
+        refused = node.set_parameters([Parameter('max_depth_m', value=50.0)])[0]
         assert not refused.successful and 'read-only' in refused.reason
-        refused = node.set_parameters([Parameter('check_period', value=1.5)])[0]
-        assert not refused.successful and refused.reason.startswith('check_period 1.5 s')
+        refused = node.set_parameters([Parameter('check_period_s', value=1.5)])[0]
+        assert not refused.successful and refused.reason.startswith('check_period_s 1.5')
         response = node._on_abort_request(Trigger.Request(), Trigger.Response())
         assert (response.success, response.message) == (True, 'aborted at 0.20 s')
         node.on_loop()
-        assert node.describe_parameter('max_depth').floating_point_range[0].from_value == 1.0
-        assert node.describe_parameter('max_depth').read_only
-        assert not node.describe_parameter('abort_pitch').read_only
+        assert node.describe_parameter('max_depth_m').floating_point_range[0].from_value == 1.0
+        assert node.describe_parameter('max_depth_m').read_only
+        assert not node.describe_parameter('abort_pitch_rad').read_only
         node.destroy_node()
     finally:
         rclpy.try_shutdown(context=context)

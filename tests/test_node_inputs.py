@@ -42,7 +42,7 @@ def test_heading_gain_set_takes_effect_and_bad_values_are_refused(procs):
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     procs.start('heading', 'heading_controller.py', '--ros-args',  # the probe plays the graph
                 '-p', 'trusted_sources:=[sensors/*=/test_probe,setpoint/*=/test_probe]',
-                '-p', 'output_deadband:=0.0')          # the law alone, no deadband hold
+                '-p', 'output_deadband_rad:=0.0')          # the law alone, no deadband hold
     with Probe(procs.domain_id) as probe:
         latched = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -118,10 +118,10 @@ def test_plant_rejects_nan_and_clips_out_of_range_commands(procs):
         rudder = probe.publisher(FinCommand, '/auv/cmd/rudder')
         prop = probe.publisher(PropellerCommand, '/auv/cmd/propeller')
         procs.start('plant', 'plant.py', '--ros-args', '-p', 'time_mode:=sim',
-                    '-p', 'real_time_factor:=5.0', '-p', 'duration:=40.0',
+                    '-p', 'real_time_factor:=5.0', '-p', 'duration_s:=40.0',
                     '-p', 'wait_for_subscribers.ground_truth.fins:=1',
                     '-p', 'command_sources:=[cmd/*=/test_probe]',   # the probe commands
-                    '-p', 'command_timeout:=0.0',     # single commands held
+                    '-p', 'command_timeout_s:=0.0',     # single commands held
                     '-p', f'summary_file:={procs.log_dir / "plant_summary.json"}')
         assert probe.spin_for(20.0, until=lambda: len(fins) > 5 and probe.node.count_subscribers(
             '/auv/cmd/rudder') > 0)

@@ -30,8 +30,8 @@ def test_plant_publishes_every_sensor_at_its_rate_and_obeys_fin_signs(procs):
         rudder = probe.publisher(FinCommand, '/auv/cmd/rudder')
         stern = probe.publisher(FinCommand, '/auv/cmd/stern_plane')
         procs.start('plant', 'plant.py', '--ros-args', '-p', 'time_mode:=sim',
-                    '-p', 'real_time_factor:=10.0', '-p', 'duration:=60.0', '-p', 'environment_file:=ideal', '-p', 'wait_for_subscribers.all:=1',
-                    '-p', 'command_timeout:=0.0',   # one command held for the whole run
+                    '-p', 'real_time_factor:=10.0', '-p', 'duration_s:=60.0', '-p', 'environment_file:=ideal', '-p', 'wait_for_subscribers.all:=1',
+                    '-p', 'command_timeout_s:=0.0',   # one command held for the whole run
                     # this probe is the trusted source of both fin commands
                     '-p', 'command_sources:=[cmd/rudder=/test_probe,cmd/stern_plane=/test_probe]')
         assert probe.spin_for(30.0, until=lambda: len(probe.received['/auv/sensors/dvl']) >= 10), \
@@ -90,9 +90,9 @@ def test_commands_only_from_trusted_publishers_with_plausible_stamps(procs):
         trusted.subscribe(DiagnosticArray, '/diagnostics')
         stern = trusted.publisher(FinCommand, '/auv/cmd/stern_plane')
         procs.start('plant', 'plant.py', '--ros-args', '-p', 'time_mode:=sim',
-                    '-p', 'real_time_factor:=2.0', '-p', 'duration:=60.0',
+                    '-p', 'real_time_factor:=2.0', '-p', 'duration_s:=60.0',
                     '-p', 'environment_file:=ideal', '-p', 'wait_for_subscribers.all:=0',
-                    '-p', 'command_timeout:=0.0',
+                    '-p', 'command_timeout_s:=0.0',
                     '-p', 'command_sources:=[cmd/stern_plane=/depth_controller,'
                           'cmd/rudder=heading_controller]')
         fins = trusted.received['/auv/ground_truth/fins']
@@ -142,8 +142,8 @@ def test_realtime_plant_refuses_zero_and_stale_command_stamps(procs):
         probe.subscribe(DiagnosticArray, '/diagnostics')
         rudder = probe.publisher(FinCommand, '/auv/cmd/rudder')
         procs.start('plant', 'plant.py', '--ros-args', '-p', 'time_mode:=realtime',
-                    '-p', 'duration:=30.0', '-p', 'environment_file:=ideal',
-                    '-p', 'command_timeout:=0.0',
+                    '-p', 'duration_s:=30.0', '-p', 'environment_file:=ideal',
+                    '-p', 'command_timeout_s:=0.0',
                     '-p', 'command_sources:=[cmd/rudder=/heading_controller]')
         fins = probe.received['/auv/ground_truth/fins']
         assert probe.spin_for(30.0, until=lambda: len(fins) >= 5), procs.log('plant')

@@ -283,7 +283,7 @@ def test_config_structured_parameters():
 
 
 @pytest.mark.parametrize('values, reason', [
-    ({'safe_commands.rudder': 2.0}, 'parameter safe_commands.rudder = 2.0 rad is out of '
+    ({'safe_commands.rudder': 2.0}, 'parameter safe_commands.rudder_rad = 2.0 rad is out of '
                                     'range [-1.5708, 1.5708] rad'),
     ({'lockstep_commands.rudder': 30.0}, 'must divide the integration rate'),
     ({'integration_rate_hz': 30.0}, 'whole number of nanoseconds'),
@@ -292,7 +292,8 @@ def test_config_structured_parameters():
     ({'seed': 1.5}, 'parameter seed: must be an integer'),
     ({'pressure_offset': [0.0, 0.0]}, 'must have 3 elements'),
     ({'dvl_offset': [0.0, math.nan, 0.0]}, 'element 1 must be finite'),
-    ({'dvl_min_altitude': 50.0, 'dvl_max_altitude': 40.0}, 'dvl_min_altitude 50.0 m must'),
+    ({'dvl_min_altitude': 50.0, 'dvl_max_altitude': 40.0},
+     'dvl_min_altitude_m 50.0 must be at most dvl_max_altitude_m 40.0'),
     ({'time_mode': 'lockstep', 'best_effort_commands': True}, 'cannot be used with'),
     ({'real_time_factor': 0.0}, 'real_time_factor = 0.0 is out of range'),
     ({'safe_commands': ['rudder=0.1']}, "unknown plant parameters ['safe_commands']"),
@@ -322,9 +323,10 @@ def test_every_parameter_has_a_description_and_numbers_a_unit_or_a_range():
 def test_param_checks():
     f = Param('gain', 1.0, 'a gain', 's', 0.0, 10.0)
     assert f.type == 'float' and check(f, 3) is None and check(f, 10.0) is None
-    assert check(f, True) == 'parameter gain: must be a number, got True'
-    assert check(f, math.inf) == 'parameter gain: must be finite, got inf'
-    assert check(f, 11.0) == 'parameter gain = 11.0 s is out of range [0, 10] s'
+    assert f.ros_name == 'gain_s'      # errors name what ROS shows: the unit at the end
+    assert check(f, True) == 'parameter gain_s: must be a number, got True'
+    assert check(f, math.inf) == 'parameter gain_s: must be finite, got inf'
+    assert check(f, 11.0) == 'parameter gain_s = 11.0 s is out of range [0, 10] s'
     i = Param('count', 0, 'a count', minimum=0, maximum=5)
     assert i.type == 'int' and check(i, 2.0) == 'parameter count: must be an integer, got 2.0'
     s = Param('mode', 'a', 'a mode', choices=('a', 'b'))
@@ -333,7 +335,7 @@ def test_param_checks():
     b = Param('flag', False, 'a flag')
     assert check(b, 0) == 'parameter flag: must be true or false, got 0'
     arr = Param('offset', [0.0, 0.0], 'an offset', 'm', -1.0, 1.0, length=2)
-    assert check(arr, [0.5, 2.0]) == 'parameter offset: element 1 = 2.0 m is out of range ' \
+    assert check(arr, [0.5, 2.0]) == 'parameter offset_m: element 1 = 2.0 m is out of range ' \
                                      '[-1, 1] m'
     with pytest.raises(ValueError, match='invalid default'):
         Param('bad', 20.0, 'out of its own range', minimum=0.0, maximum=10.0)
@@ -349,11 +351,11 @@ def test_params_yaml_nests_dotted_names_and_flatten_undoes_it():
         Param('tiny', 1e-6, 'an exponent YAML 1.1 reads as a number'), Param('b', True, 'last'))}
     text = params_yaml('node', specs, 'header line')
     assert text.startswith('# header line\n/**/node:\n  ros__parameters:\n')
-    assert '    a: 1.0' in text and '# first s [0, 2]' in text
+    assert '    a_s: 1.0' in text and '# first s [0, 2]' in text     # the unit in the key
     params = flatten(yaml.safe_load(text)['/**/node']['ros__parameters'])
-    assert params == {'a': 1.0, 'g.x': 0, 'g.h.y': 'v', 'g.z': [1.0, 2.0], 'tiny': 1e-6,
+    assert params == {'a_s': 1.0, 'g.x': 0, 'g.h.y': 'v', 'g.z': [1.0, 2.0], 'tiny': 1e-6,
                       'b': True}
-    assert list(params) == list(specs)
+    assert list(params) == [spec.ros_name for spec in specs.values()]
 
 
 def test_named_state_indices_are_the_model_layout():

@@ -34,7 +34,7 @@ def test_recorded_bag_reads_back_intact(procs, tmp_path):
                                            1000, raw=True)
         procs.start('recorder', 'record_bag.py', '-o', str(bag))
         procs.start('plant', 'plant.py', '--ros-args', '-p', 'time_mode:=sim',
-                    '-p', 'real_time_factor:=10.0', '-p', 'duration:=20.0',
+                    '-p', 'real_time_factor:=10.0', '-p', 'duration_s:=20.0',
                     '-p', 'environment_file:=ideal', '-p', 'wait_for_subscribers.all:=2')
         probe.spin_for(60.0, until=lambda: procs.procs['plant'].poll() is not None)
         assert procs.wait('plant', 10) == 0, procs.log('plant')

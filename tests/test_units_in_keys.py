@@ -496,3 +496,56 @@ def test_the_sensor_error_defaults_are_si_with_si_unit_keys():
                 if isinstance(value, dict):
                     (unit,) = value
                     assert unit in si_keys, (sensor, term, key, unit)
+
+
+# ===================================== ROS parameters: the unit at the end of the name
+def test_every_ros_parameter_with_a_unit_ends_with_its_suffix():
+    """Every parameter each node declares: a unit means a name ending with its suffix
+    (the sliding-mode vectors, whose elements differ in unit, the one exception); the
+    shipped parameters files have exactly those names."""
+    import param_files
+    from utm_auv_common.parameters import UNIT_SUFFIX, flatten
+    from utm_auv_control.mission_node import PARAMETERS as MISSION
+    from utm_auv_sim.plant_config import PARAMETERS as PLANT
+    nodes = {'plant': PLANT, 'mission': MISSION, **param_files.controller_specs()}
+    with_unit = exempt = 0
+    for node, specs in nodes.items():
+        for spec in specs.values():
+            if ',' in spec.unit:
+                assert spec.type == 'float_array' and spec.name.startswith('smc_'), spec.name
+                exempt += 1
+            elif spec.unit:
+                assert spec.ros_name.endswith('_' + UNIT_SUFFIX[spec.unit]), (node, spec.name)
+                with_unit += 1
+            else:
+                assert spec.ros_name == spec.name
+    assert with_unit >= 90 and exempt == 4, (with_unit, exempt)
+    for path, text in param_files.files().items():
+        doc = yaml.safe_load(text)
+        for section, body in doc.items():
+            node = section.split('/')[-1]
+            keys = set(flatten(body['ros__parameters']))
+            assert keys == {s.ros_name for s in nodes[node].values()}, path
+    assert MISSION['max_depth'].ros_name == 'max_depth_m'
+    assert PLANT['safe_commands.propeller'].ros_name == 'safe_commands.propeller_rad_s'
+    assert PLANT['integration_rate_hz'].ros_name == 'integration_rate_hz'   # kept as it is
+
+
+def test_a_unit_without_a_suffix_is_refused_where_the_parameter_is_declared():
+    from utm_auv_common.parameters import Param
+    assert Param('x', 1.0, 'd', unit='rad/(m s)').ros_name == 'x_rad_per_m_per_s'
+    assert Param('gain', 1.0, 'd', unit='(rad/s)/(m/s)').ros_name == 'gain_rad_s_per_m_s'
+    with pytest.raises(ValueError, match=r"parameter speed: unit 'km/h' has no name suffix"):
+        Param('speed', 1.0, 'd', unit='km/h')
+
+
+def test_a_ros_parameter_given_without_its_unit_stops_the_node_naming_the_right_name(
+        procs):
+    """A careless operator's `-p command_timeout:=1.0` (the name before units): ROS
+    would ignore it as undeclared and fly the default; the plant refuses to start."""
+    procs.start('plant', 'plant.py', '--ros-args', '-p', 'command_timeout:=1.0',
+                    '-p', 'time_mode:=sim', '-p', 'duration_s:=1.0')
+    code = procs.wait('plant', timeout=120)
+    err = procs.log('plant')
+    assert code == 2, err
+    assert 'parameter command_timeout: needs its unit in the name: command_timeout_s' in err

@@ -40,7 +40,7 @@ def _nodes(context):
                       'time_mode': mode,
                       'real_time_factor': float(
                           LaunchConfiguration('real_time_factor').perform(context)),
-                      'duration': float(LaunchConfiguration('duration_s').perform(context)),
+                      'duration_s': float(LaunchConfiguration('duration_s').perform(context)),
                       **({'faults_file': mission_file} if mission_file else {})}])]
     for name in CONTROLLERS:
         nodes.append(Node(package='utm_auv_control', executable=name, name=name,

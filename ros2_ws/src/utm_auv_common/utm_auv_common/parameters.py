@@ -14,9 +14,19 @@ description, read-only or settable at run time), and everything else is derived 
 * ``params_yaml(node, specs)``: the ``--params-file`` YAML of the defaults, nested by
   the dots of the names, each with its description, unit and range in a comment.
 
+Units in the names: a parameter's ROS name is its ``name`` followed by the suffix of its
+unit (``ros_name``; ``UNIT_SUFFIX``: ``command_timeout`` in s is ``command_timeout_s``,
+``kp`` in rad/m is ``kp_rad_per_m``; a name that already ends with it keeps it:
+``integration_rate_hz``), so that every parameters file a person writes carries the unit
+in its keys. ``name`` is the key inside the Python core (controllers, runtimes), the ROS
+name is what ROS, the parameter files, the command line and every error message show.
+A unit missing from ``UNIT_SUFFIX`` is refused when the parameter is declared. The one
+exception: arrays whose elements have different units (``unit`` lists them, comma
+separated: the sliding-mode vectors) keep their name; the units are in the description.
+
 Names with dots (``safe_commands.rudder``) are ROS's nested parameters: ``-p
-safe_commands.rudder:=0.1`` on the command line, ``safe_commands: {rudder: 0.1}`` in a
-parameters file. No rclpy at import (``descriptor`` and ``declare`` import the message
+safe_commands.rudder_rad:=0.1`` on the command line, ``safe_commands: {rudder_rad: 0.1}``
+in a parameters file. No rclpy at import (``descriptor`` and ``declare`` import the message
 types they need), so the specs can be used and tested without ROS.
 """
 
@@ -29,6 +39,27 @@ from typing import Iterable, Mapping
 TYPES = ('bool', 'int', 'float', 'str', 'float_array', 'str_array')
 MAX_STRING = 4096
 """Longest string (and string array element) any parameter takes."""
+
+
+UNIT_SUFFIX = {
+    's': 's', 'Hz': 'hz', 'm': 'm', 'rad': 'rad', 'm/s': 'm_s', 'rad/s': 'rad_s',
+    'm/s^2': 'm_s2', 'kg/m^3': 'kg_m3', 'Pa': 'pa', 'rpm': 'rpm',
+    'rad/rad': 'rad_per_rad', 'rad/m': 'rad_per_m', 'm/rad': 'm_per_rad',
+    'rad/(rad/s)': 'rad_per_rad_s', 'rad/(rad s)': 'rad_per_rad_per_s',
+    'rad/(m s)': 'rad_per_m_per_s', '(rad/s)/(m/s)': 'rad_s_per_m_s',
+    '(rad/s)/m': 'rad_s_per_m', 'rad s': 'rad_times_s',
+}
+"""Unit -> the suffix of a parameter name in it. ``a_b`` is a/b where b is a time (m_s,
+rad_s, m_s2), ``_per_`` divides what stands before it (rad_per_m_per_s = rad/(m s)),
+``_times_`` multiplies."""
+
+
+def unit_suffix(unit: str) -> str:
+    """The name suffix of ``unit`` ('' for a dimensionless value and for a list of
+    element units); KeyError for a unit not in UNIT_SUFFIX."""
+    if not unit or ',' in unit:
+        return ''
+    return UNIT_SUFFIX[unit]
 
 
 @dataclass(frozen=True)
@@ -57,6 +88,9 @@ class Param:
         if kind not in TYPES:
             raise TypeError(f'parameter {self.name}: type must be one of {TYPES}, got {kind!r}')
         object.__setattr__(self, 'type', kind)
+        if self.unit and ',' not in self.unit and self.unit not in UNIT_SUFFIX:
+            raise ValueError(f'parameter {self.name}: unit {self.unit!r} has no name '
+                             f'suffix (add it to UNIT_SUFFIX: {", ".join(UNIT_SUFFIX)})')
         if kind == 'float':
             object.__setattr__(self, 'default', float(self.default))
         elif kind == 'float_array':
@@ -67,6 +101,14 @@ class Param:
         reason = check(self, self.default)
         if reason is not None:
             raise ValueError(f'invalid default: {reason}')
+
+    @property
+    def ros_name(self) -> str:
+        """The ROS name: ``name`` with its unit's suffix (see the module docstring)."""
+        suffix = unit_suffix(self.unit)
+        if not suffix or self.name.endswith('_' + suffix):
+            return self.name
+        return f'{self.name}_{suffix}'
 
     @property
     def range_text(self) -> str:
@@ -125,8 +167,8 @@ def check(spec: Param, value) -> str | None:
     reason = _check(spec, value)
     if reason is None:
         return None
-    return f'parameter {spec.name} {reason}' if reason.startswith('=') else \
-        f'parameter {spec.name}: {reason}'
+    return f'parameter {spec.ros_name} {reason}' if reason.startswith('=') else \
+        f'parameter {spec.ros_name}: {reason}'
 
 
 def _text(spec: Param, value) -> str | None:
@@ -165,7 +207,7 @@ def descriptor(spec: Param):
     """The ROS ParameterDescriptor of ``spec``."""
     from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
     unit = f' [{spec.unit}]' if spec.unit else ''
-    d = ParameterDescriptor(name=spec.name, description=spec.description + unit,
+    d = ParameterDescriptor(name=spec.ros_name, description=spec.description + unit,
                             read_only=spec.read_only)
     if spec.minimum is not None and spec.maximum is not None:
         if spec.type in ('float', 'float_array'):
@@ -186,14 +228,42 @@ def descriptor(spec: Param):
     return d
 
 
+def by_ros_name(specs: Mapping[str, Param]) -> dict:
+    """ROS name -> the core name (the key of ``specs``), for the parameters of ``specs``."""
+    return {spec.ros_name: name for name, spec in specs.items()}
+
+
+def core_values(specs: Mapping[str, Param], params: Iterable) -> dict:
+    """The core name -> value of those rclpy Parameters (a set, by ROS name) that
+    ``specs`` declares; arrays as lists."""
+    names = by_ros_name(specs)
+    out = {}
+    for p in params:
+        if p.name in names:
+            value = p.value
+            if isinstance(value, tuple) or type(value).__name__ == 'array':
+                value = list(value)
+            out[names[p.name]] = value
+    return out
+
+
 def declare(node, specs: Mapping[str, Param]) -> dict:
-    """Declare every parameter of ``specs`` on ``node`` and return name -> value (arrays
-    as lists). The start values go through ``check``; a refused one raises ValueError
-    naming the parameter (rclpy's own refusals of a wrong type or range included)."""
+    """Declare every parameter of ``specs`` on ``node`` under its ROS name and return
+    core name -> value (arrays as lists). The start values go through ``check``; a
+    refused one raises ValueError naming the parameter (rclpy's own refusals of a wrong
+    type or range included). A start value under a parameter's name without its unit
+    (``command_timeout`` for ``command_timeout_s``) is refused, naming the right one."""
     from rclpy.exceptions import ParameterException
     values = {}
     overrides = getattr(node, '_parameter_overrides', {}) or {}
-    for name, spec in specs.items():
+    stale = {spec.name: spec.ros_name for spec in specs.values()
+             if spec.ros_name != spec.name and spec.name in overrides}
+    if stale:
+        given, wanted = next(iter(stale.items()))
+        raise ValueError(f'parameter {given}: needs its unit in the name: {wanted}'
+                         + (f' (and {len(stale) - 1} more)' if len(stale) > 1 else ''))
+    for key, spec in specs.items():
+        name = spec.ros_name
         try:
             node.declare_parameter(name, spec.default, descriptor(spec))
         except ParameterException as exc:        # wrong type, out of the range
@@ -209,16 +279,17 @@ def declare(node, specs: Mapping[str, Param]) -> dict:
         reason = check(spec, value)
         if reason is not None:
             raise ValueError(reason)
-        values[name] = value
+        values[key] = value
     return values
 
 
 def refusal(specs: Mapping[str, Param], params: Iterable) -> str | None:
     """For an on-set-parameters callback: the reason the first value in ``params``
-    (rclpy Parameters) that ``check`` refuses is refused, or None. Parameters not in
-    ``specs`` (rclpy's own) are left to the caller."""
+    (rclpy Parameters, by ROS name) that ``check`` refuses is refused, or None.
+    Parameters not in ``specs`` (rclpy's own) are left to the caller."""
+    names = by_ros_name(specs)
     for p in params:
-        spec = specs.get(p.name)
+        spec = specs.get(names.get(p.name, ''))
         if spec is None:
             continue
         value = p.value
@@ -250,13 +321,14 @@ def _yaml_value(value) -> str:
 def params_yaml(node: str, specs: Mapping[str, Param], header: str = '',
                 column: int = 48) -> str:
     """The ``--params-file`` YAML of the defaults of ``specs`` for ``/**/<node>``,
-    nested by the dots of the names in the order of ``specs``; each value with a comment:
-    description, unit, range."""
+    under their ROS names (``Param.ros_name``), nested by the dots of the names in the
+    order of ``specs``; each value with a comment: description, unit, range, and '(run
+    time)' for a parameter that may change while the node runs."""
     lines = [f'# {line}' if line else '#' for line in header.splitlines()]
     lines += [f'/**/{node}:', '  ros__parameters:']
     open_path: list = []
-    for name, spec in specs.items():
-        *path, leaf = name.split('.')
+    for spec in specs.values():
+        *path, leaf = spec.ros_name.split('.')
         common = 0
         while common < min(len(path), len(open_path)) and path[common] == open_path[common]:
             common += 1
@@ -269,6 +341,8 @@ def params_yaml(node: str, specs: Mapping[str, Param], header: str = '',
             notes.append(spec.unit)
         if spec.range_text:
             notes.append(spec.range_text)
+        if not spec.read_only:
+            notes.append('(run time)')
         text = text.ljust(column) + '  # ' + ' '.join(notes)
         lines.append(text)
     return '\n'.join(lines) + '\n'

@@ -37,7 +37,7 @@ from utm_auv_msgs.msg import ControllerState, Setpoint
 
 from utm_auv_common.diagnostics import diagnostic_array
 from utm_auv_common.message_source import TrustedSubscriber
-from utm_auv_common.parameters import Param, declare
+from utm_auv_common.parameters import Param, by_ros_name, declare
 from utm_auv_common.stamps import set_stamp, stamp_ns  # noqa: F401 (stamp_ns: used by the nodes)
 from utm_auv_common.node_runtime import run_node  # noqa: F401 (the nodes' main)
 from utm_auv_common.trusted_sources import SourcePolicy, trusted_map
@@ -74,6 +74,7 @@ class ControllerNode(Node):
         # Values given with --ros-args / --params-file go through the same checks
         # (ValueError naming the parameter), then the runtime's checks across them.
         values = declare(self, {**specs, **NODE_PARAMETERS})
+        self.core_names = by_ros_name(specs)       # ROS name (unit suffix) -> core name
         self.runtime = runtime_class({name: values[name] for name in specs})
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._on_parameters_set)
@@ -234,9 +235,10 @@ class ControllerNode(Node):
         runtime = self.runtime
         changes = {}
         for p in params:
-            if runtime.knows(p.name):
-                reason = runtime.check_value(p.name, p.value)
-                changes[p.name] = p.value
+            name = self.core_names.get(p.name)
+            if name is not None:
+                reason = runtime.check_value(name, p.value)
+                changes[name] = p.value
             elif self.has_parameter(p.name):
                 reason = fixed_at_start(p.name, p.value, self.get_parameter(p.name).value)
             else:
@@ -250,8 +252,10 @@ class ControllerNode(Node):
 
     def _on_parameters_set(self, params: list[Parameter]):
         """Apply a set that passed ``_on_set_parameters`` (rclpy has stored it)."""
-        changes = {p.name: p.value for p in params if self.runtime.knows(p.name)}
+        changes = {self.core_names[p.name]: p.value for p in params
+                   if p.name in self.core_names}
         if changes:
             self.runtime.set_parameters(changes)
-            for name, value in changes.items():
-                self.get_logger().info(f'{name} set to {value}')
+            for p in params:
+                if p.name in self.core_names:
+                    self.get_logger().info(f'{p.name} set to {p.value}')

@@ -99,7 +99,7 @@ LOCKSTEP = Param('lockstep', False, 'pair each sample with the setpoint of the s
                  type='bool', read_only=False)
 INPUT_TIMEOUT = Param('input_timeout', 1.0,
                       'an input with no valid sample for this long is stale: the loop '
-                      'flies safe_output until every input is fresh again',
+                      'flies its safe output until every input is fresh again',
                       unit='s', minimum=0.05, maximum=60.0, read_only=False)
 FROZEN_TIMEOUT = Param('frozen_timeout', 2.0,
                        'an input whose value has not changed at all for this long is '
@@ -130,7 +130,7 @@ SPEED_SPECS = (
 HEADING_SPECS = (
     Param('safe_output', 0.0,
           'rudder command while the compass or gyro is stale (0 = neutral); '
-          'within +-max_rudder',
+          'within +-max_rudder_rad',
           unit='rad', minimum=-math.pi / 2, maximum=math.pi / 2, read_only=False),
 )
 DEPTH_SPECS = (
@@ -142,11 +142,11 @@ DEPTH_SPECS = (
           read_only=False),
     Param('safe_output', math.radians(-5.0),
           'stern plane command while pressure, inclinometer or gyro is stale: '
-          'negative = nose up, so the vehicle rises (-5 deg); within +-max_stern_plane',
+          'negative = nose up, so the vehicle rises (-5 deg); within +-max_stern_plane_rad',
           unit='rad', minimum=-math.pi / 2, maximum=math.pi / 2, read_only=False),
     Param('max_depth', 100.0,
           'depth setpoints deeper than this are refused (the supervisor envelope: keep '
-          "it equal to the mission node's max_depth)",
+          "it equal to the mission node's max_depth_m)",
           unit='m', minimum=0.0, maximum=1000.0, read_only=False),
 )
 
@@ -583,8 +583,10 @@ class LoopRuntime:
         safe = node_prospective['safe_output']
         limit = self.output_limit(prospective)
         if abs(safe) > limit:
-            return (f'{", ".join(changes)}: safe_output {safe!r} would be beyond the '
-                    f'output limit +-{limit:g} (lower safe_output first)')
+            names = [{**self.specs, **self.node_specs}[k].ros_name for k in changes]
+            safe_name = self.node_specs['safe_output'].ros_name
+            return (f'{", ".join(names)}: {safe_name} {safe!r} would be beyond the '
+                    f'output limit +-{limit:g} (lower {safe_name} first)')
         return self._cross_check(prospective, node_prospective)
 
     def set_parameters(self, changes: Mapping) -> None:

@@ -72,7 +72,7 @@ from utm_auv_common.stamps import set_stamp, stamp_ns
 from utm_auv_common.diagnostics import diagnostic_array
 from utm_auv_common.message_source import TrustedSubscriber
 from utm_auv_common.node_runtime import run_node
-from utm_auv_common.parameters import Param, declare
+from utm_auv_common.parameters import Param, by_ros_name, declare
 from utm_auv_common.qos import DIAGNOSTICS_QOS, OPERATOR_QOS, SENSOR_QOS, SETPOINT_QOS
 from utm_auv_common.trusted_sources import SourcePolicy, trusted_map
 
@@ -102,6 +102,8 @@ NODE_PARAMETERS = {s.name: s for s in (
           "empty = no operator control (the topics are not subscribed)", type='str_array'),
 )}
 PARAMETERS = {**NODE_PARAMETERS, **RUNTIME_PARAMETERS}
+CORE_NAMES = by_ros_name(PARAMETERS)
+"""ROS name (with the unit suffix) -> core name."""
 """Every parameter of the mission node: name -> Param."""
 
 
@@ -178,9 +180,10 @@ class MissionNode(Node):
         the value it has."""
         changes = {}
         for p in params:
-            if p.name in RUNTIME_SETTABLE:
-                changes[p.name] = p.value
-            elif p.name in PARAMETERS:
+            name = CORE_NAMES.get(p.name)
+            if name in RUNTIME_SETTABLE:
+                changes[name] = p.value
+            elif name is not None:
                 return SetParametersResult(successful=False, reason=(
                     f'parameter {p.name} cannot change at run time: it is read at start'))
             elif self.has_parameter(p.name):
@@ -191,11 +194,11 @@ class MissionNode(Node):
         return SetParametersResult(successful=reason is None, reason=reason or '')
 
     def _apply_set(self, params) -> None:
-        changes = {p.name: p.value for p in params if p.name in RUNTIME_SETTABLE}
-        if changes:
-            self.runtime.apply(changes)
-            for name, value in changes.items():
-                self.get_logger().info(f'{name} set to {value}')
+        settable = [p for p in params if CORE_NAMES.get(p.name) in RUNTIME_SETTABLE]
+        if settable:
+            self.runtime.apply({CORE_NAMES[p.name]: p.value for p in settable})
+            for p in settable:
+                self.get_logger().info(f'{p.name} set to {p.value}')
 
     # ------------------------------------------------------------ inputs
     def _now(self) -> int:

@@ -117,7 +117,7 @@ _SPECS = (
           'starts at the first pressure sample at or after it',
           unit='s', minimum=0.0, maximum=1.0e6, read_only=True),
     Param('autostart', True,
-          'start at start_time; false: wait for the mission/start service '
+          'start at start_time_s; false: wait for the mission/start service '
           '(std_srvs/Trigger), e.g. from the station',
           type='bool', read_only=True),
     Param('water_density', 1025.0, 'for depth from pressure', unit='kg/m^3', minimum=990.0,
@@ -166,7 +166,7 @@ _SPECS = (
     Param('propeller_time', _E.propeller_time, '... for longer than this', unit='s',
           minimum=0.1, maximum=3600.0, read_only=True),
     Param('escalation_time', _E.escalation_time,
-          'during an abort: attitude beyond max_pitch/max_roll this long after a stage '
+          'during an abort: attitude beyond max_pitch_rad/max_roll_rad this long after a stage '
           'began, or sinking this long, escalates',
           unit='s', minimum=0.1, maximum=3600.0, read_only=False),
     Param('sink_margin', _E.sink_margin,
@@ -174,10 +174,10 @@ _SPECS = (
           'this is sinking',
           unit='m', minimum=0.1, maximum=100.0, read_only=False),
     Param('supervised_sensors', SUPERVISED_SENSORS,
-          'sensors whose age (max_sensor_age) is supervised', choices=SUPERVISED_SENSORS,
+          'sensors whose age (max_sensor_age_s) is supervised', choices=SUPERVISED_SENSORS,
           read_only=True),
     Param('abort_action', _A.action,
-          "'surface' (climb at abort_pitch) or 'surface_now' (depth setpoint 0 at once)",
+          "'surface' (climb at abort_pitch_rad) or 'surface_now' (depth setpoint 0 at once)",
           choices=ABORT_ACTIONS, read_only=False),
     Param('abort_speed', _A.abort_speed, 'speed setpoint after an abort', unit='m/s',
           minimum=0.0, maximum=3.0, read_only=False),
@@ -185,7 +185,7 @@ _SPECS = (
           unit='rad', minimum=0.01, maximum=math.pi / 4, read_only=False),
     Param('surfaced_depth', _A.surfaced_depth,
           'during an abort: a measured depth this shallow is surfaced (the status says so, '
-          'and the speed setpoint becomes surface_speed)', unit='m', minimum=0.01,
+          'and the speed setpoint becomes surface_speed_m_s)', unit='m', minimum=0.01,
           maximum=10.0, read_only=False),
     Param('surface_speed', _A.surface_speed,
           'speed setpoint once an abort has surfaced: 0 stops the propeller (the vehicle '
@@ -196,7 +196,7 @@ _SPECS = (
           'loop goes back to the mission (0 = never)', unit='s', minimum=0.0,
           maximum=3600.0, read_only=False),
     Param('check_period', 0.1,
-          'node clock between sensor-age checks (at most max_sensor_age / 2)', unit='s',
+          'node clock between sensor-age checks (at most max_sensor_age_s / 2)', unit='s',
           minimum=0.001, maximum=10.0, read_only=False),
     Param('lockstep', False,
           'lockstep sim time: the periodic diagnostics follow the sample '
@@ -236,12 +236,13 @@ def check_parameters(values: Mapping, specs: Mapping = PARAMETERS) -> str | None
             if reason:
                 return reason
     v = {**defaults(), **values}
+    ros = {name: spec.ros_name for name, spec in PARAMETERS.items()}
     if v['check_period'] > v['max_sensor_age'] / 2.0:
-        return (f"check_period {v['check_period']!r} s must be at most half of "
-                f"max_sensor_age {v['max_sensor_age']!r} s")
+        return (f"{ros['check_period']} {v['check_period']!r} must be at most half of "
+                f"{ros['max_sensor_age']} {v['max_sensor_age']!r}")
     if v['min_depth'] > v['max_depth']:
-        return (f"min_depth {v['min_depth']!r} m must not exceed max_depth "
-                f"{v['max_depth']!r} m")
+        return (f"{ros['min_depth']} {v['min_depth']!r} must not exceed {ros['max_depth']} "
+                f"{v['max_depth']!r}")
     return None
 
 
@@ -635,8 +636,9 @@ class MissionRuntime:
         """Why run-time changes of parameters are refused, or None."""
         for name in changes:
             if name in PARAMETERS and name not in RUNTIME_SETTABLE:
-                return (f'parameter {name} cannot change at run time: it is read at start '
-                        f'(restart the node with -p {name}:=... instead)')
+                ros = PARAMETERS[name].ros_name
+                return (f'parameter {ros} cannot change at run time: it is read at start '
+                        f'(restart the node with -p {ros}:=... instead)')
         return check_parameters({**self.config.parameters(), **changes})
 
     def apply(self, changes: Mapping) -> None:

@@ -215,9 +215,9 @@ def watchdog_timing(control_period: float, input_timeout: float) -> str | None:
     timeout (the loop trips at most 1.5 input_timeout after the last sample).
     """
     if control_period > input_timeout / 2.0:
-        return (f'control_period {control_period!r} s must be at most half of '
-                f'input_timeout {input_timeout!r} s (the watchdog is evaluated once per '
-                'control period; lower control_period or raise input_timeout)')
+        return (f'control_period_s {control_period!r} must be at most half of '
+                f'input_timeout_s {input_timeout!r} (the watchdog is evaluated once per '
+                'control period; lower control_period_s or raise input_timeout_s)')
     return None
 
 
@@ -226,10 +226,10 @@ def safe_output_direction(loop: str, value: float) -> str | None:
     not pitch the vehicle nose down (<= 0 rad: it should rise when its inputs are lost),
     the speed loop's must not drive astern (>= 0 rad/s: way on keeps the fins working)."""
     if loop == 'depth' and value > 0.0:
-        return (f'parameter safe_output = {value!r} rad would dive while the depth inputs '
+        return (f'parameter safe_output_rad = {value!r} rad would dive while the depth inputs '
                 'are lost: it must be <= 0 (nose up or level)')
     if loop == 'speed' and value < 0.0:
-        return (f'parameter safe_output = {value!r} rad/s would drive astern while the DVL '
+        return (f'parameter safe_output_rad_s = {value!r} rad/s would drive astern while the DVL '
                 'is lost: it must be >= 0 (ahead or stopped)')
     return None
 

@@ -30,7 +30,7 @@ PARAMETERS: dict[str, Param] = {
                 unit='(rad/s)/m', minimum=0.0, maximum=1.0e4, read_only=False),
     'feedforward': Param('feedforward', True,
                          'add n_ff = u_setpoint / '
-                         'feedforward_coefficient to the command',
+                         'feedforward_coefficient_m_per_rad to the command',
                          unit='', type='bool', read_only=False),
     'feedforward_coefficient': Param('feedforward_coefficient', 0.012,
                                      'straight-run steady-state speed per shaft speed, u = c * n',

@@ -3,7 +3,7 @@ declared once with type, unit, range and description), the checks across them, a
 files they name (vehicle, environment, faults), giving one ``PlantConfig`` from which
 ``PlantConfig.runtime()`` builds the vehicle and its sensors (plant_runtime.py).
 
-Parameter groups (ROS nested names: ``-p safe_commands.rudder:=0.05`` on the command
+Parameter groups (ROS nested names: ``-p safe_commands.rudder_rad:=0.05`` on the command
 line, ``safe_commands: {rudder: 0.05}`` in a parameters file):
   * ``lockstep_commands.<channel>``: the rate, Hz, at which lockstep awaits that
     channel's commands (0 = not awaited);
@@ -73,7 +73,7 @@ def _specs() -> dict:
           's', 0.01, 3600.0, read_only=False),
         P('recorder_ack_topic', '', 'lockstep: the bag recorder\'s acknowledgement topic '
           '(rosgraph_msgs/Clock); the plant passes instant t only once the recorder has '
-          "acknowledged t - recorder_max_lag; '' = the recorder is not in the barrier"),
+          "acknowledged t - recorder_max_lag_s; '' = the recorder is not in the barrier"),
         P('recorder_max_lag', 1.0, 'lockstep: sim time the recorder may be behind the '
           'plant', 's', 0.001, 60.0),
         P('real_time_factor', 10.0, "sim time per wall time in time_mode 'sim' (settable "
@@ -109,7 +109,7 @@ def _specs() -> dict:
         P('wait_for_commands', 0.0, 'realtime/sim: before the clock starts, wait up to this '
           'long (wall time) until every controlled channel has a matched command '
           'publisher; lockstep: the first instant waits up to this long (at least '
-          'lockstep_timeout) for its commands, while the matches complete', 's', 0.0, 3600.0),
+          'lockstep_timeout_s) for its commands, while the matches complete', 's', 0.0, 3600.0),
         P('command_sources', ['cmd/propeller=speed_controller', 'cmd/rudder=heading_controller',
                               'cmd/stern_plane=depth_controller',
                               'cmd/bow_planes=depth_controller'],
@@ -133,7 +133,7 @@ def _specs() -> dict:
         P('initial_heading', 0.0, 'initial heading, clockwise from north', 'rad',
           -2 * math.pi, 2 * math.pi),
         P('initial_shaft_speed', -1.0, 'initial propeller speed; < 0 = the speed that '
-          "holds initial_speed (within the vehicle's propeller limit)", 'rad/s', -1.0,
+          "holds initial_speed_m_s (within the vehicle's propeller limit)", 'rad/s', -1.0,
           PROPELLER_RANGE),
         P('water_density', 1025.0, 'water density for the pressure sensor', 'kg/m^3',
           500.0, 2000.0),
@@ -142,7 +142,7 @@ def _specs() -> dict:
         P('sea_floor_depth', 60.0, 'depth of the flat sea floor', 'm', 0.0, 11000.0),
         P('dvl_min_altitude', 0.5, 'DVL minimum bottom-track altitude', 'm', 0.0, 1000.0),
         P('dvl_max_altitude', 90.0, 'DVL maximum bottom-track altitude (>= '
-          'dvl_min_altitude)', 'm', 0.001, 10000.0),
+          'dvl_min_altitude_m)', 'm', 0.001, 10000.0),
         P('magnetic_declination', 0.0, 'magnetic declination, east positive', 'rad',
           -math.pi, math.pi),
         P('pressure_offset', [0.0, 0.0, 0.0], 'pressure port position, body FRD (x, y, z)',
@@ -152,7 +152,7 @@ def _specs() -> dict:
         P('topic_namespace', '', 'prefix for all topics; empty = the node namespace'),
         P('world_frame', 'map', 'frame of ground-truth odometry (ENU)'),
         P('base_frame', 'base_link', 'vehicle body frame (FLU)'),
-        P('summary_file', '', 'when the run ends (duration reached, or stopped by a '
+        P('summary_file', '', 'when the run ends (duration_s reached, or stopped by a '
           'signal): write its summary there as JSON (schema utm_auv.plant_summary v1, see '
           "plant_node.py); '' = none"),
     ]
@@ -283,8 +283,8 @@ class PlantConfig:
             raise ValueError('best_effort_commands cannot be used with time_mode lockstep '
                              '(the lockstep barrier needs every command)')
         if v['dvl_min_altitude'] > v['dvl_max_altitude']:
-            raise ValueError(f"dvl_min_altitude {v['dvl_min_altitude']!r} m must be at most "
-                             f"dvl_max_altitude {v['dvl_max_altitude']!r} m")
+            raise ValueError(f"dvl_min_altitude_m {v['dvl_min_altitude']!r} must be at most "
+                             f"dvl_max_altitude_m {v['dvl_max_altitude']!r}")
         vehicle = load_vehicle(v['vehicle_file'] or str(DEFAULT_VEHICLE_FILE),
                                mss_head_signs=bool(v['mss_head_signs']))
         faults = load_faults(v['faults_file'])

@@ -76,6 +76,9 @@ MESSAGE_TYPES = {'compass': CompassHeading, 'gyro': Imu, 'inclinometer': Inclino
                  'odometry': Odometry, 'fins': FinAngles}
 COMMAND_TYPES = {'propeller': PropellerCommand, 'rudder': FinCommand,
                  'stern_plane': FinCommand, 'bow_planes': FinCommand}
+RATE_PARAMETER = PARAMETERS['real_time_factor'].ros_name
+TIMEOUT_PARAMETER = PARAMETERS['lockstep_timeout'].ros_name
+"""The two parameters a running plant takes, by their ROS names."""
 
 
 
@@ -188,7 +191,7 @@ class PlantNode(Node):
             return SetParametersResult(successful=False, reason=reason)
         mode = self.config.time_mode
         for p in params:
-            used = {'real_time_factor': 'sim', 'lockstep_timeout': 'lockstep'}.get(p.name)
+            used = {RATE_PARAMETER: 'sim', TIMEOUT_PARAMETER: 'lockstep'}.get(p.name)
             if used is not None and mode != used:
                 return SetParametersResult(successful=False, reason=(
                     f'parameter {p.name} is used in time_mode {used} only (this plant '
@@ -197,9 +200,9 @@ class PlantNode(Node):
 
     def _after_set_parameters(self, params):
         for p in params:
-            if p.name == 'real_time_factor':
+            if p.name == RATE_PARAMETER:
                 self._set_factor(float(p.value))
-            elif p.name == 'lockstep_timeout':
+            elif p.name == TIMEOUT_PARAMETER:
                 self.lockstep_timeout = self.command_wait_timeout = float(p.value)
             else:
                 continue

@@ -317,7 +317,8 @@ def parse_args(argv):
     ap.add_argument('--plant-arg', action='append', default=[], metavar='NAME:=VALUE',
                     help='extra plant parameter (repeatable)')
     ap.add_argument('--controller-arg', action='append', default=[], metavar='NODE:NAME:=VALUE',
-                    help='extra controller parameter, e.g. heading:kp_rad_per_rad:=2.0 (repeatable)')
+                    help='extra controller parameter, e.g. heading:kp_rad_per_rad:=2.0 '
+                    '(repeatable)')
     ap.add_argument('--controller-params', type=Path, metavar='FILE',
                     help='a ROS 2 parameters file every controller takes (--params-file), '
                          'e.g. the gains scripts/design_loops.py writes; --controller-arg '

@@ -72,14 +72,15 @@ def test_heading_gain_set_takes_effect_and_bad_values_are_refused(procs):
         assert first.angle == pytest.approx(-15 * DEG, abs=0.01 * DEG)
         assert (first.header.stamp.sec, first.header.stamp.nanosec) == (1, 0)
 
-        ok = set_parameter(probe, '/auv/heading_controller', 'kp', 1.0)
+        ok = set_parameter(probe, '/auv/heading_controller', 'kp_rad_per_rad', 1.0)
         assert ok.successful, ok.reason
         assert sample(1.1).angle == pytest.approx(-10 * DEG, abs=0.05 * DEG)
 
         # Refused with a reason (rclpy's range/type checks or our validation, whichever
         # comes first) that names the parameter and the value.
-        for name, value in (('kp', -1.0), ('kp', math.nan), ('max_rudder', 2.0),
-                            ('kp', 'fast'), ('kd', True)):
+        for name, value in (('kp_rad_per_rad', -1.0), ('kp_rad_per_rad', math.nan),
+                            ('max_rudder_rad', 2.0), ('kp_rad_per_rad', 'fast'),
+                            ('kd_rad_per_rad_s', True)):
             res = set_parameter(probe, '/auv/heading_controller', name, value)
             assert not res.successful, (name, value)
             assert name in res.reason or 'type' in res.reason, res.reason

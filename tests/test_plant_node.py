@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from ros_helpers import Probe
+from ros_helpers import Probe, ros_name
 
 RATES = {'compass': 10.0, 'gyro': 10.0, 'inclinometer': 10.0, 'pressure': 10.0,
          'dvl': 10.0, 'propeller': 10.0}
@@ -182,8 +182,9 @@ def plant_node():
     nodes = []
 
     def make(**params):
-        node = PlantNode(context=context, parameter_overrides=[
-            Parameter(k, value=v) for k, v in {'environment_file': 'ideal', **params}.items()])
+        node = PlantNode(context=context, parameter_overrides=[     # core names, by ROS name
+            Parameter(ros_name('plant', k), value=v)
+            for k, v in {'environment_file': 'ideal', **params}.items()])
         nodes.append(node)
         return node
 
@@ -208,15 +209,15 @@ def test_plant_parameters_are_declared_with_units_and_ranges_and_checked_on_set(
                       **{'safe_commands.rudder': 0.05, 'wait_for_subscribers.all': 2})
     assert node.plant.safe_commands['rudder'] == 0.05
     assert node.wait_for['sensors/dvl'] == 2
-    d = node.describe_parameter('safe_commands.rudder')
+    d = node.describe_parameter('safe_commands.rudder_rad')
     assert d.read_only and d.description.endswith('[rad]')
     assert (d.floating_point_range[0].from_value, d.floating_point_range[0].to_value) == \
         pytest.approx((-math.pi / 2, math.pi / 2))
     assert node.describe_parameter('wait_for_subscribers.sensors.gyro').integer_range[0] \
         .to_value == 1000
     # Read-only: refused by rclpy, naming it.
-    r = _set(node, 'safe_commands.rudder', 0.0)
-    assert not r.successful and 'safe_commands.rudder' in r.reason
+    r = _set(node, 'safe_commands.rudder_rad', 0.0)
+    assert not r.successful and 'safe_commands.rudder_rad' in r.reason
     # real_time_factor is taken at run time in sim: checked, then applied (the pace).
     node._on_tick()                                   # the clock starts
     assert _set(node, 'real_time_factor', 2.5).successful
@@ -226,7 +227,7 @@ def test_plant_parameters_are_declared_with_units_and_ranges_and_checked_on_set(
         r = _set(node, 'real_time_factor', bad)
         assert not r.successful and 'real_time_factor' in r.reason, r.reason
     assert node.factor == 2.5
-    r = _set(node, 'lockstep_timeout', 1.0)           # not this time mode
+    r = _set(node, 'lockstep_timeout_s', 1.0)           # not this time mode
     assert not r.successful and 'used in time_mode lockstep only' in r.reason
     r = _set(node, 'use_sim_time', True)
     assert not r.successful and 'use_sim_time cannot change' in r.reason
@@ -242,12 +243,12 @@ def test_plant_run_time_parameters_by_time_mode(plant_node):
                           **{'lockstep_commands.bow_planes': 5.0})
     assert lockstep.barrier.divisors == {'propeller': 10, 'rudder': 10, 'stern_plane': 10,
                                          'bow_planes': 20}
-    assert _set(lockstep, 'lockstep_timeout', 2.0).successful
+    assert _set(lockstep, 'lockstep_timeout_s', 2.0).successful
     assert lockstep.lockstep_timeout == lockstep.command_wait_timeout == 2.0
 
 
 @pytest.mark.parametrize('params, reason', [
-    ({'safe_commands.rudder': 2.0}, 'parameter safe_commands.rudder = 2.0 rad is out of '
+    ({'safe_commands.rudder': 2.0}, 'parameter safe_commands.rudder_rad = 2.0 rad is out of '
                                     'range [-1.5708, 1.5708] rad'),
     ({'safe_commands.rudder': 1}, 'write it with a decimal point'),
     ({'lockstep_commands.rudder': 30.0, 'time_mode': 'lockstep'}, 'must divide'),

@@ -17,6 +17,8 @@ import time
 
 import pytest
 
+from ros_helpers import NODE_KINDS, ros_name
+
 DEG = math.pi / 180
 RHO_G = 1025.0 * 9.81
 P_ATM = 101325.0
@@ -49,7 +51,8 @@ def node_of(ros_context):
 
     def make(cls, **params):
         node = cls(context=ros_context,
-                   parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+                   parameter_overrides=[Parameter(ros_name(NODE_KINDS[cls.__name__], k),
+                                                  value=v) for k, v in params.items()])
         node.get_logger().set_level(LoggingSeverity.FATAL)
         nodes.append(node)
         log = []
@@ -164,7 +167,7 @@ def test_depth_setpoints_beyond_max_depth_are_refused_at_run_time(node_of):
     cbs['setpoint/depth'](setpoint(0.0, 100.0))
     feed('depth', cbs, 0.2)
     assert [m.setpoint for kind, m in log if kind == 'state'] == [100.0]
-    assert node.set_parameters_atomically([Parameter('max_depth', value=50.0)]).successful
+    assert node.set_parameters_atomically([Parameter('max_depth_m', value=50.0)]).successful
     cbs['setpoint/depth'](setpoint(0.3, 60.0))
     assert 'depth setpoint 60.0 is not finite or outside [0, 50]' in \
         node.runtime.health.last_rejection
@@ -217,11 +220,11 @@ def test_mission_node_refuses_a_file_beyond_its_max_depth_before_it_publishes(
     with pytest.raises(MissionError, match=r"paper.yaml: leg 3 \('depth_change'\): depth: "
                                            r'30 m is deeper than max_depth 25 m'):
         MissionNode(context=ros_context,
-                    parameter_overrides=[Parameter('max_depth', value=25.0)])
+                    parameter_overrides=[Parameter('max_depth_m', value=25.0)])
     with pytest.raises(MissionError, match=r"leg 1 \('speed_step'\): depth: 10 m is "
                                            r'shallower than min_depth 11 m'):
         MissionNode(context=ros_context,
-                    parameter_overrides=[Parameter('min_depth', value=11.0)])
+                    parameter_overrides=[Parameter('min_depth_m', value=11.0)])
 
 
 # ------------------------------------------------------------ the safety stage
@@ -265,7 +268,7 @@ def test_controller_takes_abort_gains_in_stage_2_and_a_fixed_output_in_stage_3(n
     from rclpy.parameter import Parameter
     cbs['safety/stage'](stage(7))
     assert 'safety stage 7 unknown' in node.runtime.health.last_rejection
-    assert node.set_parameters([Parameter('kp', value=5.0)])[0].successful
+    assert node.set_parameters([Parameter('kp_rad_per_m', value=5.0)])[0].successful
     gains = node.runtime.controller.parameters
     assert gains['kp'] == 5.0 and gains['ki'] == 0.0
     cbs['safety/stage'](stage(0))

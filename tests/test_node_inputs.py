@@ -42,7 +42,7 @@ def test_heading_gain_set_takes_effect_and_bad_values_are_refused(procs):
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     procs.start('heading', 'heading_controller.py', '--ros-args',  # the probe plays the graph
                 '-p', 'trusted_sources:=[sensors/*=/test_probe,setpoint/*=/test_probe]',
-                '-p', 'output_deadband:=0.0')          # the law alone, no deadband hold
+                '-p', 'output_deadband_rad:=0.0')          # the law alone, no deadband hold
     with Probe(procs.domain_id) as probe:
         latched = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -72,14 +72,15 @@ def test_heading_gain_set_takes_effect_and_bad_values_are_refused(procs):
         assert first.angle == pytest.approx(-15 * DEG, abs=0.01 * DEG)
         assert (first.header.stamp.sec, first.header.stamp.nanosec) == (1, 0)
 
-        ok = set_parameter(probe, '/auv/heading_controller', 'kp', 1.0)
+        ok = set_parameter(probe, '/auv/heading_controller', 'kp_rad_per_rad', 1.0)
         assert ok.successful, ok.reason
         assert sample(1.1).angle == pytest.approx(-10 * DEG, abs=0.05 * DEG)
 
         # Refused with a reason (rclpy's range/type checks or our validation, whichever
         # comes first) that names the parameter and the value.
-        for name, value in (('kp', -1.0), ('kp', math.nan), ('max_rudder', 2.0),
-                            ('kp', 'fast'), ('kd', True)):
+        for name, value in (('kp_rad_per_rad', -1.0), ('kp_rad_per_rad', math.nan),
+                            ('max_rudder_rad', 2.0), ('kp_rad_per_rad', 'fast'),
+                            ('kd_rad_per_rad_s', True)):
             res = set_parameter(probe, '/auv/heading_controller', name, value)
             assert not res.successful, (name, value)
             assert name in res.reason or 'type' in res.reason, res.reason
@@ -118,10 +119,10 @@ def test_plant_rejects_nan_and_clips_out_of_range_commands(procs):
         rudder = probe.publisher(FinCommand, '/auv/cmd/rudder')
         prop = probe.publisher(PropellerCommand, '/auv/cmd/propeller')
         procs.start('plant', 'plant.py', '--ros-args', '-p', 'time_mode:=sim',
-                    '-p', 'real_time_factor:=5.0', '-p', 'duration:=40.0',
+                    '-p', 'real_time_factor:=5.0', '-p', 'duration_s:=40.0',
                     '-p', 'wait_for_subscribers.ground_truth.fins:=1',
                     '-p', 'command_sources:=[cmd/*=/test_probe]',   # the probe commands
-                    '-p', 'command_timeout:=0.0',     # single commands held
+                    '-p', 'command_timeout_s:=0.0',     # single commands held
                     '-p', f'summary_file:={procs.log_dir / "plant_summary.json"}')
         assert probe.spin_for(20.0, until=lambda: len(fins) > 5 and probe.node.count_subscribers(
             '/auv/cmd/rudder') > 0)

@@ -38,7 +38,6 @@ import _auv_env
 _auv_env.ensure()
 
 import numpy as np  # noqa: E402
-import yaml  # noqa: E402
 
 
 import compare_laws  # noqa: E402
@@ -272,8 +271,7 @@ def main(argv=None) -> int:
         if code:
             return code
     if args.compare:
-        gains = yaml.safe_load(gains_yaml(models, found, sliding))
-        params = {law: gains[f'/**/{NODES[law][0]}']['ros__parameters'] for law in LAWS}
+        params = designed_gains(found, sliding)
         folder = args.output or Path(tempfile.mkdtemp(prefix='design-loops-'))
         traces = {}
         print(compare_laws.markdown(compare_laws.campaign(folder, args.vehicle, params,
@@ -292,15 +290,22 @@ def gains_yaml(models: dict, found: dict, sliding: dict | None = None) -> str:
               '  python3 scripts/run_mission.py --controller-params <this file>\n'
               '  ros2 run utm_auv_control heading_controller --ros-args --params-file '
               '<this file>')
+    return params_file(designed_gains(found, sliding), header)
+
+
+def designed_gains(found: dict, sliding: dict | None = None) -> dict:
+    """Law -> {controller parameter (core name): designed value}: the pole-placement
+    gains and, for heading and depth, the sliding-mode parameters (both laws' ones; the
+    parameter ``law`` picks one)."""
     gains = {}
     for law, (d, _) in found.items():
         gains[law] = {k: d.gains[k] for k in GAINS[law]}
         if law == 'speed':
             gains[law]['feedforward_coefficient'] = d.gains['feedforward_coefficient']
-    for law, d in (sliding or {}).items():     # both laws' parameters; law picks one
+    for law, d in (sliding or {}).items():
         gains[law].update(smc_k=list(d.k), smc_surface=list(d.s), smc_switching_gain=d.eta,
                           smc_boundary_layer=d.phi)
-    return params_file(gains, header)
+    return gains
 
 
 def fly(out: Path, gains_path: Path, found: dict) -> int:

@@ -255,7 +255,7 @@ def sensor_table(environment: Path = ENVIRONMENT, plant_defaults: Path = PLANT_D
     env = yaml.safe_load(Path(environment).read_text()) or {}
     params = yaml.safe_load(Path(plant_defaults).read_text())['/**/plant']['ros__parameters']
     rates = {s: float(params[f'{s}_rate_hz']) for s, _, _ in SENSOR_ROWS}
-    rho_g = float(params['water_density']) * load_vehicle().g    # as the plant's depth
+    rho_g = float(params['water_density_kg_m3']) * load_vehicle().g    # as the plant's depth
     # The plant's own parser first: a file it would refuse is refused here too.
     build_error_models(env.get('sensor_errors'), 0, rates)
     merged = merged_terms(env)

@@ -80,7 +80,10 @@ def test_the_gains_file_is_a_parameters_file_in_range(subs):
     text = params_file({'heading': {k: d.gains[k] for k in ('kp', 'ki', 'kd')}}, 'a header')
     doc = yaml.safe_load(text)
     section = doc['/**/heading_controller']['ros__parameters']
-    assert section == pytest.approx({k: d.gains[k] for k in ('kp', 'ki', 'kd')})
+    from utm_auv_control.heading_controller import PARAMETERS
+    assert section == pytest.approx({PARAMETERS[k].ros_name: d.gains[k]
+                                     for k in ('kp', 'ki', 'kd')})
+    assert 'kd_rad_per_rad_s' in section                  # the ROS name, with its unit
     assert 'rad/(rad/s) [0, 1000]' in text and text.startswith('# a header')
     with pytest.raises(ValueError, match='heading_controller gain refused: parameter kd'):
         params_file({'heading': {'kd': 5000.0}})
@@ -108,7 +111,7 @@ def test_the_controller_node_takes_the_designed_gains_file(tmp_path, procs):
                for k, v in zip(wanted, future.result().values)}
     for k, v in wanted.items():
         assert got[k] == pytest.approx(v, rel=1e-12), k
-    assert wanted['k_theta'] != 2.0                    # not today's default
+    assert wanted['k_theta_rad_per_rad'] != 2.0          # not today's default
     assert len(wanted['smc_surface']) == 3             # the sliding-mode surface too
 
 

@@ -86,6 +86,7 @@ class Trace:
     safe: np.ndarray = None             # loop flying its safe output (N x 3 bool)
     mission_state: list = field(default_factory=list)
     events: list = field(default_factory=list)
+    leg_starts: list = field(default_factory=list)   # (time s, leg index, leg name)
 
     def first_event(self, source: str, contains: str = '', after: float = -math.inf):
         for t, src, text in self.events:
@@ -154,6 +155,7 @@ class OfflineGraph:
         self.events = []
         self.setpoints = (math.nan, math.nan, math.nan)
         self.state = 'waiting'
+        self.leg_starts = []            # (t s, leg index, name) as the mission status says
 
     # ------------------------------------------------------------------ run
     def run(self, duration: float | None = None) -> Trace:
@@ -217,6 +219,9 @@ class OfflineGraph:
             if item.state == 'aborted' and self.state != 'aborted':
                 reason = item.message.split('; ')[0].removeprefix('supervisor: ')
                 self.events.append((t * 1e-9, 'supervisor', f'abort: {reason}'))
+            if item.state == 'running' and (not self.leg_starts
+                                            or self.leg_starts[-1][1] != item.leg_index):
+                self.leg_starts.append((t * 1e-9, item.leg_index, item.leg_name))
             self.state = item.state
         elif isinstance(item, MissionEvent) and 'not used until plausible' in item.text:
             reason = item.text.removeprefix('supervisor: ').split(' (stamp ')[0]
@@ -278,4 +283,5 @@ class OfflineGraph:
         return Trace(t=a[:, 0], depth=a[:, 1], heading=a[:, 2], speed=a[:, 3], pitch=a[:, 4],
                      roll=a[:, 5], fins=a[:, 6:8], shaft=a[:, 8], commands=a[:, 9:12],
                      setpoints=a[:, 12:15], safe=a[:, 15:18].astype(bool),
-                     mission_state=[r[-1] for r in rows], events=self.events)
+                     mission_state=[r[-1] for r in rows], events=self.events,
+                     leg_starts=self.leg_starts)

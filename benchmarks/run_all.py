@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Run the benchmarks in turn and print one summary table.
 
-    ./auv bench [--quick] [NAME ...]        # NAME: model, batch, graph, realtime (default all)
+    ./auv bench [--quick] [NAME ...]        # NAME: model, batch, graph, realtime, campaign
+                                            # (default all)
 
 Each benchmark runs as its own process (same interpreter); one that takes --json
 writes to a file of this run (so a benchmark someone else runs at the same time cannot
@@ -29,7 +30,8 @@ RESULTS = BENCH / 'results'
 # name (= results/<name>.json), script, extra arguments by default (bench_batch's own
 # default flies 3 x 600 s of 1000 vehicles, some 13 minutes alone: its --quick unless --full)
 BENCHMARKS = [('model', 'bench_model.py', []), ('batch', 'bench_batch.py', ['--quick']),
-              ('graph', 'bench_graph.py', []), ('realtime', 'bench_realtime.py', [])]
+              ('graph', 'bench_graph.py', []), ('realtime', 'bench_realtime.py', []),
+              ('campaign', 'bench_campaign.py', [])]
 
 
 def mtime(path: Path):
@@ -107,7 +109,7 @@ def print_summary(rows: list):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    ap.add_argument('names', nargs='*', help='model, batch, graph, realtime (default all)')
+    ap.add_argument('names', nargs='*', help='model, batch, graph, realtime, campaign (default all)')
     ap.add_argument('--quick', action='store_true', help='shorter runs where supported')
     ap.add_argument('--full', action='store_true',
                     help="every benchmark with its own defaults (bench_batch's take ~13 min)")

@@ -158,14 +158,14 @@ def test_a_row_has_the_campaign_schema_and_measured_metrics():
 def test_serial_campaign_writes_parquet_resumes_and_summarises(tmp_path):
     c = small_campaign()
     out = Output(tmp_path, c)
+    out.write(list(serial_rows()[:3]))      # an interrupted campaign: runs 0-2 written
+    assert out.done() == {0, 1, 2}
     seen = []
-    first = run_campaign(c, out, mode='serial', indices=range(3), on_row=seen.append)
-    assert (first.flown, first.skipped) == (3, 0) and out.done() == {0, 1, 2}
     # Resumed (the first 5 runs asked): only runs 3 and 4 fly; nothing twice.
     again = run_campaign(c, Output(tmp_path, c), mode='serial', indices=range(5),
                          on_row=seen.append)
     assert (again.flown, again.skipped) == (2, 3)
-    assert [r['index'] for r in seen] == [0, 1, 2, 3, 4]
+    assert [r['index'] for r in seen] == [3, 4]
     out.finish()
     rows = [none_to_nan(r) for r in out.table().to_pylist()]
     assert [r['index'] for r in rows] == list(range(5))
@@ -240,8 +240,20 @@ def test_the_cli_refuses_a_bad_file_before_flying(tmp_path):
     assert not (tmp_path / 'out').exists()
 
 
-def test_envelope_figure(tmp_path):
-    from utm_auv_campaign.envelope import envelope_figure
-    rows = list(serial_rows())
-    path = envelope_figure(rows, rows[0], tmp_path / 'envelope.png')
-    assert path.stat().st_size > 10_000
+def test_the_cli_flies_writes_rows_summary_and_figure(tmp_path):
+    from utm_auv_campaign.results import read_runs
+    path = tmp_path / 'small.yaml'
+    path.write_text(yaml.safe_dump(small_doc()))
+    out = tmp_path / 'out'
+    r = subprocess.run([sys.executable, str(ROOT / 'scripts/campaign.py'), str(path),
+                        '--serial', '--runs', '2', '--out', str(out), '--no-progress'],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert '2 runs flown, 0 already in' in r.stdout
+    rows = [none_to_nan(row) for row in read_runs(out)]
+    assert [row['index'] for row in rows] == [0, 1]
+    assert all(same_rows(a, b) for a, b in zip(rows, serial_rows()))
+    summary_md = (out / 'summary.md').read_text()
+    assert summary_md.startswith('**small**: 2 runs, 0 failed (0.0 %)')
+    assert summary_md in r.stdout and '| depth.dive.overshoot_pct |' in summary_md
+    assert (out / 'envelope.png').stat().st_size > 10_000

@@ -32,14 +32,6 @@ def assert_identical_to_serial(rows):
     assert not diff, f'runs {diff} differ from the serial ones'
 
 
-def test_local_cluster_rows_are_the_serial_rows(tmp_path):
-    c = small_campaign()
-    out = Output(tmp_path, c)
-    report = run_campaign(c, out, mode='local', workers=2)
-    assert report.workers == 2 and report.flown == 8
-    assert_identical_to_serial(stored(out))
-
-
 def _wait(predicate, timeout: float, what: str):
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
@@ -107,7 +99,12 @@ def _worker_processes() -> list:
     return out
 
 
-def test_a_worker_killed_mid_campaign_loses_and_duplicates_no_run(tmp_path):
+# ~15-25 s on a loaded machine: the cluster's start (two spawned worker processes
+# importing the simulator) and the restart of the killed one dominate.
+def test_local_cluster_with_a_worker_killed_gives_the_serial_rows_once_each(tmp_path):
+    """The default engine (a LocalCluster of 2 worker processes); one of them killed
+    (SIGKILL) as the first row arrives, with the run it held: every run is there once,
+    each row identical to the serial one."""
     c = small_campaign()
     out = Output(tmp_path, c)
     killed, after = [], []
@@ -125,5 +122,5 @@ def test_a_worker_killed_mid_campaign_loses_and_duplicates_no_run(tmp_path):
 
     report = run_campaign(c, out, mode='local', workers=2, on_row=on_row)
     assert killed and len(after) == 7, (killed, after)
-    assert report.flown == 8
+    assert report.flown == 8 and report.workers == 2
     assert_identical_to_serial(stored(out))

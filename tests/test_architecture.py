@@ -33,7 +33,7 @@ print('\\n'.join(failed))
 sys.exit(1 if failed else 0)
 '''
 PATHS = [str(SRC / p) for p in ('utm_auv_common', 'utm_auv_sim', 'utm_auv_control',
-                                'utm_auv_bringup')] + [str(ROOT / 'scripts')]
+                                'utm_auv_bringup', 'utm_auv_campaign')] + [str(ROOT / 'scripts')]
 
 
 def import_with_hidden(modules, hidden):

@@ -14,7 +14,7 @@ the campaign seed and the run index, so a run gives the same row serially, on a 
 cluster or on a remote one. Rows go to DIR/parts/ as they finish; a campaign started
 again on the same DIR flies only the runs that are not there yet (resume). At the end:
 DIR/runs.parquet (one row per run), DIR/summary.md (p5 / p50 / p95 of every metric,
-the failure rate, also printed) and DIR/envelope.png (every run's heading, depth and
+the failure rate, also printed; the same numbers in DIR/summary.json) and DIR/envelope.png (every run's heading, depth and
 speed with percentile bands over the nominal run). A progress bar (tqdm) shows the rate
 and the time left on stderr.
 
@@ -28,8 +28,10 @@ before anything flies).
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
+from datetime import datetime, timezone
 from pathlib import Path
 
 import _auv_env
@@ -125,6 +127,10 @@ def main(argv=None) -> int:
     s = summary(rows)
     text = markdown(s, campaign.name)
     (out / 'summary.md').write_text(text)
+    (out / 'summary.json').write_text(json.dumps(
+        {'campaign': campaign.name, 'fingerprint': campaign.fingerprint,
+         'measured_utc': datetime.now(timezone.utc).isoformat(timespec='seconds'),
+         'workers': report.workers, **s}, indent=2) + '\n')
     print(text, end='')
     if not args.no_figure:
         path = envelope_figure(rows, fly(campaign, None), out / 'envelope.png',

@@ -35,6 +35,7 @@ _auv_env.ensure()
 import yaml  # noqa: E402
 
 from utm_auv_bringup.offline_graph import OfflineGraph  # noqa: E402
+from utm_auv_campaign.campaign_file import hydro_group  # noqa: E402
 from utm_auv_control.mission import load_mission, parse_mission_text  # noqa: E402
 from utm_auv_control.step_metrics import fin_activity, step_metrics  # noqa: E402
 from utm_auv_sim.vehicle_model import DEFAULT_VEHICLE_FILE, load_vehicle  # noqa: E402
@@ -74,8 +75,9 @@ LAWS = ('pid', 'sliding_mode')
 
 
 def is_control(name: str) -> bool:
-    """A fin (control) derivative: Ydr, Zds, Mdb2, Xqds, ... (kept as they are)."""
-    return any(f in name[1:] for f in ('dr', 'ds', 'db'))
+    """A fin (control) derivative: Ydr, Zds, Mdb2, Xqds, ... (kept as they are): the
+    campaigns' grouping (utm_auv_campaign.campaign_file.hydro_group)."""
+    return hydro_group(name) == 'control'
 
 
 def perturbed_vehicle(added_mass: float, damping: float, path: Path,

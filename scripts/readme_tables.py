@@ -28,6 +28,9 @@ Tables:
                 paper mission flown with the designed gains (lockstep; ~60 s).
   law-table     `scripts/compare_laws.py`: PID against sliding mode, nominal and with
                 the coefficients 30 % wrong (offline graph, 20 flights; ~2 min).
+  campaign-table  the summary of the README's campaign (coefficients +-20 %) from its
+                committed summary.json in docs/campaign/coefficients_20pct/ (written by
+                the command shown with the table, with the envelope figure beside it).
 
 The fault table (scripts/fault_table.py) and the link table (benchmarks/bench_link.py)
 have their own generators. Exit codes: 0 fine, 1 stale tables (--check) or a failed
@@ -57,7 +60,7 @@ SIM_CONFIG = ROOT / 'ros2_ws/src/utm_auv_sim/utm_auv_sim/config'
 ENVIRONMENT = SIM_CONFIG / 'environment.yaml'
 PLANT_DEFAULTS = SIM_CONFIG / 'plant.yaml'
 TABLES = ('paper-table', 'sensor-table', 'perf-table', 'linear-table', 'gain-table',
-          'design-flight-table', 'law-table')
+          'design-flight-table', 'law-table', 'campaign-table')
 RESULTS = ROOT / 'benchmarks' / 'results'
 # Result file name -> the command that writes it (the Performance table's rows).
 PERF_BENCHMARKS = (
@@ -361,8 +364,25 @@ def law_block() -> str:
             'errors, seed 0; metrics on the ground truth):\n\n' + compare_laws.markdown(results))
 
 
+CAMPAIGN_FILE = 'ros2_ws/src/utm_auv_campaign/utm_auv_campaign/campaigns/coefficients_20pct.yaml'
+CAMPAIGN_OUT = 'docs/campaign/coefficients_20pct'
+
+
+def campaign_block() -> str:
+    """The README campaign's summary table from its committed summary.json, with the
+    command that wrote it and its date."""
+    import json
+    from utm_auv_campaign.summary import markdown
+    data = json.loads((ROOT / CAMPAIGN_OUT / 'summary.json').read_text())
+    return (f'`./auv exec python scripts/campaign.py {CAMPAIGN_FILE} --out {CAMPAIGN_OUT}` '
+            f'({data["measured_utc"][:10]}, {data["workers"]} workers):\n\n'
+            + markdown(data, data['campaign']))
+
+
 def render(names, bag: Path | None = None) -> dict:
     out = {}
+    if 'campaign-table' in names:
+        out['campaign-table'] = campaign_block()
     if 'perf-table' in names:
         out['perf-table'] = perf_table()
     if 'sensor-table' in names:

@@ -72,6 +72,111 @@ def replay(campaign, index: int, out: Path | None) -> int:
     return 1
 
 
+# --replay --nodes: how close the node graph's metrics must come to the offline run's
+# (lockstep: the same runtimes, but the plant's, the loops' and the mission's messages
+# cross processes, so an instant's order can differ within one 0.1 s sample).
+NODE_TOLERANCE = {'overshoot_pct': 1.0, 'settling_s': 1.0, 'steady_state_error': 0.05}
+NODE_TOLERANCE_NOTE = ('overshoot within 1 percentage point, settling within 1 s, '
+                       'steady-state error within 0.05 (deg, m, m/s)')
+
+
+def node_files(campaign, index: int, folder: Path) -> list:
+    """Write run ``index``'s vehicle, environment and mission files into ``folder`` and
+    return the run_mission.py arguments that fly it as node processes."""
+    import yaml
+    from utm_auv_campaign.campaign_run import inputs
+    from utm_auv_sim.vehicle_model import DEFAULT_VEHICLE_FILE, load_vehicle
+    run = inputs(campaign, index)
+    folder.mkdir(parents=True, exist_ok=True)
+    doc = yaml.safe_load(DEFAULT_VEHICLE_FILE.read_text())
+    doc['hydrodynamics'] = dict(run.vehicle.hydro)
+    doc['constants'].update(W_N=run.vehicle.W, B_N=run.vehicle.B, mass_kg=run.vehicle.mass)
+    doc['name'] = f'{doc["name"]}_{campaign.name}_run{index}'
+    vehicle = folder / 'vehicle.yaml'
+    vehicle.write_text(yaml.safe_dump(doc, sort_keys=False))
+    if load_vehicle(vehicle).replace(name=run.vehicle.name) != run.vehicle:
+        raise RuntimeError(f'{vehicle} does not read back as the run\'s vehicle')
+    environment = folder / 'environment.yaml'
+    environment.write_text(yaml.safe_dump(run.environment, sort_keys=False))
+    raw = campaign.document['mission']
+    mission = folder / 'mission.yaml'
+    if isinstance(raw, dict):
+        mission.write_text(yaml.safe_dump(raw, sort_keys=False))
+    else:
+        mission = Path(campaign.mission.source)
+    args = ['--mission', str(mission), '--no-figures',
+            '--plant-arg', f'vehicle_file:={vehicle}',
+            '--plant-arg', f'environment_file:={environment}',
+            '--plant-arg', f'seed:={run.seed}',
+            '--plant-arg', f'initial_speed:={run.initial.speed!r}',
+            '--plant-arg', f'initial_depth:={run.initial.depth!r}',
+            '--plant-arg', f'initial_heading:={run.initial.heading!r}']
+    for loop, params in run.controller_params.items():
+        for name, value in params.items():
+            text = str(value).lower() if isinstance(value, bool) else repr(value) \
+                if isinstance(value, float) else str(value)
+            args += ['--controller-arg', f'{loop}:{name}:={text}']
+    if campaign.duration is not None:
+        args += ['--plant-arg', f'duration:={campaign.duration!r}']
+    return args
+
+
+def replay_nodes(campaign, index: int, out: Path, domain_id: int | None = None) -> int:
+    """Fly run ``index`` as node processes (run_mission.py, lockstep, with a bag) and
+    compare its step metrics with the offline run's."""
+    import subprocess
+    from utm_auv_campaign.run_metrics import manoeuvres
+    from utm_auv_sim.plant import InitialConditions
+    import mission_report
+    row = fly(campaign, index)
+    folder = out / f'replay-{index}'
+    args = node_files(campaign, index, folder)
+    print(f'replay of run {index} as node processes into {folder / "nodes"} ...', flush=True)
+    r = subprocess.run([sys.executable, str(Path(__file__).with_name('run_mission.py')),
+                        *args, '--output', str(folder / 'nodes'), '--progress-every', '1000',
+                        *([] if domain_id is None else ['--domain-id', str(domain_id)])],
+                       capture_output=True, text=True)
+    (folder / 'run_mission.log').write_text(r.stdout + r.stderr)
+    if r.returncode != 0:
+        print(f'run_mission.py exited {r.returncode}; its output: {folder / "run_mission.log"}')
+        return 1
+    metrics = mission_report.manoeuvre_metrics(mission_report.read_bag(folder / 'nodes/bag'))
+    starts, t = [], 0.0
+    for leg in campaign.mission.legs:
+        starts.append(t)
+        t += getattr(leg.end, 'duration', math.nan)
+    worst = []
+    print(f'{"metric":44s} {"offline":>12s} {"nodes":>12s}')
+    for loop, i, leg, _, _ in manoeuvres(campaign.mission, InitialConditions()):
+        got = metrics.get(f'{loop}@{mission_report._g(starts[i])}s')
+        key = f'{loop}.{leg}.'
+        unit = [k for k in row if k.startswith(key + 'steady_state_error_')][0]
+        for name, tol in NODE_TOLERANCE.items():
+            column = unit if name == 'steady_state_error' else key + name
+            offline = row[column]
+            if got is None:
+                nodes = math.nan
+            else:
+                m = got[0]
+                nodes = {'overshoot_pct': m.overshoot_percent,
+                         'settling_s': m.settling_time if m.absolute_band is None
+                         else m.settling_time_absolute,
+                         'steady_state_error': m.steady_state_error}[name]
+                nodes = math.nan if nodes is None else nodes
+            same = (math.isnan(offline) and math.isnan(nodes)) or abs(offline - nodes) <= tol
+            if not same:
+                worst.append(column)
+            print(f'{column:44s} {_show(offline):>12s} {_show(nodes):>12s}'
+                  f'{"" if same else "  beyond tolerance"}')
+    if worst:
+        print(f'replay of run {index} in the node graph: {len(worst)} metric(s) beyond the '
+              f'tolerances ({NODE_TOLERANCE_NOTE}): {", ".join(worst)}')
+        return 1
+    print(f'replay of run {index} in the node graph: every metric within the tolerances '
+          f'({NODE_TOLERANCE_NOTE})')
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('campaign', type=Path, help='campaign YAML')
@@ -84,6 +189,11 @@ def main(argv=None) -> int:
                                                 'one per core)')
     ap.add_argument('--runs', type=int, help='fly only the first N runs of the campaign')
     ap.add_argument('--replay', type=int, metavar='INDEX', help='fly run INDEX alone again')
+    ap.add_argument('--nodes', action='store_true',
+                    help='with --replay: fly it as node processes (run_mission.py, lockstep, '
+                         'a bag) and compare its metrics with the offline run')
+    ap.add_argument('--domain-id', type=int, help="with --nodes: the node graph's "
+                                                  "ROS_DOMAIN_ID (default: the environment's)")
     ap.add_argument('--check', action='store_true', help='only validate the campaign file')
     ap.add_argument('--no-figure', action='store_true', help='no envelope figure')
     ap.add_argument('--no-progress', action='store_true', help='no progress bar')
@@ -100,6 +210,17 @@ def main(argv=None) -> int:
         print(f'{args.campaign}: campaign {campaign.name!r}, {campaign.runs} runs, '
               f'{len(campaign.distributions)} drawn fields: OK')
         return 0
+    if args.nodes and args.replay is None:
+        print('error: --nodes needs --replay INDEX', file=sys.stderr)
+        return 2
+    if args.replay is not None and args.nodes:
+        if not 0 <= args.replay < campaign.runs:
+            print(f'error: --replay {args.replay}: the campaign has runs 0 ... '
+                  f'{campaign.runs - 1}', file=sys.stderr)
+            return 2
+        return replay_nodes(campaign, args.replay,
+                            args.out or Path('output') / f'campaign-{campaign.name}',
+                            args.domain_id)
     if args.replay is not None:
         return replay(campaign, args.replay, args.out)
 

@@ -241,7 +241,8 @@ class Campaign:
     duration: float | None
     distributions: dict
     metrics: tuple
-    fingerprint: str           # sha256 of the normalised document (resume checks it)
+    fingerprint: str           # sha256 of what fixes the rows (resume checks it): the
+                               # document but runs and description, and the mission
     document: dict = field(default_factory=dict, compare=False)
 
     def draw(self, index: int | None) -> dict:
@@ -309,7 +310,9 @@ def parse_campaign(doc: Any, source: str = '<campaign>', base: Path | None = Non
         if m not in METRIC_GROUPS:
             raise top.error(f'metrics[{i}]', f'unknown metric group {show(m)} (known: '
                                              f'{", ".join(METRIC_GROUPS)})')
-    normal = json.dumps(doc, sort_keys=True, default=str) + repr(mission)
+    # What fixes the rows (not the number of runs: run i is the same in a longer campaign).
+    normal = json.dumps({k: v for k, v in doc.items() if k not in ('runs', 'description')},
+                        sort_keys=True, default=str) + repr(mission)
     return Campaign(name=name, description=description, source=source, mission=mission,
                     runs=runs, seed=seed, duration=duration, distributions=distributions,
                     metrics=tuple(dict.fromkeys(metrics)),

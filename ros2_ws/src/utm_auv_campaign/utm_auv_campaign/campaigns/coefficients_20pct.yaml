@@ -10,7 +10,7 @@
 name: coefficients_20pct
 description: "Paper mission, hydrodynamic coefficients +-20 % by group"
 mission: paper
-runs: 200
+runs: 100
 seed: 2026
 parameters:
   hydrodynamics:

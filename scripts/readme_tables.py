@@ -69,6 +69,7 @@ PERF_BENCHMARKS = (
     ('record', './auv exec python benchmarks/bench_record.py --runs 2 --no-bag-runs 1'),
     ('graph', './auv exec python benchmarks/bench_graph.py'),
     ('realtime', './auv exec python benchmarks/bench_realtime.py'),
+    ('campaign', './auv exec python benchmarks/bench_campaign.py --quick'),
 )
 DEG = 180.0 / math.pi
 RPM = 60.0 / (2.0 * math.pi)

@@ -65,6 +65,10 @@ def with_params(**sections):
      'parameters.controllers.heading.law.choice.[1]: '),
     (with_params(controllers={'heading': {'law': {'uniform': {'low': 0, 'high': 1}}}}),
      'parameters.controllers.heading.law.uniform: parameter law is a str'),
+    # In the parameter's range, but over half the input timeout (1 s): the loop refuses it.
+    (with_params(controllers={'heading': {'control_period': {'uniform': {'low': 0.1,
+                                                                          'high': 0.9}}}}),
+     'parameters.controllers.heading.control_period: 0.9 is refused by the heading loop'),
 ])
 def test_a_bad_campaign_is_refused_naming_the_field(doc, message):
     with pytest.raises(CampaignError) as err:
@@ -76,7 +80,7 @@ def test_the_packaged_campaigns_parse():
     folder = ROOT / 'ros2_ws/src/utm_auv_campaign/utm_auv_campaign/campaigns'
     from utm_auv_campaign.campaign_file import load_campaign
     c = load_campaign(folder / 'coefficients_20pct.yaml')
-    assert c.runs == 200 and c.mission.name == 'paper'
+    assert c.runs == 100 and c.mission.name == 'paper'
     assert set(c.distributions) == {f'{P}.hydrodynamics.groups.{g}'
                                     for g in ('added_mass', 'damping', 'control')}
     assert load_campaign(folder / 'sea_and_trim.yaml').runs == 8
@@ -173,9 +177,10 @@ def test_serial_campaign_writes_parquet_resumes_and_summarises(tmp_path):
     out.write(list(serial_rows()))          # runs 0-4 again and 5-7: each index once
     rows = [none_to_nan(r) for r in out.table().to_pylist()]
     assert [r['index'] for r in rows] == list(range(8))
-    # Another campaign may not write into this folder.
+    # Another campaign may not write into this folder; the same one with more runs may.
     with pytest.raises(OutputError, match='holds the output of another campaign'):
         Output(tmp_path, small_campaign(seed=99))
+    assert Output(tmp_path, small_campaign(runs=20)).done() == set(range(8))
     s = summary(rows)
     assert (s['runs'], s['failures']) == (8, 0)
     values = np.array([r['max_depth_m'] for r in rows])
@@ -200,9 +205,13 @@ def test_summary_counts_failures_and_missing_values():
 
 
 def test_a_run_that_raises_is_an_error_row_not_a_stopped_campaign():
-    # A control period within its range but over half the input timeout (1 s): the
-    # loop refuses it when the graph is built, so that run fails.
-    c = small_campaign(parameters={'controllers': {'heading': {'control_period': 0.9}}})
+    # A control period over half the input timeout (1 s), which the campaign file refuses
+    # (above), slipped past it: the loop refuses it when the graph is built, that run fails.
+    from dataclasses import replace
+    from utm_auv_campaign.campaign_file import Distribution
+    path = 'parameters.controllers.heading.control_period'
+    c = replace(small_campaign(parameters={}),
+                distributions={path: Distribution(path, 'constant', (0.9,))})
     row = fly(c, 0)
     assert row['status'] == 'error' and row['error'].startswith('ValueError')
     assert 'control_period' in row['error']
@@ -257,3 +266,16 @@ def test_the_cli_flies_writes_rows_summary_and_figure(tmp_path):
     assert summary_md.startswith('**small**: 2 runs, 0 failed (0.0 %)')
     assert summary_md in r.stdout and '| depth.dive.overshoot_pct |' in summary_md
     assert (out / 'envelope.png').stat().st_size > 10_000
+
+
+def test_readme_campaign_table_is_the_committed_summary_of_the_campaign_file():
+    import json
+    import readme_tables
+    from utm_auv_campaign.campaign_file import load_campaign
+    assert readme_tables.readme_block('campaign-table') == readme_tables.campaign_block(), (
+        'README campaign-table is stale: python3 scripts/readme_tables.py --only '
+        'campaign-table --write')
+    data = json.loads((ROOT / readme_tables.CAMPAIGN_OUT / 'summary.json').read_text())
+    c = load_campaign(ROOT / readme_tables.CAMPAIGN_FILE)
+    assert data['fingerprint'] == c.fingerprint and data['runs'] == c.runs
+    assert (ROOT / readme_tables.CAMPAIGN_OUT / 'envelope.png').stat().st_size > 10_000

@@ -384,7 +384,26 @@ def _controllers(body, pw: _Where) -> dict:
         for key, raw in params.items():
             d = parse_distribution(raw, cw.child(loop), key, Field('param', spec=specs[key]))
             out[d.path] = d
+            _loop_accepts(loop, key, d, cw.child(loop))
     return out
+
+
+def _loop_accepts(loop: str, name: str, d: Distribution, where: _Where) -> None:
+    """Refuse a value the loop's runtime would refuse when a run builds it (a cross-check
+    such as control_period against input_timeout): each bound or choice, the other
+    parameters at the offline graph's values."""
+    import inspect
+    from utm_auv_bringup.offline_graph import OfflineGraph
+    from utm_auv_control.loop_runtime import LoopRuntime
+    defaults = inspect.signature(OfflineGraph).parameters
+    fixed = {k: defaults[k].default for k in ('input_timeout', 'frozen_timeout')}
+    values = d.values if d.kind in ('constant', 'choice') else \
+        tuple(v for v in (d.low, d.high, d.mean) if v is not None and math.isfinite(v))
+    for value in values:
+        try:
+            LoopRuntime.for_loop(loop, {**fixed, name: value})
+        except ValueError as exc:
+            raise where.error(name, f'{value!r} is refused by the {loop} loop: {exc}') from exc
 
 
 def campaign_yaml(campaign: Campaign) -> str:

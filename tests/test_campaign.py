@@ -181,6 +181,8 @@ def test_serial_campaign_writes_parquet_resumes_and_summarises(tmp_path):
     with pytest.raises(OutputError, match='holds the output of another campaign'):
         Output(tmp_path, small_campaign(seed=99))
     assert Output(tmp_path, small_campaign(runs=20)).done() == set(range(8))
+    shorter = Output(tmp_path, small_campaign(runs=5)).table()      # its runs only
+    assert shorter.column('index').to_pylist() == [0, 1, 2, 3, 4]
     s = summary(rows)
     assert (s['runs'], s['failures']) == (8, 0)
     values = np.array([r['max_depth_m'] for r in rows])

@@ -94,7 +94,8 @@ class Output:
         return path
 
     def table(self):
-        """Every run written, one row per index, sorted by index (pyarrow Table)."""
+        """Every run of the campaign written (index < runs), one row per index, sorted by
+        index (pyarrow Table)."""
         import pyarrow as pa
         import pyarrow.parquet as pq
         parts = sorted(self.parts.glob('part-*.parquet'))
@@ -103,7 +104,8 @@ class Output:
         table = pa.concat_tables([pq.read_table(p, schema=self.schema) for p in parts])
         index = table.column('index').to_numpy()
         _, first = np.unique(index, return_index=True)     # sorted by index, once each
-        return table.take(pa.array(first))
+        first = first[index[first] < self.campaign.runs]
+        return table.take(pa.array(first, type=pa.int64()))
 
     def finish(self) -> Path:
         import pyarrow.parquet as pq

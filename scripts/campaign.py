@@ -85,6 +85,8 @@ def node_files(campaign, index: int, folder: Path) -> list:
     return the run_mission.py arguments that fly it as node processes."""
     import yaml
     from utm_auv_campaign.campaign_run import inputs
+    from utm_auv_control.loop_runtime import LOOPS
+    from utm_auv_sim.plant_config import PARAMETERS as PLANT_PARAMETERS
     from utm_auv_sim.vehicle_model import DEFAULT_VEHICLE_FILE, load_vehicle
     run = inputs(campaign, index)
     folder.mkdir(parents=True, exist_ok=True)
@@ -104,21 +106,28 @@ def node_files(campaign, index: int, folder: Path) -> list:
         mission.write_text(yaml.safe_dump(raw, sort_keys=False))
     else:
         mission = Path(campaign.mission.source)
-    args = ['--mission', str(mission), '--no-figures',
-            '--plant-arg', f'vehicle_file:={vehicle}',
-            '--plant-arg', f'environment_file:={environment}',
-            '--plant-arg', f'seed:={run.seed}',
-            '--plant-arg', f'initial_speed:={run.initial.speed!r}',
-            '--plant-arg', f'initial_depth:={run.initial.depth!r}',
-            '--plant-arg', f'initial_heading:={run.initial.heading!r}']
-    for loop, params in run.controller_params.items():
-        for name, value in params.items():
-            text = str(value).lower() if isinstance(value, bool) else repr(value) \
-                if isinstance(value, float) else str(value)
-            args += ['--controller-arg', f'{loop}:{name}:={text}']
+    plant = {'vehicle_file': vehicle, 'environment_file': environment, 'seed': run.seed,
+             'initial_speed': run.initial.speed, 'initial_depth': run.initial.depth,
+             'initial_heading': run.initial.heading}
     if campaign.duration is not None:
-        args += ['--plant-arg', f'duration:={campaign.duration!r}']
+        plant['duration'] = campaign.duration
+    args = ['--mission', str(mission), '--no-figures']
+    # The nodes take the ROS names (the unit at the end); run.controller_params has the
+    # core names the runtimes take.
+    for name, value in plant.items():
+        args += ['--plant-arg', f'{PLANT_PARAMETERS[name].ros_name}:={_ros_value(value)}']
+    for loop, params in run.controller_params.items():
+        specs = LOOPS[loop].parameter_specs()
+        for name, value in params.items():
+            args += ['--controller-arg', f'{loop}:{specs[name].ros_name}:={_ros_value(value)}']
     return args
+
+
+def _ros_value(value) -> str:
+    """``value`` as a ``-p NAME:=VALUE`` value (floats exact, with their decimal point)."""
+    if isinstance(value, bool):
+        return str(value).lower()
+    return repr(value) if isinstance(value, float) else str(value)
 
 
 def replay_nodes(campaign, index: int, out: Path, domain_id: int | None = None) -> int:

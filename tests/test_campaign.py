@@ -66,9 +66,21 @@ def with_params(**sections):
     (with_params(controllers={'heading': {'law': {'uniform': {'low': 0, 'high': 1}}}}),
      'parameters.controllers.heading.law.uniform: parameter law is a str'),
     # In the parameter's range, but over half the input timeout (1 s): the loop refuses it.
-    (with_params(controllers={'heading': {'control_period': {'uniform': {'low': 0.1,
-                                                                          'high': 0.9}}}}),
-     'parameters.controllers.heading.control_period: 0.9 is refused by the heading loop'),
+    (with_params(controllers={'heading': {'control_period_s': {'uniform': {'low': 0.1,
+                                                                            'high': 0.9}}}}),
+     'parameters.controllers.heading.control_period_s: 0.9 is refused by the heading loop: '
+     'control_period_s 0.9 must be at most half of input_timeout_s 1.0'),
+    # Controller parameters go by their ROS names: the name without its unit is refused
+    # naming the right one; a refused value names the ROS name.
+    (with_params(controllers={'heading': {'control_period': 0.1}}),
+     'parameters.controllers.heading.control_period: needs its unit in the name: '
+     'control_period_s'),
+    (with_params(controllers={'depth': {'kp': 0.5}}),
+     'parameters.controllers.depth.kp: needs its unit in the name: kp_rad_per_m'),
+    (with_params(controllers={'heading': {'kp_rad_per_rad': {'uniform': {'low': -1,
+                                                                          'high': 1}}}}),
+     'parameters.controllers.heading.kp_rad_per_rad.uniform.low: parameter kp_rad_per_rad '
+     '= -1.0 rad/rad is out of range [0, 100] rad/rad'),
 ])
 def test_a_bad_campaign_is_refused_naming_the_field(doc, message):
     with pytest.raises(CampaignError) as err:
@@ -141,6 +153,43 @@ def test_the_draws_reach_the_graph_inputs_exactly():
     assert nominal.environment['ocean_current'] == {'enabled': False}
 
 
+def test_controller_parameters_reach_the_runtime_by_core_name_and_the_nodes_by_ros_name(
+        tmp_path):
+    """A campaign file keys a controller parameter by its ROS name (the unit at the
+    end, as controllers.yaml): the offline graph's loop runtime gets it under its core
+    name, the node processes of --replay --nodes under its ROS name, as every plant
+    parameter the replay sets."""
+    import campaign as campaign_script
+    from utm_auv_campaign.campaign_file import controller_specs
+    from utm_auv_control.loop_runtime import LOOPS
+    from utm_auv_sim.plant_config import PARAMETERS as PLANT
+    c = small_campaign(parameters={'controllers': {
+        'heading': {'kp_rad_per_rad': {'uniform': {'low': 1.2, 'high': 1.8}},
+                    'law': 'sliding_mode'},
+        'depth': {'control_period_s': 0.2}}})
+    d = c.draw(2)
+    kp = d[f'{P}.controllers.heading.kp_rad_per_rad']
+    assert 1.2 <= kp <= 1.8 and f'{P}.controllers.heading.kp' not in d
+    assert inputs(c, 2).controller_params == {'heading': {'kp': kp, 'law': 'sliding_mode'},
+                                               'depth': {'control_period': 0.2}}
+    assert fly(c, 2)['status'] == 'ok'
+    assert controller_specs('heading')['kp_rad_per_rad'] is \
+        LOOPS['heading'].parameter_specs()['kp']
+    args = campaign_script.node_files(c, 2, tmp_path / 'files')
+    given = {'--plant-arg': [], '--controller-arg': []}
+    for flag, value in zip(args, args[1:]):
+        if flag in given:
+            given[flag].append(value)
+    assert given['--controller-arg'] == [f'heading:kp_rad_per_rad:={kp!r}',
+                                         'heading:law:=sliding_mode',
+                                         'depth:control_period_s:=0.2']
+    plant_names = {spec.ros_name for spec in PLANT.values()}
+    names = [a.split(':=')[0] for a in given['--plant-arg']]
+    assert set(names) <= plant_names, names
+    assert {'initial_speed_m_s', 'initial_depth_m', 'initial_heading_rad', 'seed'} <= set(names)
+    assert f'seed:={c.sensor_seed(2)}' in given['--plant-arg']
+
+
 def test_a_row_has_the_campaign_schema_and_measured_metrics():
     rows = serial_rows()
     c = small_campaign()
@@ -211,12 +260,12 @@ def test_a_run_that_raises_is_an_error_row_not_a_stopped_campaign():
     # (above), slipped past it: the loop refuses it when the graph is built, that run fails.
     from dataclasses import replace
     from utm_auv_campaign.campaign_file import Distribution
-    path = 'parameters.controllers.heading.control_period'
+    path = 'parameters.controllers.heading.control_period_s'
     c = replace(small_campaign(parameters={}),
                 distributions={path: Distribution(path, 'constant', (0.9,))})
     row = fly(c, 0)
     assert row['status'] == 'error' and row['error'].startswith('ValueError')
-    assert 'control_period' in row['error']
+    assert 'control_period_s 0.9 must be at most half of input_timeout_s' in row['error']
     assert math.isnan(row['max_depth_m']) and row['depth_m'] == []
     assert summary([row])['failure_rate'] == 1.0
 

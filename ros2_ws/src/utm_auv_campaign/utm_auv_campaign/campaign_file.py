@@ -30,16 +30,21 @@ speed.uniform.high.m_s: must be >= 0 m/s, got -1``).
         speed: {m_s: 1.0}                # a bare quantity is a constant
         depth: {normal: {mean: {m: 10}, std: {m: 0.5}, low: {m: 5}, high: {m: 15}}}
         heading: {choice: [{deg: 0}, {deg: 90}]}      # clockwise from north
-      controllers:                       # loop -> parameter -> value or distribution,
-        heading:                         # in the parameter's declared unit
-          law: {choice: [pid, sliding_mode]}
+      controllers:                       # loop -> parameter -> value or distribution:
+        heading:                         # the parameter's ROS name, its unit at the end
+          law: {choice: [pid, sliding_mode]}             # (controllers.yaml), SI values
+          kp_rad_per_rad: {uniform: {low: 1.2, high: 1.8}}
     metrics: [manoeuvres, excursions, fin_activity, aborts]   # optional; default all
 
 Distributions: ``{uniform: {low: X, high: X}}``, ``{normal: {mean: X, std: X}}`` with
 optional ``low``/``high`` that clip the draw (required where the field has a bound the
 normal could cross), ``{choice: [X, ...]}``, or X alone (a constant); X is a number for
 a dimensionless field, a quantity with its unit in the key for a physical one
-(utm_auv_common/quantities.py), a parameter's value for a controller parameter.
+(utm_auv_common/quantities.py), a parameter's value for a controller parameter. A
+controller parameter is keyed by its ROS name (``Param.ros_name``: ``kp_rad_per_rad``,
+``control_period_s``; the name without its unit is refused naming the right one), and
+reaches the loop's runtime under its core name (``kp``), the nodes (``--replay
+--nodes``) under its ROS name.
 
 Determinism: run ``index`` draws each field from its own stream,
 ``make_rng(seed, 'campaign', str(index), <field path>)`` (utm_auv_common/random_streams),
@@ -182,7 +187,7 @@ def parse_distribution(raw, where: _Where, name: str, f: Field) -> Distribution:
         values = tuple(_value(v, cw, f'[{i}]', f) for i, v in enumerate(body))
         return Distribution(path, 'choice', values)
     if f.units == 'param' and f.spec.type not in ('float', 'int'):
-        raise here.error(kind, f'parameter {f.spec.name} is a {f.spec.type}: only a '
+        raise here.error(kind, f'parameter {f.spec.ros_name} is a {f.spec.type}: only a '
                                'constant or a choice')
     if kind == 'uniform':
         b = _mapping(body, here, 'uniform', ('low', 'high'))
@@ -373,25 +378,37 @@ def _hydrodynamics(body, pw: _Where) -> dict:
     return out
 
 
+def controller_specs(loop: str) -> dict:
+    """ROS name -> Param of every parameter of ``loop``'s runtime (the keys a campaign
+    file gives a controller parameter under; ``Param.name`` is its core name)."""
+    from utm_auv_control.loop_runtime import LOOPS as RUNTIMES
+    return {spec.ros_name: spec for spec in RUNTIMES[loop].parameter_specs().values()}
+
+
 def _controllers(body, pw: _Where) -> dict:
-    from utm_auv_control.loop_runtime import LoopRuntime
     _mapping(body, pw, 'controllers', LOOPS)
     cw = pw.child('controllers')
     out = {}
     for loop, params in body.items():
-        specs = LoopRuntime.for_loop(loop).parameter_specs()
+        specs = controller_specs(loop)
+        lw = cw.child(loop)
+        if isinstance(params, dict):
+            bare = {spec.name: key for key, spec in specs.items() if key != spec.name}
+            for key in params:
+                if key in bare:
+                    raise lw.error(key, f'needs its unit in the name: {bare[key]}')
         _mapping(params, cw, loop, tuple(specs))
         for key, raw in params.items():
-            d = parse_distribution(raw, cw.child(loop), key, Field('param', spec=specs[key]))
+            d = parse_distribution(raw, lw, key, Field('param', spec=specs[key]))
             out[d.path] = d
-            _loop_accepts(loop, key, d, cw.child(loop))
+            _loop_accepts(loop, specs[key].name, d, lw)
     return out
 
 
 def _loop_accepts(loop: str, name: str, d: Distribution, where: _Where) -> None:
     """Refuse a value the loop's runtime would refuse when a run builds it (a cross-check
     such as control_period against input_timeout): each bound or choice, the other
-    parameters at the offline graph's values."""
+    parameters at the offline graph's values. ``name``: the core name."""
     import inspect
     from utm_auv_bringup.offline_graph import OfflineGraph
     from utm_auv_control.loop_runtime import LoopRuntime
@@ -403,7 +420,8 @@ def _loop_accepts(loop: str, name: str, d: Distribution, where: _Where) -> None:
         try:
             LoopRuntime.for_loop(loop, {**fixed, name: value})
         except ValueError as exc:
-            raise where.error(name, f'{value!r} is refused by the {loop} loop: {exc}') from exc
+            raise where.error(d.path.rsplit('.', 1)[1],
+                              f'{value!r} is refused by the {loop} loop: {exc}') from exc
 
 
 def campaign_yaml(campaign: Campaign) -> str:

@@ -1,11 +1,12 @@
 """One run of a campaign: its draws turned into the offline graph's inputs (a vehicle
 built from the vehicle file with the drawn scale factors, the plant's environment with
-the drawn current and noise, the initial conditions, the controller parameters), flown
-in ``utm_auv_bringup.offline_graph.OfflineGraph`` (the nodes' runtimes), and its row:
-index, sensor seed, every drawn value (column ``p.<field path>``), the metrics
-(run_metrics.py), the status ('ok', or 'error' with the error text) and the 1 Hz
-responses for the envelope figures (heading deg, depth m, speed m/s). Deterministic:
-the same (campaign, index) gives the same row in any process. Plain Python, no rclpy.
+the drawn current and noise, the initial conditions, the controller parameters under
+their core names), flown in ``utm_auv_bringup.offline_graph.OfflineGraph`` (the nodes'
+runtimes), and its row: index, sensor seed, every drawn value (column ``p.<field
+path>``), the metrics (run_metrics.py), the status ('ok', or 'error' with the error
+text) and the 1 Hz responses for the envelope figures (heading deg, depth m, speed
+m/s). Deterministic: the same (campaign, index) gives the same row in any process.
+Plain Python, no rclpy.
 """
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from utm_auv_campaign.campaign_file import Campaign, hydro_group
+from utm_auv_campaign.campaign_file import Campaign, controller_specs, hydro_group
 from utm_auv_campaign.run_metrics import DEG, columns, run_metrics
 
 TRACE_STEP = 10                # every 10th 10 Hz sample: 1 Hz responses in the rows
@@ -82,11 +83,11 @@ def inputs(campaign: Campaign, index: int | None, vehicle=None) -> RunInputs:
     initial = InitialConditions(speed=get('initial.speed', d.speed),
                                 depth=get('initial.depth', d.depth),
                                 heading=get('initial.heading', d.heading))
-    controllers = {}
+    controllers = {}          # loop -> core name -> value (the file has the ROS names)
     for path, value in draws.items():
         if path.startswith('parameters.controllers.'):
             _, _, loop, name = path.split('.', 3)
-            controllers.setdefault(loop, {})[name] = value
+            controllers.setdefault(loop, {})[controller_specs(loop)[name].name] = value
     return RunInputs(vehicle, env, initial, controllers, campaign.sensor_seed(index))
 
 

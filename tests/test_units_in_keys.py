@@ -1,5 +1,5 @@
 """Units in the keys, for every YAML file the project reads (mission, faults, environment,
-vehicle): a bare number where a unit is needed is refused naming the field and every
+vehicle, campaign): a bare number where a unit is needed is refused naming the field and every
 accepted form; each unit scales to SI as it says; the new form gives bit-identical
 samples to the SI configuration objects; every such file of the repository parses."""
 import math
@@ -29,6 +29,7 @@ RPM = 2.0 * math.pi / 60.0
 STEP_NS = 10_000_000
 SENSOR_DIR = ROOT / 'ros2_ws/src/utm_auv_sim/utm_auv_sim/config'
 MISSION_DIR = ROOT / 'ros2_ws/src/utm_auv_control/utm_auv_control/missions'
+CAMPAIGN_DIR = ROOT / 'ros2_ws/src/utm_auv_campaign/utm_auv_campaign/campaigns'
 
 
 def plant_rates() -> dict:
@@ -445,9 +446,14 @@ def test_every_yaml_file_the_project_reads_parses():
             build_error_models(env.get('sensor_errors'), 0, plant_rates())
             OceanCurrent(env.get('ocean_current'), 0, STEP_NS)
             kinds[path.name] = 'environment'
+        elif path.parent == CAMPAIGN_DIR:
+            from utm_auv_campaign.campaign_file import load_campaign
+            assert load_campaign(path).distributions, path
+            kinds[path.name] = 'campaign'
     assert kinds == {'paper.yaml': 'mission', 'square.yaml': 'mission',
                      'nps_auv2.yaml': 'vehicle', 'environment.yaml': 'environment',
-                     'ideal.yaml': 'environment'}, 'a YAML file nobody checks here'
+                     'ideal.yaml': 'environment', 'coefficients_20pct.yaml': 'campaign',
+                     'sea_and_trim.yaml': 'campaign'}, 'a YAML file nobody checks here'
 
 
 def test_the_examples_in_the_environment_file_comments_parse():

@@ -28,6 +28,9 @@ Tables:
                 paper mission flown with the designed gains (lockstep; ~60 s).
   law-table     `scripts/compare_laws.py`: PID against sliding mode, nominal and with
                 the coefficients 30 % wrong (offline graph, 20 flights; ~2 min).
+  campaign-table  the summary of the README's campaign (coefficients +-20 %) from its
+                committed summary.json in docs/campaign/coefficients_20pct/ (written by
+                the command shown with the table, with the envelope figure beside it).
 
 The fault table (scripts/fault_table.py) and the link table (benchmarks/bench_link.py)
 have their own generators. Exit codes: 0 fine, 1 stale tables (--check) or a failed
@@ -57,7 +60,7 @@ SIM_CONFIG = ROOT / 'ros2_ws/src/utm_auv_sim/utm_auv_sim/config'
 ENVIRONMENT = SIM_CONFIG / 'environment.yaml'
 PLANT_DEFAULTS = SIM_CONFIG / 'plant.yaml'
 TABLES = ('paper-table', 'sensor-table', 'perf-table', 'linear-table', 'gain-table',
-          'design-flight-table', 'law-table', 'offline-profile-table')
+          'design-flight-table', 'law-table', 'offline-profile-table', 'campaign-table')
 RESULTS = ROOT / 'benchmarks' / 'results'
 # Result file name -> the command that writes it (the Performance table's rows).
 PERF_BENCHMARKS = (
@@ -67,6 +70,7 @@ PERF_BENCHMARKS = (
     ('record', './auv exec python benchmarks/bench_record.py --runs 2 --no-bag-runs 1'),
     ('graph', './auv exec python benchmarks/bench_graph.py'),
     ('realtime', './auv exec python benchmarks/bench_realtime.py'),
+    ('campaign', './auv exec python benchmarks/bench_campaign.py --quick'),
 )
 DEG = 180.0 / math.pi
 RPM = 60.0 / (2.0 * math.pi)
@@ -250,12 +254,14 @@ def _describe(sensor: str, term: str, spec: dict, rate: float, rho_g: float) -> 
 def sensor_table(environment: Path = ENVIRONMENT, plant_defaults: Path = PLANT_DEFAULTS) -> str:
     """The sensor errors table from an environment file, at the sensor rates, water
     density and gravity of the plant's parameter file."""
+    from utm_auv_sim.plant_config import PARAMETERS
     from utm_auv_sim.sensor_errors import TERMS, build_error_models
     from utm_auv_sim.vehicle_model import load_vehicle
     env = yaml.safe_load(Path(environment).read_text()) or {}
     params = yaml.safe_load(Path(plant_defaults).read_text())['/**/plant']['ros__parameters']
-    rates = {s: float(params[f'{s}_rate_hz']) for s, _, _ in SENSOR_ROWS}
-    rho_g = float(params['water_density_kg_m3']) * load_vehicle().g    # as the plant's depth
+    rates = {s: float(params[PARAMETERS[f'{s}_rate_hz'].ros_name]) for s, _, _ in SENSOR_ROWS}
+    # the file has the ROS names (water_density_kg_m3); as the plant's depth
+    rho_g = float(params[PARAMETERS['water_density'].ros_name]) * load_vehicle().g
     # The plant's own parser first: a file it would refuse is refused here too.
     build_error_models(env.get('sensor_errors'), 0, rates)
     merged = merged_terms(env)
@@ -376,10 +382,27 @@ def offline_profile_table(results: Path = RESULTS) -> str:
     return '\n'.join(lines) + '\n'
 
 
+CAMPAIGN_FILE = 'ros2_ws/src/utm_auv_campaign/utm_auv_campaign/campaigns/coefficients_20pct.yaml'
+CAMPAIGN_OUT = 'docs/campaign/coefficients_20pct'
+
+
+def campaign_block() -> str:
+    """The README campaign's summary table from its committed summary.json, with the
+    command that wrote it and its date."""
+    import json
+    from utm_auv_campaign.summary import markdown
+    data = json.loads((ROOT / CAMPAIGN_OUT / 'summary.json').read_text())
+    return (f'`./auv exec python scripts/campaign.py {CAMPAIGN_FILE} --out {CAMPAIGN_OUT}` '
+            f'({data["measured_utc"][:10]}, {data["workers"]} workers):\n\n'
+            + markdown(data, data['campaign']))
+
+
 def render(names, bag: Path | None = None) -> dict:
     out = {}
     if 'offline-profile-table' in names:
         out['offline-profile-table'] = offline_profile_table()
+    if 'campaign-table' in names:
+        out['campaign-table'] = campaign_block()
     if 'perf-table' in names:
         out['perf-table'] = perf_table()
     if 'sensor-table' in names:

@@ -118,7 +118,7 @@ auv_setup() {
   source "$AUV_ROOT/ros2_ws/install/local_setup.bash"
   set -u
   # The pure-Python packages are used straight from the source tree (edits are live).
-  export PYTHONPATH="$AUV_ROOT/ros2_ws/src/utm_auv_common:$AUV_ROOT/ros2_ws/src/utm_auv_sim:$AUV_ROOT/ros2_ws/src/utm_auv_control:$AUV_ROOT/ros2_ws/src/utm_auv_bringup${PYTHONPATH:+:$PYTHONPATH}"
+  export PYTHONPATH="$AUV_ROOT/ros2_ws/src/utm_auv_common:$AUV_ROOT/ros2_ws/src/utm_auv_sim:$AUV_ROOT/ros2_ws/src/utm_auv_control:$AUV_ROOT/ros2_ws/src/utm_auv_guidance:$AUV_ROOT/ros2_ws/src/utm_auv_bringup${PYTHONPATH:+:$PYTHONPATH}"
   # The project's Fast DDS profile (utm_auv_common/dds.py: reliable repairs in ~0.1 s)
   # for every process started from here, unless a site profile is set.
   if [ -z "${FASTRTPS_DEFAULT_PROFILES_FILE:-}" ] && [ -z "${FASTDDS_DEFAULT_PROFILES_FILE:-}" ]; then

@@ -5,7 +5,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 for sub in ('ros2_ws/src/utm_auv_common', 'ros2_ws/src/utm_auv_sim', 'ros2_ws/src/utm_auv_control',
-            'ros2_ws/src/utm_auv_bringup', 'ros2_ws/src/utm_auv_design', 'scripts', 'tests'):
+            'ros2_ws/src/utm_auv_bringup', 'ros2_ws/src/utm_auv_design',
+            'ros2_ws/src/utm_auv_guidance', 'scripts', 'tests'):
     path = str(ROOT / sub)
     if path not in sys.path:
         sys.path.insert(0, path)

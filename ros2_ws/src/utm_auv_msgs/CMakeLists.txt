@@ -18,6 +18,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Setpoint.msg"
   "msg/ControllerState.msg"
   "msg/MissionStatus.msg"
+  "msg/GuidanceState.msg"
   "srv/InjectFault.srv"
   DEPENDENCIES builtin_interfaces std_msgs geometry_msgs
 )

@@ -7,6 +7,9 @@ Each node's behaviour is its runtime, the same object the node wraps --
              (what speed/heading/depth_node.py feed message by message)
   mission    ``utm_auv_control.mission_runtime.MissionRuntime`` (mission clock,
              supervisor, abort, escalation; what mission_node.py feeds)
+  guidance   ``utm_auv_guidance.guidance_runtime.GuidanceRuntime`` when the mission has
+             waypoint legs (what guidance_node.py feeds): between the mission's setpoints
+             and the loops, its completed route ends the leg at the mission's next update
 
 -- wired as the node graph runs when every node keeps up with the plant: at each sensor
 instant t the samples of t go to the mission, whose outputs of t (a stage change, the
@@ -35,6 +38,7 @@ Units SI; depth positive down, heading clockwise from north (marine convention).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -46,7 +50,7 @@ import utm_auv_sim
 from utm_auv_sim import sensors
 from utm_auv_sim.plant import InitialConditions
 from utm_auv_sim.plant_runtime import COMMAND_LOST, FAULT_ENDED, FAULT_STARTED, PlantRuntime
-from utm_auv_sim.vehicle_model import (DR, DS, N, PHI, PSI, THETA, U, Z, NpsAuv2Model,
+from utm_auv_sim.vehicle_model import (DR, DS, N, PHI, PSI, THETA, U, X, Y, Z, NpsAuv2Model,
                                        load_vehicle)
 
 from utm_auv_control.loop_runtime import DVL_DROPOUT, DVL_NO_LOCK, LoopRuntime
@@ -55,6 +59,7 @@ from utm_auv_control.mission_runtime import Event as MissionEvent
 from utm_auv_control.mission_runtime import (MissionRuntime, RuntimeConfig, SetpointsOut,
                                              StageOut, StatusOut)
 from utm_auv_control.supervisor import AbortPlan, Envelope
+from utm_auv_guidance.guidance_runtime import GuidanceConfig, GuidanceRuntime
 
 LOOPS = ('speed', 'heading', 'depth')
 LOOP_CHANNEL = {'speed': 'propeller', 'heading': 'rudder', 'depth': 'stern_plane'}
@@ -63,6 +68,7 @@ LOOP_INPUTS = {'speed': ('dvl',), 'heading': ('compass', 'gyro'),
 KILL_NAMES = {'speed_controller': 'speed', 'heading_controller': 'heading',
               'depth_controller': 'depth'}
 MISSION_INPUTS = ('pressure', 'compass', 'dvl', 'inclinometer', 'gyro', 'propeller')
+GUIDANCE_INPUTS = ('pressure', 'compass', 'dvl', 'inclinometer')
 
 
 def default_environment() -> dict:
@@ -86,6 +92,9 @@ class Trace:
     safe: np.ndarray = None             # loop flying its safe output (N x 3 bool)
     mission_state: list = field(default_factory=list)
     events: list = field(default_factory=list)
+    north: np.ndarray = None            # true position, m (NED, from the start)
+    east: np.ndarray = None
+    guidance: list = field(default_factory=list)   # the latest GuidanceOut (or None) per row
 
     def first_event(self, source: str, contains: str = '', after: float = -math.inf):
         for t, src, text in self.events:
@@ -124,7 +133,8 @@ class OfflineGraph:
                  controller_params: dict | None = None, envelope: Envelope = Envelope(),
                  abort_plan: AbortPlan = AbortPlan(), command_timeout: float = 2.0,
                  supervisor: bool = True, initial: InitialConditions = InitialConditions(),
-                 sea_floor_depth: float = 60.0, vehicle=None):
+                 sea_floor_depth: float = 60.0, vehicle=None,
+                 guidance: GuidanceConfig = GuidanceConfig()):
         params = load_vehicle() if vehicle is None else vehicle
         self.plant = PlantRuntime(
             NpsAuv2Model(params), initial, 100.0,
@@ -154,6 +164,9 @@ class OfflineGraph:
         self.events = []
         self.setpoints = (math.nan, math.nan, math.nan)
         self.state = 'waiting'
+        routes = {i: leg.route for i, leg in enumerate(mission.legs) if leg.route is not None}
+        self.guidance = GuidanceRuntime(routes, guidance) if routes else None
+        self.guidance_out = None
 
     # ------------------------------------------------------------------ run
     def run(self, duration: float | None = None) -> Trace:
@@ -178,6 +191,10 @@ class OfflineGraph:
         t = inst.t_ns
         self._kills(t)
         outputs = {n: [] for n in LOOPS}
+        if self.guidance is not None:
+            for s in inst.samples:
+                if s.name in GUIDANCE_INPUTS:
+                    self.guidance.sample(s.name, s.stamp_ns, mission_value(s))
         # The mission first: its setpoints of t (and a stage change) reach the loops
         # before their samples of t, as when the mission node keeps up with the plant.
         for s in inst.samples:
@@ -202,6 +219,7 @@ class OfflineGraph:
 
     def _mission_item(self, item, t: int, outputs: dict):
         if isinstance(item, SetpointsOut):
+            item = self._guided(item)
             self.setpoints = (item.speed, item.heading, item.depth)
             for n, value in zip(LOOPS, self.setpoints):
                 if self.alive[n]:
@@ -221,6 +239,18 @@ class OfflineGraph:
         elif isinstance(item, MissionEvent) and 'not used until plausible' in item.text:
             reason = item.text.removeprefix('supervisor: ').split(' (stamp ')[0]
             self.events.append((item.t, 'supervisor', f'rejected: {reason}'))
+
+    def _guided(self, item: SetpointsOut) -> SetpointsOut:
+        """The mission's setpoints through the guidance (its heading and depth in a
+        waypoint leg); a completed route reported to the mission."""
+        if self.guidance is None:
+            return item
+        state = self.mission.state
+        g = self.guidance_out = self.guidance.update(
+            item.stamp_ns, state.leg_index, state.state == 'running', item.heading, item.depth)
+        if g.complete:
+            self.mission.route_complete(g.leg_index)
+        return dataclasses.replace(item, heading=g.heading, depth=g.depth)
 
     def _loop_output(self, n: str, out, t: int):
         self._loop_events(n, out.events)
@@ -271,11 +301,13 @@ class OfflineGraph:
         c = self.plant.command
         return (t_ns * 1e-9, x[Z], x[PSI], x[U], x[THETA], x[PHI], x[DR], x[DS], x[N],
                 c['propeller'], c['rudder'], c['stern_plane'], *self.setpoints,
-                *(self.loops[n].guard.safe or not self.alive[n] for n in LOOPS), self.state)
+                *(self.loops[n].guard.safe or not self.alive[n] for n in LOOPS), x[X], x[Y],
+                self.guidance_out, self.state)
 
     def _trace(self, rows) -> Trace:
-        a = np.array([r[:-1] for r in rows], dtype=float)
+        a = np.array([r[:-2] for r in rows], dtype=float)
         return Trace(t=a[:, 0], depth=a[:, 1], heading=a[:, 2], speed=a[:, 3], pitch=a[:, 4],
                      roll=a[:, 5], fins=a[:, 6:8], shaft=a[:, 8], commands=a[:, 9:12],
                      setpoints=a[:, 12:15], safe=a[:, 15:18].astype(bool),
-                     mission_state=[r[-1] for r in rows], events=self.events)
+                     mission_state=[r[-1] for r in rows], events=self.events,
+                     north=a[:, 18], east=a[:, 19], guidance=[r[-2] for r in rows])

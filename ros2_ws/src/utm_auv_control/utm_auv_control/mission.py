@@ -31,7 +31,15 @@ Mission file format (YAML, at most MAX_FILE_BYTES, parsed with yaml.safe_load ru
                                        # depth_m; each > 0
             dwell_s: 10                # continuously within tolerance this long (>= 0)
             timeout_s: 120             # else the mission fails (dwell_s < t <= 1e6)
+      - name: square                   # a waypoint leg (utm_auv_guidance/waypoints.py):
+        speed: {m_s: 1.5}              # the guidance gives the heading setpoint along
+        depth: {m: 10}                 # the route; depth, or altitude: {m: 8} (not in
+        waypoints:                     # the first leg: the mission holds the depth
+          - {north: {m: 200}, east: {m: 0}}   # before, the guidance sets it)
+        acceptance_radius: {m: 5}
+        timeout_s: 900                 # ends at the last waypoint; fails at the timeout
 
+    origin: {lat: {deg: 1.46}, lon: {deg: 103.6}}   # optional: for lat/lon waypoints
     faults:                            # optional: faults to simulate (utm_auv_common/fault_schema.py)
       - {kind: sensor_dropout, sensor: pressure, at_s: 60, duration_s: 5}
 
@@ -65,6 +73,7 @@ from utm_auv_common.validation import (EXPONENT_READ_AS_TEXT, YAML_FLOAT_EXPONEN
                                        Where, in_range, number, show)
 
 from utm_auv_common import bounded_yaml
+from utm_auv_guidance.waypoints import Route, parse_origin, parse_route
 
 MAX_FILE_BYTES = 1_000_000      # larger mission files are refused before parsing
 MAX_NESTING = 32                # deeper YAML nesting is refused while parsing
@@ -122,7 +131,15 @@ class ReachedEnd:
     timeout: float
 
 
-EndCondition = DurationEnd | ReachedEnd
+@dataclass(frozen=True)
+class WaypointsEnd:
+    """A waypoint leg ends when the guidance reports its route complete (the last
+    waypoint reached); if ``timeout`` s pass in the leg first, the mission fails."""
+
+    timeout: float
+
+
+EndCondition = DurationEnd | ReachedEnd | WaypointsEnd
 
 
 @dataclass(frozen=True)
@@ -133,6 +150,7 @@ class Leg:
     setpoints: Setpoints
     end: EndCondition
     surface: bool = False       # depth: surface (setpoint 0 m, allowed above min_depth)
+    route: Route | None = None  # a waypoint leg's route (heading from the guidance)
 
 
 @dataclass(frozen=True)
@@ -183,7 +201,7 @@ def parse_mission(doc: Any, source: str = '<document>') -> Mission:
     if doc is None:
         raise top.error(None, 'file is empty (expected a mapping with name and legs)')
     _check_mapping(doc, top, None, required=('name', 'legs'),
-                   optional=('description', 'faults'))
+                   optional=('description', 'faults', 'origin'))
     name = _name(doc['name'], top, 'name')
     description = doc.get('description', '')
     if not isinstance(description, str):
@@ -194,9 +212,13 @@ def parse_mission(doc: Any, source: str = '<document>') -> Mission:
 
     legs: list[Leg] = []
     index_of: dict[str, int] = {}
+    origin = parse_origin(doc.get('origin'), top)
     for index, raw in enumerate(raw_legs):
         where = _Where(source, _leg_label(index, raw))
-        legs.append(_leg(raw, where, legs[-1].setpoints if legs else None, index_of))
+        previous = legs[-1].setpoints if legs else None
+        legs.append(_waypoint_leg(raw, where, previous, index_of, origin)
+                    if isinstance(raw, dict) and 'waypoints' in raw
+                    else _leg(raw, where, previous, index_of))
         index_of[legs[-1].name] = index
     return Mission(name=name, description=description, legs=tuple(legs), source=source,
                    faults=_faults(doc.get('faults'), top, source))
@@ -321,6 +343,38 @@ def _leg(raw: Any, where: _Where, previous: Setpoints | None,
                surface=surface)
 
 
+def _waypoint_leg(raw: dict, where: _Where, previous: Setpoints | None,
+                  index_of: dict[str, int], origin) -> Leg:
+    """A waypoint leg: speed, depth or altitude, the route; its heading setpoint is the
+    previous leg's (0 for a first leg) until the guidance replaces it."""
+    _check_mapping(raw, where, None, required=('name', 'speed', 'waypoints'),
+                   optional=('depth', 'acceptance_radius', 'timeout_s', 'altitude'))
+    name = _name(raw['name'], where, 'name')
+    if name in index_of:
+        raise where.error('name', f'duplicate leg name (same as leg {index_of[name] + 1})')
+    if ('depth' in raw) == ('altitude' in raw):
+        raise where.error('depth', 'a waypoint leg gives exactly one of depth and altitude')
+    route = parse_route(raw, where, origin)
+    if route.altitude is not None and previous is None:
+        raise where.error('altitude', 'not allowed in the first leg (the mission holds '
+                                      "the depth before the guidance's altitude takes over)")
+    surface = raw.get('depth') == 'surface'
+    if surface:
+        raise where.error('depth', "'surface' is not allowed in a waypoint leg")
+    if isinstance(raw.get('depth', 'hold'), str) and raw.get('depth', 'hold') == 'hold':
+        if previous is None:
+            raise where.error('depth', "'hold' is not allowed in the first leg "
+                                       '(there is no previous setpoint)')
+        depth = previous.depth
+    else:
+        depth = _depth(raw['depth'], where)
+    speed = previous.speed if raw['speed'] == 'hold' and previous is not None \
+        else _speed(raw['speed'], where)
+    setpoints = Setpoints(speed=speed, heading=previous.heading if previous else 0.0,
+                          depth=depth)
+    return Leg(name=name, setpoints=setpoints, end=WaypointsEnd(route.timeout), route=route)
+
+
 def check_depth_limits(mission: Mission, min_depth: float, max_depth: float) -> Mission:
     """``mission`` if every leg's depth setpoint is within [min_depth, max_depth] m, else
     MissionError naming the file, the first leg outside (where the value is set: a 'hold'
@@ -403,6 +457,7 @@ class Measurement:
     speed: float | None = None
     heading: float | None = None
     depth: float | None = None
+    route_complete_leg: int | None = None   # the guidance: the waypoint leg completed
 
 
 @dataclass(frozen=True)
@@ -495,6 +550,17 @@ class MissionRunner:
                 if t < leg_end:
                     break
                 self._end_leg(leg_end)
+                continue
+            if isinstance(leg.end, WaypointsEnd):
+                deadline = self._leg_start + leg.end.timeout
+                if measurement.route_complete_leg == self._leg_index and t <= deadline:
+                    self._end_leg(t)
+                elif t >= deadline:
+                    self._state = self._snapshot(
+                        'failed', deadline, f'leg {self._leg_index + 1} ({leg.name!r}): '
+                        f'timeout of {leg.end.timeout:g} s passed before the last waypoint')
+                else:
+                    break
                 continue
             deadline = self._leg_start + leg.end.timeout
             reached_at = self._track_reached(leg, measurement, t)
@@ -598,6 +664,9 @@ class MissionRunner:
                        'into the leg (operator control)')
         elif isinstance(leg.end, DurationEnd):
             message = f'leg ends after {leg.end.duration:g} s'
+        elif isinstance(leg.end, WaypointsEnd):
+            message = (f'waypoint leg: {len(leg.route.waypoints)} waypoints '
+                       f'(timeout {leg.end.timeout:g} s)')
         elif self._within_since is None:
             message = (f'waiting for tolerance, then {leg.end.dwell:g} s dwell '
                        f'(timeout {leg.end.timeout:g} s)')

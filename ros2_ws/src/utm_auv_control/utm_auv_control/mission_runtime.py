@@ -450,6 +450,7 @@ class MissionRuntime:
         self.setpoints = None           # the SetpointsOut published last
         self.operator_setpoints = {}    # loop -> the operator's value (SI), in force
         self.operator_seen_ns = None    # node clock of the latest accepted operator setpoint
+        self.route_complete_leg = None  # the waypoint leg the guidance reported complete
 
     # ---------------------------------------------------------------- inputs
     @property
@@ -460,6 +461,11 @@ class MissionRuntime:
     def state(self):
         """The mission.MissionState at the latest update."""
         return self.runner.state
+
+    def route_complete(self, leg_index: int) -> None:
+        """The guidance (guidance/state) reports the route of waypoint leg ``leg_index``
+        (0-based) complete: that leg ends at the next update."""
+        self.route_complete_leg = int(leg_index)
 
     def sample(self, name: str, stamp_ns: int, value, now_ns: int) -> Output:
         """One sample of input ``name`` (see INPUTS for the value forms) stamped
@@ -684,7 +690,8 @@ class MissionRuntime:
         return Measurement(
             speed=dvl[0] if dvl is not None else None,
             heading=compass,
-            depth=(p - self.p_atm) / self.rho_g if _finite(p) else None)
+            depth=(p - self.p_atm) / self.rho_g if _finite(p) else None,
+            route_complete_leg=self.route_complete_leg)
 
     def current_setpoints(self, t_ns: int) -> tuple:
         """(speed, heading, depth) in force at t: the leg's, or the abort plan's."""

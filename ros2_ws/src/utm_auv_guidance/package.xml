@@ -1,0 +1,24 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>utm_auv_guidance</name>
+  <version>0.1.0</version>
+  <description>Waypoint guidance of the UTM-AUV stack: waypoint legs (local north/east or latitude/longitude), dead reckoning from compass, DVL and pressure, line-of-sight guidance (LOS, integral ILOS, adaptive ALOS) with waypoint switching, track metrics, and the guidance node between the mission and the heading loop. Onboard: no dependency on the simulator.</description>
+  <maintainer email="maintainers@utm-auv.example.org">UTM-AUV maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>utm_auv_msgs</exec_depend>
+  <exec_depend>utm_auv_common</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

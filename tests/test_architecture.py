@@ -1,7 +1,7 @@
 """The architecture the README describes holds:
 - every core module it lists (between the core-modules markers) imports without rclpy
   (an import hook refuses rclpy, and the core may not reach it through another module);
-- the onboard packages (utm_auv_control) import and run without the simulator: every
+- the onboard packages (utm_auv_control, utm_auv_guidance) import and run without the simulator: every
   module of the package imports with utm_auv_sim hidden, and no package.xml of an
   onboard package depends on it."""
 import re
@@ -33,7 +33,8 @@ print('\\n'.join(failed))
 sys.exit(1 if failed else 0)
 '''
 PATHS = [str(SRC / p) for p in ('utm_auv_common', 'utm_auv_sim', 'utm_auv_control',
-                                'utm_auv_bringup')] + [str(ROOT / 'scripts')]
+                                'utm_auv_guidance', 'utm_auv_bringup')] + [str(ROOT / 'scripts')]
+ONBOARD = ('utm_auv_control', 'utm_auv_guidance')
 
 
 def import_with_hidden(modules, hidden):
@@ -66,10 +67,9 @@ def test_every_core_module_the_readme_lists_imports_no_rclpy():
 
 
 def test_the_onboard_package_imports_without_the_simulator():
-    pkg = SRC / 'utm_auv_control' / 'utm_auv_control'
-    modules = [f'utm_auv_control.{p.stem}' for p in sorted(pkg.glob('*.py'))
-               if p.stem != '__init__']
-    assert len(modules) >= 15
+    modules = [f'{name}.{p.stem}' for name in ONBOARD
+               for p in sorted((SRC / name / name).glob('*.py')) if p.stem != '__init__']
+    assert len(modules) >= 20
     r = import_with_hidden(modules, {'utm_auv_sim'})
     assert r.returncode == 0, r.stdout + r.stderr
     # The check has teeth: a module of the simulator's own does not import so.
@@ -77,10 +77,10 @@ def test_the_onboard_package_imports_without_the_simulator():
 
 
 def test_no_onboard_package_depends_on_the_simulator():
-    for name in ('utm_auv_control', 'utm_auv_common'):
+    for name in (*ONBOARD, 'utm_auv_common'):
         root = ET.parse(SRC / name / 'package.xml').getroot()
         deps = {d.text for d in root if d.tag.endswith('depend')}
         assert 'utm_auv_sim' not in deps, name
-    text = '\n'.join(p.read_text() for p in (SRC / 'utm_auv_control').rglob('*.py')
+    text = '\n'.join(p.read_text() for name in ONBOARD for p in (SRC / name).rglob('*.py')
                      if 'build' not in p.parts)
     assert not re.search(r'^\s*(from|import)\s+utm_auv_sim', text, re.M)

@@ -11,6 +11,7 @@
   <exec_depend>utm_auv_msgs</exec_depend>
   <exec_depend>utm_auv_sim</exec_depend>
   <exec_depend>utm_auv_control</exec_depend>
+  <exec_depend>utm_auv_guidance</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

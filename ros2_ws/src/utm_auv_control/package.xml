@@ -10,6 +10,7 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>utm_auv_msgs</exec_depend>
   <exec_depend>utm_auv_common</exec_depend>
+  <exec_depend>utm_auv_guidance</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>

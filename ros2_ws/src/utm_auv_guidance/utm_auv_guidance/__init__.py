@@ -1,0 +1,1 @@
+"""utm_auv_guidance."""

@@ -88,7 +88,7 @@ _auv_env.ensure()
 import rclpy  # noqa: E402
 from rclpy.experimental import EventsExecutor  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
-from utm_auv_control.mission import MissionError, ReachedEnd, load_mission  # noqa: E402
+from utm_auv_control.mission import DurationEnd, MissionError, load_mission  # noqa: E402
 from utm_auv_control.mission_node import DEFAULT_MISSION  # noqa: E402
 from utm_auv_msgs.msg import ControllerState, MissionStatus  # noqa: E402
 
@@ -120,6 +120,18 @@ CONSUMERS = {
     'ground_truth/odometry': (),
     'ground_truth/fins': (),
 }
+GUIDANCE_INPUTS = ('sensors/compass', 'sensors/dvl', 'sensors/pressure', 'sensors/inclinometer')
+# A mission with waypoint legs: the guidance node between the mission node and the heading
+# and depth loops (the mission's heading and depth setpoints remapped to its inputs).
+GUIDED_MISSION_REMAPS = ('-r', 'setpoint/heading:=mission/setpoint/heading',
+                         '-r', 'setpoint/depth:=mission/setpoint/depth')
+GUIDED_LOOP_SOURCES = ("trusted_sources:=['sensors/*=plant', 'setpoint/speed=mission', "
+                       "'setpoint/*=guidance', 'safety/stage=mission']")
+
+
+def guided(mission) -> bool:
+    """The mission has waypoint legs: run_mission starts the guidance node."""
+    return any(leg.route is not None for leg in mission.legs)
 
 
 def write_json_atomically(path: Path, doc: dict):
@@ -366,7 +378,7 @@ def make_plan(args) -> Plan | int:
         print(f'run_mission: --controller-params {args.controller_params}: not a regular file',
               file=sys.stderr)
         return 2
-    max_duration = sum(leg.end.timeout if isinstance(leg.end, ReachedEnd) else leg.end.duration
+    max_duration = sum(leg.end.duration if isinstance(leg.end, DurationEnd) else leg.end.timeout
                        for leg in mission.legs)
     external = {e for e in args.external.split(',') if e}
     unknown = external - set(CONTROLLERS)
@@ -508,13 +520,20 @@ class Run:
         for item in args.controller_arg:
             node, _, param = item.partition(':')
             extra.setdefault(node, []).extend(['-p', param])
+        waypoints = guided(plan.mission)
         for loop in CONTROLLERS:
             if loop not in plan.external:
                 params = (['--params-file', str(args.controller_params.resolve())]
                           if args.controller_params else [])
+                if waypoints and loop != 'speed':
+                    params += ['-p', GUIDED_LOOP_SOURCES]
                 group.start(loop, f'{loop}_controller.py', *ros, *sim_arg, *lockstep_arg,
                             *params, *extra.get(loop, []))
-        group.start('mission', 'mission.py', *ros, *sim_arg, '-p', f'run_id:={plan.run_id}',
+        if waypoints:
+            group.start('guidance', 'guidance.py', *ros, *sim_arg,
+                        '-p', f'mission_file:={args.mission.resolve()}', *extra.get('guidance', []))
+        group.start('mission', 'mission.py', *ros, *(GUIDED_MISSION_REMAPS if waypoints else ()),
+                    *sim_arg, '-p', f'run_id:={plan.run_id}',
                     *lockstep_arg, '-p', f'mission_file:={args.mission.resolve()}',
                     *(['-p', 'autostart:=false'] if args.wait_for_start else []))
         group.start('plant', 'plant.py', *ros, *self.plant_params())
@@ -524,8 +543,9 @@ class Run:
         until every consumer is there, the recorder included, plus this script's "go"
         subscription to ground_truth/fins, made once the recorder is ready."""
         plan, args = self.plan, self.args
+        extra = GUIDANCE_INPUTS if guided(plan.mission) else ()
         wait_for = [f'wait_for_subscribers.{topic.replace("/", ".")}:='
-                    f'{len(users) + (0 if args.no_bag else 1) + (topic == GO_TOPIC)}'
+                    f'{len(users) + (0 if args.no_bag else 1) + (topic == GO_TOPIC) + (topic in extra)}'
                     for topic, users in CONSUMERS.items()]
         params = ['-p', f'time_mode:={plan.time_mode}',
                   '-p', f'summary_file:={self.out / PLANT_SUMMARY}',
@@ -556,6 +576,8 @@ class Run:
             need += [f'setpoint/{lp}' for lp in CONTROLLERS]
             need += [f'control/{lp}/state' for lp in CONTROLLERS]
             need.append('mission/status')
+            if guided(self.plan.mission):
+                need.append('guidance/state')
             deadline = time.monotonic() + self.args.start_timeout
             while not self.stop_requested and not all(monitor.recorded(t) for t in need):
                 monitor.spin(0.1)
@@ -569,7 +591,9 @@ class Run:
             return False
         # Discovery goes on while ours start: look once more before the clock starts.
         ours = {f'{NAMESPACE}/{n}' for n in ('plant', 'mission', 'speed_controller',
-                                             'heading_controller', 'depth_controller')}
+                                             'heading_controller', 'depth_controller',
+                                             *(('guidance',) if guided(self.plan.mission)
+                                               else ()))}
         others = monitor.foreign_nodes(ours) if self.args.discovery_wait > 0 else []
         if others:
             print(another_graph_text(others, 'stopping'), file=sys.stderr)

@@ -221,3 +221,14 @@ def test_runtime_passes_the_mission_through_outside_a_waypoint_leg():
     out = g.update(1, 1, True, 0.3, 12.0)
     assert out.active and out.segment == 0 and out.target == (200.0, 0.0)
     assert out.heading == pytest.approx(0.0) and out.depth == 12.0
+
+
+def test_runtime_pairs_the_mission_messages_by_stamp_in_any_order():
+    m = parse_mission_text(SQUARE, 'wp.yaml')
+    g = GuidanceRuntime({1: m.legs[1].route})
+    assert g.mission_input('status', 2, (0, True)) is None
+    assert g.mission_input('depth', 1, 10.0) is None              # an older stamp ...
+    assert g.mission_input('heading', 2, 0.5) is None
+    out = g.mission_input('depth', 2, 11.0)
+    assert out.stamp_ns == 2 and out.heading == 0.5 and out.depth == 11.0
+    assert g.mission_inputs == {}                                 # ... dropped with it

@@ -27,6 +27,11 @@ on /diagnostics, and the abort setpoints from then on (``abort_action``: 'surfac
 climbs to 0 m at about ``abort_pitch`` at ``abort_speed``; 'surface_now' steps the
 depth setpoint to 0), published on every update and every check_period.
 
+Waypoint legs: with any in the mission, the node also subscribes guidance/state
+(utm_auv_msgs/GuidanceState, from the guidance node: 'guidance/state=guidance' unless
+trusted_sources names it); a state with route_complete ends that waypoint leg at the
+next update (``MissionRuntime.route_complete``).
+
 Operator control: operator/speed, operator/heading, operator/depth (Setpoint, RELIABLE
 TRANSIENT_LOCAL, ``qos.OPERATOR_QOS``), taken only from the nodes in ``operator_sources``
 (default: ``/operator``, the node ``ros2 topic pub -n operator`` creates). ``enabled: true`` takes
@@ -65,8 +70,8 @@ from rclpy.node import Node
 from sensor_msgs.msg import FluidPressure, Imu
 from std_msgs.msg import UInt8
 from std_srvs.srv import Trigger
-from utm_auv_msgs.msg import (CompassHeading, DvlVelocity, Inclinometer, MissionStatus,
-                              PropellerCommand, PropellerSpeed, Setpoint)
+from utm_auv_msgs.msg import (CompassHeading, DvlVelocity, GuidanceState, Inclinometer,
+                              MissionStatus, PropellerCommand, PropellerSpeed, Setpoint)
 
 from utm_auv_common.stamps import set_stamp, stamp_ns
 from utm_auv_common.diagnostics import diagnostic_array
@@ -135,6 +140,9 @@ class MissionNode(Node):
         trusted = list(values['trusted_sources'])
         if operators:       # never 'any publisher': the operator topics have their entry
             trusted.append('operator/*=' + '|'.join(operators))
+        guided = any(leg.route is not None for leg in mission.legs)
+        if guided and not any(str(t).startswith('guidance/') for t in trusted):
+            trusted.append('guidance/state=guidance')
         self.trusted = TrustedSubscriber(self, SourcePolicy(
             trusted_map(trusted, self.get_namespace()),
             max_rate_hz=MAX_INPUT_RATE_HZ, burst=100.0), self._on_source_report)
@@ -152,6 +160,9 @@ class MissionNode(Node):
         sub(PropellerSpeed, 'sensors/propeller', 'propeller', lambda m: m.angular_velocity)
         sub(PropellerCommand, 'cmd/propeller', 'propeller_command',
             lambda m: m.angular_velocity)
+        if guided:          # a waypoint leg ends when the guidance reports its route done
+            self.trusted.subscribe(GuidanceState, 'guidance/state', prefix + 'guidance/state',
+                                   self._on_guidance, SENSOR_QOS)
         for loop in OPERATOR_LOOPS if operators else ():
             self.trusted.subscribe(
                 Setpoint, f'operator/{loop}', f'{prefix}operator/{loop}',
@@ -212,6 +223,10 @@ class MissionNode(Node):
         self.publish(out)
         response.success, response.message = out.result.success, out.result.message
         return response
+
+    def _on_guidance(self, m: GuidanceState):
+        if m.active and m.route_complete:
+            self.runtime.route_complete(m.leg_index)
 
     def _on_source_report(self, untrusted: bool, text: str):
         """An untrusted publisher (ERROR) or a flood (WARN) on a supervised topic."""

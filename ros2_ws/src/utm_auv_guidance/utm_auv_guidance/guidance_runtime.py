@@ -19,6 +19,11 @@ Inputs (times integer ns; values as the messages carry them):
       fix            (north, east) m, an external position fix (USBL, GPS at the surface)
   update(stamp_ns, leg_index, running, heading, depth)
       the mission's setpoints of ``stamp_ns`` and its status (0-based leg, running)
+  mission_input(kind, stamp_ns, value)
+      the same from the mission's messages one at a time (kind 'heading', 'depth': the
+      setpoint value; 'status': (leg_index, running)): ``update`` runs once the three
+      of one stamp are in, whatever their arrival order (older incomplete stamps are
+      dropped); returns its GuidanceOut, else None
 
 ``update`` returns a ``GuidanceOut``: the heading (compass heading, rad) and depth
 setpoints for the loops, and the guidance state (``utm_auv_msgs/GuidanceState``). The
@@ -138,6 +143,8 @@ class GuidanceOut:
 
 
 _NAN2 = (math.nan, math.nan)
+MISSION_KINDS = ('heading', 'depth', 'status')
+MAX_PENDING = 20                        # mission stamps waiting for their other messages
 
 
 class GuidanceRuntime:
@@ -155,6 +162,22 @@ class GuidanceRuntime:
         self.los = None
         self.completed = {}             # leg index -> its last waypoint, once complete
         self.altitude_depth = None      # the depth setpoint of an altitude leg, m
+        self.mission_inputs = {}        # stamp -> {kind: value} not complete yet
+
+    def mission_input(self, kind: str, stamp_ns: int, value) -> GuidanceOut | None:
+        if kind not in MISSION_KINDS:
+            raise ValueError(f'unknown mission input {kind!r}')
+        pending = self.mission_inputs.setdefault(int(stamp_ns), {})
+        pending[kind] = value
+        if len(pending) < len(MISSION_KINDS):
+            if len(self.mission_inputs) > MAX_PENDING:
+                del self.mission_inputs[min(self.mission_inputs)]
+            return None
+        for stamp in [t for t in self.mission_inputs if t <= stamp_ns]:
+            del self.mission_inputs[stamp]
+        leg_index, running = pending['status']
+        return self.update(int(stamp_ns), leg_index, running, pending['heading'],
+                           pending['depth'])
 
     def sample(self, name: str, stamp_ns: int, value) -> None:
         t = stamp_ns * 1e-9

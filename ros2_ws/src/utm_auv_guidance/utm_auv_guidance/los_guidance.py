@@ -56,8 +56,8 @@ class LosParams:
 
     law: str = 'alos'
     lookahead_m: float = 20.0                 # Delta
-    ilos_gain: float = 0.2                    # sigma (dimensionless)
-    alos_gain_rad_per_m_s: float = 0.001     # gamma
+    ilos_gain: float = 0.6                    # sigma (dimensionless)
+    alos_gain_rad_per_m_s: float = 0.0015    # gamma
     max_crab_rad: float = math.radians(30.0)  # bound of the integral / adaptive state
     switching: str = 'perpendicular'
     acceptance_radius_m: float = 5.0

@@ -2,7 +2,7 @@
 """Fly issue 17's square offline with each guidance law and report the track metrics.
 
     python3 scripts/guidance_square.py                        # print the table
-    python3 scripts/guidance_square.py --figures out/         # + track.png, cross_track.png
+    python3 scripts/guidance_square.py --figures docs/figures # + the two figures
     python3 scripts/guidance_square.py --check | --write      # the README's guidance-table
 
 The square: four 200 m legs (north, east, south, west from the start) at 1.5 m/s and
@@ -97,22 +97,23 @@ def figures(flights, out: Path) -> list:
     out.mkdir(parents=True, exist_ok=True)
     fig, ax = plt.subplots(figsize=(7, 7))
     ax.plot([p[1] for p in POINTS], [p[0] for p in POINTS], 'ks--', lw=0.8, label='route')
-    for f in flights:
+    for f in flights:                   # while the route is flown
         tr = f['trace']
-        line, = ax.plot(tr.east, tr.north, lw=1.3, label=f"{f['law']}: true track")
-        g = [x for x in tr.guidance if x is not None]
+        on = [i for i, k in enumerate(f['segments']) if k >= 0]
+        line, = ax.plot(tr.east[on], tr.north[on], lw=1.3, label=f"{f['law']}: true track")
+        g = [tr.guidance[i] for i in on]
         ax.plot([x.east for x in g], [x.north for x in g], ':', color=line.get_color(),
                 lw=1.2, label=f"{f['law']}: dead-reckoned")
-    ax.annotate('current 0.3 m/s', xy=(150, 100), xytext=(50, 100),
+    ax.annotate('current 0.3 m/s', xy=(150, 160), xytext=(50, 160),
                 arrowprops={'arrowstyle': '->'})
     ax.set_xlabel('east (m)')
     ax.set_ylabel('north (m)')
     ax.set_aspect('equal')
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8, loc='center')
+    ax.legend(fontsize=8, loc='center', bbox_to_anchor=(0.5, 0.4))
     ax.set_title('Square in a cross current: plan view (NED)')
     fig.tight_layout()
-    track = out / 'track.png'
+    track = out / 'guidance_track.png'
     fig.savefig(track, dpi=100)
     plt.close(fig)
     fig, ax = plt.subplots(figsize=(9, 3.5))
@@ -127,7 +128,7 @@ def figures(flights, out: Path) -> list:
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    cross = out / 'cross_track.png'
+    cross = out / 'guidance_cross_track.png'
     fig.savefig(cross, dpi=100)
     plt.close(fig)
     return [track, cross]
@@ -135,7 +136,8 @@ def figures(flights, out: Path) -> list:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    ap.add_argument('--figures', type=Path, help='write track.png and cross_track.png here')
+    ap.add_argument('--figures', type=Path,
+                    help='write guidance_track.png and guidance_cross_track.png here')
     ap.add_argument('--check', action='store_true', help="exit 1 if the README's table is stale")
     ap.add_argument('--write', action='store_true', help="rewrite the README's table")
     args = ap.parse_args(argv)

@@ -249,12 +249,14 @@ def _describe(sensor: str, term: str, spec: dict, rate: float, rho_g: float) -> 
 def sensor_table(environment: Path = ENVIRONMENT, plant_defaults: Path = PLANT_DEFAULTS) -> str:
     """The sensor errors table from an environment file, at the sensor rates, water
     density and gravity of the plant's parameter file."""
+    from utm_auv_sim.plant_config import PARAMETERS
     from utm_auv_sim.sensor_errors import TERMS, build_error_models
     from utm_auv_sim.vehicle_model import load_vehicle
     env = yaml.safe_load(Path(environment).read_text()) or {}
     params = yaml.safe_load(Path(plant_defaults).read_text())['/**/plant']['ros__parameters']
-    rates = {s: float(params[f'{s}_rate_hz']) for s, _, _ in SENSOR_ROWS}
-    rho_g = float(params['water_density']) * load_vehicle().g    # as the plant's depth
+    rates = {s: float(params[PARAMETERS[f'{s}_rate_hz'].ros_name]) for s, _, _ in SENSOR_ROWS}
+    density = float(params[PARAMETERS['water_density'].ros_name])   # water_density_kg_m3
+    rho_g = density * load_vehicle().g                               # as the plant's depth
     # The plant's own parser first: a file it would refuse is refused here too.
     build_error_models(env.get('sensor_errors'), 0, rates)
     merged = merged_terms(env)

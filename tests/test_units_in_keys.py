@@ -481,7 +481,8 @@ def test_every_yaml_snippet_of_the_readme_parses():
             build_error_models(doc.get('sensor_errors'), 0, plant_rates())
             OceanCurrent(doc.get('ocean_current'), 0, STEP_NS)
             kinds.append('environment')
-    assert sorted(kinds) == ['environment', 'environment', 'faults', 'mission']
+    # The mission of the units section and the waypoint leg of the guidance section.
+    assert sorted(kinds) == ['environment', 'environment', 'faults', 'mission', 'mission']
     text = ' '.join((ROOT / 'README.md').read_text().split())
     assert BARE_DIRECTION in text                      # the README quotes the real message
 

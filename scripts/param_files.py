@@ -4,12 +4,13 @@ parameter declared once, utm_auv_common.parameters.Param): every key is the para
 ROS name, which ends with its unit (``command_timeout_s``, ``kp_rad_per_m``), each value
 the declared default with its description, unit and range in a comment.
 
-    python3 scripts/param_files.py            # write the three files
+    python3 scripts/param_files.py            # write the four files
     python3 scripts/param_files.py --check    # exit 1 naming a file that is out of date
 
   utm_auv_sim/config/plant.yaml            the plant
   utm_auv_control/config/controllers.yaml  the speed, heading and depth controllers
   utm_auv_control/config/mission.yaml      the mission node
+  utm_auv_guidance/config/guidance.yaml    the guidance node
 
 tests/test_config_files.py fails when a file differs from what this writes.
 """
@@ -25,6 +26,7 @@ _auv_env.ensure()
 
 ROOT = Path(__file__).resolve().parents[1]
 CONTROL_CONFIG = ROOT / 'ros2_ws/src/utm_auv_control/utm_auv_control/config'
+GUIDANCE_CONFIG = ROOT / 'ros2_ws/src/utm_auv_guidance/utm_auv_guidance/config'
 
 CONTROLLERS_HEADER = """\
 Default parameters of the three controller nodes, written by scripts/param_files.py from
@@ -45,6 +47,13 @@ change while the mission flies (checked on set), all others are read at start.
   python3 scripts/mission.py --ros-args --params-file <this file>
   ros2 param set /auv/mission abort_pitch_rad 0.2"""
 
+GUIDANCE_HEADER = """\
+Default parameters of the guidance node, written by scripts/param_files.py from its
+declarations (guidance_node.PARAMETERS: its own and guidance_runtime.PARAMETERS);
+tests/test_config_files.py keeps them in step. Each key ends with its unit; each comment:
+description, unit, range. All are read at start.
+  python3 scripts/guidance.py --ros-args --params-file <this file> -p mission_file:=survey.yaml"""
+
 
 def controller_specs() -> dict:
     """Node name -> the specs the node declares, in its order."""
@@ -58,6 +67,7 @@ def files() -> dict[Path, str]:
     """Path -> the text it should have."""
     from utm_auv_common.parameters import params_yaml
     from utm_auv_control.mission_node import PARAMETERS as MISSION
+    from utm_auv_guidance.guidance_node import PARAMETERS as GUIDANCE
     from utm_auv_sim import plant_config
     sections = [params_yaml(node, specs, CONTROLLERS_HEADER if i == 0 else '')
                 for i, (node, specs) in enumerate(controller_specs().items())]
@@ -65,6 +75,7 @@ def files() -> dict[Path, str]:
         plant_config.CONFIG_DIR / 'plant.yaml': plant_config.params_yaml(),
         CONTROL_CONFIG / 'controllers.yaml': '\n'.join(sections),
         CONTROL_CONFIG / 'mission.yaml': params_yaml('mission', MISSION, MISSION_HEADER),
+        GUIDANCE_CONFIG / 'guidance.yaml': params_yaml('guidance', GUIDANCE, GUIDANCE_HEADER),
     }
 
 
@@ -81,6 +92,7 @@ def main(argv=None) -> int:
         if args.check:
             stale.append(path)
         else:
+            path.parent.mkdir(parents=True, exist_ok=True)
             path.write_text(text)
             print(f'wrote {path.relative_to(ROOT)}')
     for path in stale:

@@ -425,7 +425,7 @@ def test_a_non_default_environment_is_bit_identical_to_its_si_configuration(tmp_
 
 
 # ================================================= every file of the repository parses
-ROS_PARAMETER_FILES = {'plant.yaml', 'controllers.yaml', 'mission.yaml'}
+ROS_PARAMETER_FILES = {'plant.yaml', 'controllers.yaml', 'mission.yaml', 'guidance.yaml'}
 
 
 def test_every_yaml_file_the_project_reads_parses():
@@ -507,8 +507,10 @@ def test_every_ros_parameter_with_a_unit_ends_with_its_suffix():
     import param_files
     from utm_auv_common.parameters import UNIT_SUFFIX, flatten
     from utm_auv_control.mission_node import PARAMETERS as MISSION
+    from utm_auv_guidance.guidance_node import PARAMETERS as GUIDANCE
     from utm_auv_sim.plant_config import PARAMETERS as PLANT
-    nodes = {'plant': PLANT, 'mission': MISSION, **param_files.controller_specs()}
+    nodes = {'plant': PLANT, 'mission': MISSION, 'guidance': GUIDANCE,
+             **param_files.controller_specs()}
     with_unit = exempt = 0
     for node, specs in nodes.items():
         for spec in specs.values():
@@ -530,6 +532,9 @@ def test_every_ros_parameter_with_a_unit_ends_with_its_suffix():
     assert MISSION['max_depth'].ros_name == 'max_depth_m'
     assert PLANT['safe_commands.propeller'].ros_name == 'safe_commands.propeller_rad_s'
     assert PLANT['integration_rate_hz'].ros_name == 'integration_rate_hz'   # kept as it is
+    assert GUIDANCE['ilos_gain'].ros_name == 'ilos_gain_m_s'
+    assert GUIDANCE['alos_gain'].ros_name == 'alos_gain_rad_per_m_per_s'
+    assert GUIDANCE['lookahead_m'].ros_name == 'lookahead_m'
 
 
 def test_a_unit_without_a_suffix_is_refused_where_the_parameter_is_declared():

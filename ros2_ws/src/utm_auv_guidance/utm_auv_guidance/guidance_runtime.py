@@ -50,9 +50,10 @@ _SPECS = (
           "'alos' (adaptive: estimates the crab angle)", choices=LAWS),
     Param('lookahead_m', _L.lookahead_m, 'look-ahead distance Delta along the segment',
           unit='m', minimum=1.0, maximum=500.0),
-    Param('ilos_gain', _L.ilos_gain, 'ILOS integral gain sigma (dimensionless)',
+    Param('ilos_gain', _L.ilos_gain, 'ILOS integral gain sigma: the offset sigma y grows '
+          'at sigma times Delta e / (Delta^2 + (e + sigma y)^2)', unit='m/s',
           minimum=0.0, maximum=10.0),
-    Param('alos_gain_rad_per_m_s', _L.alos_gain_rad_per_m_s,
+    Param('alos_gain', _L.alos_gain,
           'ALOS adaptation gain gamma of the crab-angle estimate', unit='rad/(m s)',
           minimum=0.0, maximum=1.0),
     Param('max_crab_rad', _L.max_crab_rad,
@@ -85,7 +86,7 @@ class GuidanceConfig:
     law: str = _L.law
     lookahead_m: float = _L.lookahead_m
     ilos_gain: float = _L.ilos_gain
-    alos_gain_rad_per_m_s: float = _L.alos_gain_rad_per_m_s
+    alos_gain: float = _L.alos_gain
     max_crab_rad: float = _L.max_crab_rad
     switching: str = _L.switching
     magnetic_declination_rad: float = 0.0
@@ -108,7 +109,7 @@ class GuidanceConfig:
     def los_params(self, acceptance_radius_m: float) -> LosParams:
         return LosParams(law=self.law, lookahead_m=float(self.lookahead_m),
                          ilos_gain=float(self.ilos_gain),
-                         alos_gain_rad_per_m_s=float(self.alos_gain_rad_per_m_s),
+                         alos_gain=float(self.alos_gain),
                          max_crab_rad=float(self.max_crab_rad), switching=self.switching,
                          acceptance_radius_m=acceptance_radius_m)
 

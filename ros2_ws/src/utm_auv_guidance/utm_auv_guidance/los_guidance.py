@@ -56,8 +56,8 @@ class LosParams:
 
     law: str = 'alos'
     lookahead_m: float = 20.0                 # Delta
-    ilos_gain: float = 0.6                    # sigma (dimensionless)
-    alos_gain_rad_per_m_s: float = 0.0015    # gamma
+    ilos_gain: float = 0.6                    # sigma, m/s (y is in s: dy/dt is 1)
+    alos_gain: float = 0.0015                 # gamma, rad/(m s)
     max_crab_rad: float = math.radians(30.0)  # bound of the integral / adaptive state
     switching: str = 'perpendicular'
     acceptance_radius_m: float = 5.0
@@ -75,7 +75,7 @@ class LosParams:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0.0):
                 raise ValueError(f'{name} must be finite and > 0, got {v!r}')
-        for name in ('ilos_gain', 'alos_gain_rad_per_m_s'):
+        for name in ('ilos_gain', 'alos_gain'):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0.0):
                 raise ValueError(f'{name} must be finite and >= 0, got {v!r}')
@@ -184,7 +184,7 @@ class LosGuidance:
                                                self._state + p.ilos_gain * rate * dt))
             heading_d = alpha - math.atan((e + self._state) / delta)
         else:
-            rate = p.alos_gain_rad_per_m_s * delta * e / math.hypot(delta, e)
+            rate = p.alos_gain * delta * e / math.hypot(delta, e)
             self._state = max(-p.max_crab_rad, min(p.max_crab_rad, self._state + rate * dt))
             heading_d = alpha - self._state - math.atan(e / delta)
         self._heading_d = heading_d = wrap_2pi(heading_d)

@@ -28,6 +28,9 @@ Tables:
                 paper mission flown with the designed gains (lockstep; ~60 s).
   law-table     `scripts/compare_laws.py`: PID against sliding mode, nominal and with
                 the coefficients 30 % wrong (offline graph, 20 flights; ~2 min).
+  guidance-parameter-table  the guidance node's parameters as it declares them
+                (utm_auv_guidance/guidance_node.py PARAMETERS): ROS name, default,
+                unit, range, meaning.
 
 The fault table (scripts/fault_table.py) and the link table (benchmarks/bench_link.py)
 have their own generators. Exit codes: 0 fine, 1 stale tables (--check) or a failed
@@ -57,7 +60,7 @@ SIM_CONFIG = ROOT / 'ros2_ws/src/utm_auv_sim/utm_auv_sim/config'
 ENVIRONMENT = SIM_CONFIG / 'environment.yaml'
 PLANT_DEFAULTS = SIM_CONFIG / 'plant.yaml'
 TABLES = ('paper-table', 'sensor-table', 'perf-table', 'linear-table', 'gain-table',
-          'design-flight-table', 'law-table')
+          'design-flight-table', 'law-table', 'guidance-parameter-table')
 RESULTS = ROOT / 'benchmarks' / 'results'
 # Result file name -> the command that writes it (the Performance table's rows).
 PERF_BENCHMARKS = (
@@ -363,8 +366,39 @@ def law_block() -> str:
             'errors, seed 0; metrics on the ground truth):\n\n' + compare_laws.markdown(results))
 
 
+def parameter_table(specs) -> str:
+    """A node's parameters (core name -> Param) as a Markdown table: ROS name (with its
+    unit), default, unit, range or choices, description; in declaration order."""
+    def default(spec) -> str:
+        v = spec.default
+        if spec.type == 'bool':
+            return f'`{str(v).lower()}`'
+        if spec.type == 'float':
+            return _num(v, 6)                 # the 6 digits of the ranges: 101325 in full
+        if spec.type in ('float_array', 'str_array'):
+            return ', '.join(f'`{x}`' for x in v) if v else '`[]`'
+        return f'`{v}`' if v != '' else '—'
+    lines = ['| parameter | default | unit | range | meaning |', '|---|---|---|---|---|']
+    for spec in specs.values():
+        allowed = ' or '.join(f'`{c}`' for c in spec.choices) or spec.range_text or '—'
+        meaning = spec.description.replace('|', r'\|')    # a | would end the cell
+        lines.append(f'| `{spec.ros_name}` | {default(spec)} | {spec.unit or "—"} | '
+                     f'{allowed} | {meaning} |')
+    return '\n'.join(lines) + '\n'
+
+
+def guidance_parameter_block() -> str:
+    """The guidance node's parameter table, with the command that prints it."""
+    from utm_auv_guidance.guidance_node import PARAMETERS
+    return ('`./auv exec python3 scripts/readme_tables.py --only guidance-parameter-table` '
+            '(the declarations; `config/guidance.yaml` of `utm_auv_guidance` has the same '
+            'defaults):\n\n' + parameter_table(PARAMETERS))
+
+
 def render(names, bag: Path | None = None) -> dict:
     out = {}
+    if 'guidance-parameter-table' in names:
+        out['guidance-parameter-table'] = guidance_parameter_block()
     if 'perf-table' in names:
         out['perf-table'] = perf_table()
     if 'sensor-table' in names:

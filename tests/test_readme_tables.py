@@ -1,5 +1,6 @@
 """scripts/readme_tables.py: the README's sensor table is the plant's default environment
 file, tables follow their sources, --check/--write on marked blocks."""
+import re
 import sys
 
 import pytest
@@ -147,3 +148,27 @@ def test_performance_and_link_tables_are_those_of_the_committed_results():
         if path.exists():
             date = json.loads(path.read_text())['measured_utc'][:10]
             assert f'({date})' in readme_tables.readme_block('perf-table'), name
+
+
+def test_readme_guidance_parameter_table_is_the_declarations():
+    """The README's guidance parameter table is rendered from the node's declarations:
+    every parameter under its ROS name, the default in full (101325 Pa, not 101300), the
+    unit and the range or the choices."""
+    from utm_auv_guidance.guidance_node import PARAMETERS
+    block = readme_tables.readme_block('guidance-parameter-table')
+    assert block == readme_tables.guidance_parameter_block(), (
+        'README guidance-parameter-table is stale: python3 scripts/readme_tables.py '
+        '--only guidance-parameter-table --write')
+    cells = {}
+    for line in block.splitlines():
+        if line.startswith('| `'):
+            row = [c.strip() for c in re.split(r'(?<!\\)\|', line.strip('|'))]
+            cells[row[0].strip('`')] = row[1:]
+    assert list(cells) == [spec.ros_name for spec in PARAMETERS.values()]
+    assert cells['ilos_gain_m_s'][:3] == ['0.6', 'm/s', '[0, 10]']
+    assert cells['alos_gain_rad_per_m_per_s'][:3] == ['0.0015', 'rad/(m s)', '[0, 1]']
+    assert cells['atmospheric_pressure_pa'][:3] == ['101325', 'Pa', '[80000, 110000]']
+    assert cells['max_crab_rad'][0] == '0.523599'                       # 30 deg
+    assert cells['law'][:3] == ['`alos`', '—', '`los` or `ilos` or `alos`']
+    assert cells['trusted_sources'][3] == \
+        r"the only publishers whose messages are used, 'topic=node[\|node]'"

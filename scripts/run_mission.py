@@ -329,7 +329,9 @@ def parse_args(argv):
     ap.add_argument('--plant-arg', action='append', default=[], metavar='NAME:=VALUE',
                     help='extra plant parameter (repeatable)')
     ap.add_argument('--controller-arg', action='append', default=[], metavar='NODE:NAME:=VALUE',
-                    help='extra controller parameter, e.g. heading:kp_rad_per_rad:=2.0 '
+                    help='extra parameter of a controller or, for a mission with waypoint '
+                    'legs, of the guidance node, under its ROS name (the unit at the end), '
+                    'e.g. heading:kp_rad_per_rad:=2.0, guidance:ilos_gain_m_s:=0.8 '
                     '(repeatable)')
     ap.add_argument('--controller-params', type=Path, metavar='FILE',
                     help='a ROS 2 parameters file every controller takes (--params-file), '
@@ -386,6 +388,15 @@ def make_plan(args) -> Plan | int:
     if unknown:
         print(f'run_mission: --external: unknown loops {sorted(unknown)}', file=sys.stderr)
         return 2
+    nodes = (*CONTROLLERS, 'guidance') if guided(mission) else CONTROLLERS
+    for item in args.controller_arg:
+        node, _, param = item.partition(':')
+        if node not in nodes or not param.partition(':=')[0] or ':=' not in param:
+            why = (' (the guidance node runs only for a mission with waypoint legs)'
+                   if node == 'guidance' else '')
+            print(f'run_mission: --controller-arg {item!r}: give NODE:NAME:=VALUE with NODE '
+                  f'one of {", ".join(nodes)}{why}', file=sys.stderr)
+            return 2
     kills = sorted((f for f in mission.faults if getattr(f, 'kind', '') == 'controller_kill'),
                    key=lambda f: f.start)
     sim = not args.real_time

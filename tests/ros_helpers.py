@@ -203,12 +203,15 @@ class Probe:
 # ------------------------------------------------------------ parameter names
 def node_specs(kind: str) -> dict:
     """The parameters a node declares (core name -> Param): kind 'plant', 'mission',
-    'speed', 'heading' or 'depth'."""
+    'guidance', 'speed', 'heading' or 'depth'."""
     if kind == 'plant':
         from utm_auv_sim.plant_config import PARAMETERS
         return PARAMETERS
     if kind == 'mission':
         from utm_auv_control.mission_node import PARAMETERS
+        return PARAMETERS
+    if kind == 'guidance':
+        from utm_auv_guidance.guidance_node import PARAMETERS
         return PARAMETERS
     import param_files
     return param_files.controller_specs()[f'{kind}_controller']
@@ -228,3 +231,24 @@ def ros_name(kind: str, name: str) -> str:
 def ros_params(kind: str, **core) -> dict:
     """Core name -> value as ROS name -> value for a node of ``kind``."""
     return {ros_name(kind, k): v for k, v in core.items()}
+
+
+def get_parameters(probe: Probe, node: str, names, timeout: float = 60.0) -> dict:
+    """The values of a running node's parameters (ROS names), asked through its
+    get_parameters service (``node``: its full name, e.g. '/auv/depth_controller') from
+    ``probe``: name -> Python value (arrays as lists). Waits for the service and the
+    answer up to ``timeout`` s each; AssertionError past it, or when the node does not
+    have one of the names (it then answers no value at all)."""
+    from rcl_interfaces.srv import GetParameters
+    from rclpy.parameter import parameter_value_to_python
+    names = list(names)
+    client = probe.node.create_client(GetParameters, f'{node}/get_parameters')
+    try:
+        assert client.wait_for_service(timeout_sec=timeout), f'no {node}/get_parameters'
+        future = client.call_async(GetParameters.Request(names=names))
+        assert probe.spin_for(timeout, until=future.done), f'{node}/get_parameters: no answer'
+    finally:
+        probe.node.destroy_client(client)
+    values = future.result().values
+    assert len(values) == len(names), f'{node} does not have all of {names}'
+    return {n: parameter_value_to_python(v) for n, v in zip(names, values)}

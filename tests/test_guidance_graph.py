@@ -1,15 +1,18 @@
 """The guidance node in the node graph: a small survey written by scripts/survey.py
 (two 80 m lines 20 m apart) flown end to end by run_mission.py in lockstep (plant,
 loops, mission node and guidance node as processes, bag recorded); the bag's
-guidance/state carries the errors and scripts/guidance_report.py reports every line."""
+guidance/state carries the errors and scripts/guidance_report.py reports every line.
+The node's parameters go by their ROS names (the unit at the end)."""
 import subprocess
 import sys
 
 import guidance_report
-from ros_helpers import ROOT, MissionRun, fresh_domain_id
+import yaml
+from ros_helpers import ROOT, MissionRun, Probe, fresh_domain_id, get_parameters
 
 
-def test_a_survey_is_flown_by_the_node_graph_and_its_bag_reports_every_line(tmp_path):
+def write_survey(tmp_path):
+    """The two-line survey (80 m lines 20 m apart, 5 m deep, 1.5 m/s) as survey.yaml."""
     mission = tmp_path / 'survey.yaml'
     r = subprocess.run([sys.executable, str(ROOT / 'scripts' / 'survey.py'),
                         '--corner', '0', '0', '--corner', '80', '0', '--corner', '80', '40',
@@ -17,6 +20,11 @@ def test_a_survey_is_flown_by_the_node_graph_and_its_bag_reports_every_line(tmp_
                         '--speed', '1.5', '-o', str(mission)],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
+    return mission
+
+
+def test_a_survey_is_flown_by_the_node_graph_and_its_bag_reports_every_line(tmp_path):
+    mission = write_survey(tmp_path)
     run = MissionRun(tmp_path / 'run', fresh_domain_id(), '--mission', str(mission),
                      '--no-figures', '--progress-every', '1000')
     printed = run.finish(900)
@@ -41,3 +49,53 @@ def test_a_survey_is_flown_by_the_node_graph_and_its_bag_reports_every_line(tmp_
                                 s.position_north, s.position_east)
     assert abs(e - s.cross_track_error) < 1e-9
     assert all(drift < 2.0 for _, _, _, drift in rows)
+
+
+GUIDANCE_CONFIG = (ROOT / 'ros2_ws/src/utm_auv_guidance/utm_auv_guidance/config'
+                   / 'guidance.yaml')
+SQUARE = ROOT / 'ros2_ws/src/utm_auv_control/utm_auv_control/missions/square.yaml'
+
+
+def test_the_guidance_node_takes_its_parameters_under_the_names_with_their_units(procs):
+    """The shipped parameters file and ROS names with their units are taken: the running
+    node's parameters (asked through its get_parameters service) are the file's, with the
+    three given on the command line; the gain under its name without the unit stops the
+    node, naming the right one."""
+    from utm_auv_common.parameters import flatten
+    shipped = flatten(yaml.safe_load(GUIDANCE_CONFIG.read_text())['/**/guidance']
+                      ['ros__parameters'])
+    given = {'law': 'ilos', 'ilos_gain_m_s': 0.8, 'alos_gain_rad_per_m_per_s': 0.002}
+    assert set(given) <= set(shipped) and all(shipped[k] != v for k, v in given.items())
+    procs.start('guidance', 'guidance.py', '--ros-args', '--params-file',
+                str(GUIDANCE_CONFIG), '-p', f'mission_file:={SQUARE}',
+                *(a for k, v in given.items() for a in ('-p', f'{k}:={v}')))
+    with Probe(procs.domain_id) as probe:
+        got = get_parameters(probe, '/auv/guidance', [*shipped, 'mission_file'])
+    assert procs.running('guidance'), procs.log('guidance')
+    assert got == {**shipped, **given, 'mission_file': str(SQUARE)}
+    procs.stop()
+    procs.start('stale', 'guidance.py', '--ros-args', '-p', f'mission_file:={SQUARE}',
+                '-p', 'ilos_gain:=0.8')
+    assert procs.wait('stale', timeout=60) == 2, procs.log('stale')
+    assert 'parameter ilos_gain: needs its unit in the name: ilos_gain_m_s' in \
+        procs.log('stale')
+
+
+def test_run_mission_refuses_a_guidance_parameter_it_would_not_pass_on(tmp_path, capsys):
+    """--controller-arg for a node run_mission does not start (the guidance node without
+    waypoint legs, a misspelt node) or without NAME:=VALUE: exit 2 before anything runs,
+    saying which nodes take one."""
+    import run_mission
+    mission = write_survey(tmp_path)
+    cases = ((SQUARE, 'guidance:law:=ilos',
+              'NODE one of speed, heading, depth (the guidance node runs only for a mission '
+              'with waypoint legs)'),
+             (mission, 'guidanse:law:=ilos', 'NODE one of speed, heading, depth, guidance'),
+             (mission, 'guidance:ilos_gain_m_s=0.8', 'give NODE:NAME:=VALUE'),
+             (mission, 'guidance::=0.8', 'give NODE:NAME:=VALUE'))
+    for path, arg, said in cases:
+        assert run_mission.main(['--mission', str(path), '--output', str(tmp_path / 'out'),
+                                 '--controller-arg', arg]) == 2, arg
+        err = capsys.readouterr().err
+        assert f"--controller-arg {arg!r}" in err and said in err, err
+    assert not (tmp_path / 'out').exists()

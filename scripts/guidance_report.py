@@ -65,7 +65,13 @@ def line_rows(data: dict) -> list:
         for s in states:
             points[s.segment_index] = (s.previous_waypoint_north, s.previous_waypoint_east)
             points[s.segment_index + 1] = (s.waypoint_north, s.waypoint_east)
-        route = [points[k] for k in range(max(points) + 1)]
+        # A segment switched at its first update (the vehicle already at its waypoint,
+        # e.g. a survey's first line starting where the vehicle is) is in no state: its
+        # end stands in for its start (it has no samples, so no row).
+        route = [points.get(k) for k in range(max(points) + 1)]
+        for k in range(len(route) - 2, -1, -1):
+            if route[k] is None:
+                route[k] = route[k + 1]
         t = np.array([_ns(s) * 1e-9 for s in states])
         true = np.array([data['truth'][_ns(s)] for s in states])
         segments = [s.segment_index for s in states]

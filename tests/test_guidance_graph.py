@@ -32,7 +32,13 @@ def test_a_survey_is_flown_by_the_node_graph_and_its_bag_reports_every_line(tmp_
     data = guidance_report.read(tmp_path / 'run' / 'bag')
     states = [s for s in data['states'] if s.active]
     assert {s.leg_index for s in states} == {0, 1}
-    assert all(s.route_complete for s in states[-3:])           # the last line completed
+    # The mission node ends a waypoint leg on the first state that reports its route
+    # complete: the last state of each leg, on its last segment, and only that one.
+    ends = [i for i, s in enumerate(states)
+            if i == len(states) - 1 or states[i + 1].leg_index != s.leg_index]
+    assert [states[i].leg_index for i in ends] == [0, 1]
+    assert [i for i, s in enumerate(states) if s.route_complete] == ends
+    assert all(states[i].segment_index == states[i].segment_count - 1 for i in ends)
     rows = guidance_report.line_rows(data)
     lines = {(leg, m.segment): m for leg, name, m, _ in rows}
     assert (0, 1) in lines and (1, 1) in lines                  # line_1 and line_2

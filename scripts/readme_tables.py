@@ -31,6 +31,9 @@ Tables:
   campaign-table  the summary of the README's campaign (coefficients +-20 %) from its
                 committed summary.json in docs/campaign/coefficients_20pct/ (written by
                 the command shown with the table, with the envelope figure beside it).
+  guidance-parameter-table  the guidance node's parameters as it declares them
+                (utm_auv_guidance/guidance_node.py PARAMETERS): ROS name, default,
+                unit, range, meaning.
 
 The fault table (scripts/fault_table.py) and the link table (benchmarks/bench_link.py)
 have their own generators. Exit codes: 0 fine, 1 stale tables (--check) or a failed
@@ -60,7 +63,8 @@ SIM_CONFIG = ROOT / 'ros2_ws/src/utm_auv_sim/utm_auv_sim/config'
 ENVIRONMENT = SIM_CONFIG / 'environment.yaml'
 PLANT_DEFAULTS = SIM_CONFIG / 'plant.yaml'
 TABLES = ('paper-table', 'sensor-table', 'perf-table', 'linear-table', 'gain-table',
-          'design-flight-table', 'law-table', 'offline-profile-table', 'campaign-table')
+          'design-flight-table', 'law-table', 'offline-profile-table', 'campaign-table',
+          'guidance-parameter-table')
 RESULTS = ROOT / 'benchmarks' / 'results'
 # Result file name -> the command that writes it (the Performance table's rows).
 PERF_BENCHMARKS = (
@@ -260,8 +264,8 @@ def sensor_table(environment: Path = ENVIRONMENT, plant_defaults: Path = PLANT_D
     env = yaml.safe_load(Path(environment).read_text()) or {}
     params = yaml.safe_load(Path(plant_defaults).read_text())['/**/plant']['ros__parameters']
     rates = {s: float(params[PARAMETERS[f'{s}_rate_hz'].ros_name]) for s, _, _ in SENSOR_ROWS}
-    # the file has the ROS names (water_density_kg_m3); as the plant's depth
-    rho_g = float(params[PARAMETERS['water_density'].ros_name]) * load_vehicle().g
+    density = float(params[PARAMETERS['water_density'].ros_name])   # water_density_kg_m3
+    rho_g = density * load_vehicle().g                               # as the plant's depth
     # The plant's own parser first: a file it would refuse is refused here too.
     build_error_models(env.get('sensor_errors'), 0, rates)
     merged = merged_terms(env)
@@ -397,12 +401,43 @@ def campaign_block() -> str:
             + markdown(data, data['campaign']))
 
 
+def parameter_table(specs) -> str:
+    """A node's parameters (core name -> Param) as a Markdown table: ROS name (with its
+    unit), default, unit, range or choices, description; in declaration order."""
+    def default(spec) -> str:
+        v = spec.default
+        if spec.type == 'bool':
+            return f'`{str(v).lower()}`'
+        if spec.type == 'float':
+            return _num(v, 6)                 # the 6 digits of the ranges: 101325 in full
+        if spec.type in ('float_array', 'str_array'):
+            return ', '.join(f'`{x}`' for x in v) if v else '`[]`'
+        return f'`{v}`' if v != '' else '—'
+    lines = ['| parameter | default | unit | range | meaning |', '|---|---|---|---|---|']
+    for spec in specs.values():
+        allowed = ' or '.join(f'`{c}`' for c in spec.choices) or spec.range_text or '—'
+        meaning = spec.description.replace('|', r'\|')    # a | would end the cell
+        lines.append(f'| `{spec.ros_name}` | {default(spec)} | {spec.unit or "—"} | '
+                     f'{allowed} | {meaning} |')
+    return '\n'.join(lines) + '\n'
+
+
+def guidance_parameter_block() -> str:
+    """The guidance node's parameter table, with the command that prints it."""
+    from utm_auv_guidance.guidance_node import PARAMETERS
+    return ('`./auv exec python3 scripts/readme_tables.py --only guidance-parameter-table` '
+            '(the declarations; `config/guidance.yaml` of `utm_auv_guidance` has the same '
+            'defaults):\n\n' + parameter_table(PARAMETERS))
+
+
 def render(names, bag: Path | None = None) -> dict:
     out = {}
     if 'offline-profile-table' in names:
         out['offline-profile-table'] = offline_profile_table()
     if 'campaign-table' in names:
         out['campaign-table'] = campaign_block()
+    if 'guidance-parameter-table' in names:
+        out['guidance-parameter-table'] = guidance_parameter_block()
     if 'perf-table' in names:
         out['perf-table'] = perf_table()
     if 'sensor-table' in names:

@@ -42,10 +42,19 @@ def test_a_survey_is_flown_by_the_node_graph_and_its_bag_reports_every_line(tmp_
     rows = guidance_report.line_rows(data)
     lines = {(leg, m.segment): m for leg, name, m, _ in rows}
     assert (0, 1) in lines and (1, 1) in lines                  # line_1 and line_2
+    # The nodes fly what the offline graph (the same runtimes in one process) flies: the
+    # lines' true cross-track figures agree within what a 0.1 s sample at 1.5 m/s moves
+    # (0.15 m), with margin. (80 m lines are too short for the 1 m criterion: line 1
+    # starts 10 m off it and line 2 after a turn wider than the 20 m spacing; the square
+    # of four 200 m legs in test_guidance_square holds that one.)
+    offline = offline_lines(mission)
     for leg in (0, 1):
-        line = lines[(leg, 1)]
+        line, ref = lines[(leg, 1)], offline[(leg, 1)]
         assert line.samples > 300                               # > 30 s along the 80 m line
-        assert abs(line.steady_m) < 1.0 and line.max_m < 12.0, line
+        assert abs(line.rms_m - ref.rms_m) < 0.3, (line, ref)
+        assert abs(line.steady_m - ref.steady_m) < 0.3, (line, ref)
+        assert abs(line.max_m - ref.max_m) < 0.5, (line, ref)
+    assert lines[(0, 1)].max_m < 10.2                # never further off than its start
     # The messages carry the errors: the dead-reckoned cross-track error of the state
     # matches the one recomputed from its own position and waypoints.
     s = states[len(states) // 2]
@@ -55,6 +64,33 @@ def test_a_survey_is_flown_by_the_node_graph_and_its_bag_reports_every_line(tmp_
                                 s.position_north, s.position_east)
     assert abs(e - s.cross_track_error) < 1e-9
     assert all(drift < 2.0 for _, _, _, drift in rows)
+
+
+def offline_lines(mission) -> dict:
+    """(leg, segment) -> SegmentMetrics of the true track of the mission flown in the
+    offline graph (default sensor errors, seed 0, the guidance node's defaults), built
+    as guidance_report builds them from a bag."""
+    from utm_auv_bringup.offline_graph import OfflineGraph
+    from utm_auv_control.mission import parse_mission_text
+    from utm_auv_guidance.guidance_runtime import GuidanceConfig
+    from utm_auv_guidance.track_metrics import segment_metrics
+    tr = OfflineGraph(parse_mission_text(mission.read_text(), mission.name),
+                      guidance=GuidanceConfig()).run()
+    out = {}
+    for leg in sorted({g.leg_index for g in tr.guidance if g is not None and g.active}):
+        rows = [i for i, g in enumerate(tr.guidance)
+                if g is not None and g.active and g.leg_index == leg]
+        points = {}
+        for i in rows:
+            g = tr.guidance[i]
+            points[g.segment], points[g.segment + 1] = g.previous, g.target
+        route = [points.get(k) for k in range(max(points) + 1)]
+        for k in range(len(route) - 2, -1, -1):
+            route[k] = route[k + 1] if route[k] is None else route[k]
+        for m in segment_metrics(tr.t[rows], route, [tr.guidance[i].segment for i in rows],
+                                 tr.north[rows], tr.east[rows]):
+            out[(leg, m.segment)] = m
+    return out
 
 
 GUIDANCE_CONFIG = (ROOT / 'ros2_ws/src/utm_auv_guidance/utm_auv_guidance/config'

@@ -551,6 +551,39 @@ def test_a_unit_without_a_suffix_is_refused_where_the_parameter_is_declared():
         Param('speed', 1.0, 'd', unit='km/h')
 
 
+class _Overrides:
+    """What declare() reads of a node before it declares anything: its start values."""
+
+    def __init__(self, *names):
+        self._parameter_overrides = dict.fromkeys(names, None)
+
+    def declare_parameter(self, name, *args):
+        raise AssertionError(f'declared {name} despite a refused start value')
+
+
+@pytest.mark.parametrize('given, message', [
+    ('max_depht_m', 'parameter max_depht_m: not a parameter of this node (did you mean '
+     'max_depth_m?)'),
+    ('alos_gain_rad_per_m_s', 'parameter alos_gain_rad_per_m_s: not a parameter of this '
+     'node (did you mean alos_gain_rad_per_m_per_s?)'),
+    ('colour', 'parameter colour: not a parameter of this node;'),
+])
+def test_a_start_value_under_a_name_the_node_does_not_have_is_refused(given, message):
+    """A typo in `-p NAME:=VALUE` or a parameters file would be ignored by ROS (the node
+    flies the default); it is refused before anything is declared, naming the closest
+    parameter. rclpy's own parameters pass."""
+    from utm_auv_common.parameters import Param, declare
+    from utm_auv_control.mission_node import PARAMETERS as MISSION
+    from utm_auv_guidance.guidance_node import PARAMETERS as GUIDANCE
+    specs = GUIDANCE if given.startswith('alos') else MISSION
+    with pytest.raises(ValueError) as info:
+        declare(_Overrides(given, 'use_sim_time'), specs)
+    assert str(info.value).startswith(message)
+    with pytest.raises(ValueError, match=r'^parameter b: not a parameter .*\(and 1 more\)'):
+        declare(_Overrides('b', 'c', 'qos_overrides./x.publisher.depth'),
+                {'a': Param('a', 1.0, 'd', unit='m')})
+
+
 def test_a_ros_parameter_given_without_its_unit_stops_the_node_naming_the_right_name(
         procs):
     """A careless operator's `-p command_timeout:=1.0` (the name before units): ROS

@@ -247,12 +247,24 @@ def core_values(specs: Mapping[str, Param], params: Iterable) -> dict:
     return out
 
 
+# rclpy's own parameters, which a start value may set on any node.
+RCLPY_PARAMETERS = ('use_sim_time', 'start_type_description_service')
+
+
+def _known(name: str, specs: Mapping[str, Param]) -> bool:
+    """A start value under ``name`` sets a parameter: one of ``specs`` (by ROS name) or
+    rclpy's own (``use_sim_time``, ``qos_overrides.*``)."""
+    return (name in RCLPY_PARAMETERS or name.startswith('qos_overrides.')
+            or any(spec.ros_name == name for spec in specs.values()))
+
+
 def declare(node, specs: Mapping[str, Param]) -> dict:
     """Declare every parameter of ``specs`` on ``node`` under its ROS name and return
     core name -> value (arrays as lists). The start values go through ``check``; a
     refused one raises ValueError naming the parameter (rclpy's own refusals of a wrong
     type or range included). A start value under a parameter's name without its unit
-    (``command_timeout`` for ``command_timeout_s``) is refused, naming the right one."""
+    (``command_timeout`` for ``command_timeout_s``) is refused, naming the right one; so
+    is one under a name the node does not have (a typo would otherwise be ignored)."""
     from rclpy.exceptions import ParameterException
     values = {}
     overrides = getattr(node, '_parameter_overrides', {}) or {}
@@ -262,6 +274,15 @@ def declare(node, specs: Mapping[str, Param]) -> dict:
         given, wanted = next(iter(stale.items()))
         raise ValueError(f'parameter {given}: needs its unit in the name: {wanted}'
                          + (f' (and {len(stale) - 1} more)' if len(stale) > 1 else ''))
+    unknown = sorted(n for n in overrides if not _known(n, specs))
+    if unknown:
+        import difflib
+        close = difflib.get_close_matches(unknown[0], [s.ros_name for s in specs.values()],
+                                          n=1, cutoff=0.6)
+        raise ValueError(f'parameter {unknown[0]}: not a parameter of this node'
+                         + (f' (did you mean {close[0]}?)' if close else '')
+                         + (f' (and {len(unknown) - 1} more)' if len(unknown) > 1 else '')
+                         + '; `ros2 param list` or its parameters file lists them')
     for key, spec in specs.items():
         name = spec.ros_name
         try:

@@ -240,13 +240,14 @@ BAD_FILES = {
     'description not text': (f'name: x\ndescription: 3\nlegs:\n{GOOD_FIRST}',
                              'description: must be a string, got 3'),
     'unknown top-level key': (f'name: x\nleggs: 3\nlegs:\n{GOOD_FIRST}',
-                              "unknown key 'leggs' (allowed: name, legs, description, faults)"),
+                              "unknown key 'leggs' (allowed: name, legs, description, faults, "
+                              'origin)'),
     'non-string key': (f'name: x\n1: 3\nlegs:\n{GOOD_FIRST}',
-                       'unknown key 1 (allowed: name, legs, description, faults)'),
+                       'unknown key 1 (allowed: name, legs, description, faults, origin)'),
     'document is a list': ('- 1\n- 2\n', 'must be a mapping with keys name, legs, '
-                                         'description, faults, got [1, 2]'),
+                                         'description, faults, origin, got [1, 2]'),
     'document is text': ('just words\n', "must be a mapping with keys name, legs, "
-                                         "description, faults, got 'just words'"),
+                                         "description, faults, origin, got 'just words'"),
     'empty file': ('', 'file is empty (expected a mapping with name and legs)'),
     'comments only': ('# nothing\n', 'file is empty'),
     'syntax error': ('name: x\nlegs: [\n  {name: a\n', 'not valid YAML: '),

@@ -57,3 +57,36 @@ def test_readme_guidance_table_is_these_flights(flights):
     text = guidance_square.table([flights[law] for law in guidance_square.LAWS])
     assert readme_tables.readme_block(guidance_square.TABLE) == text, (
         'README guidance-table is stale: python3 scripts/guidance_square.py --write')
+
+
+ALTITUDE_MISSION = '''
+name: altitude
+legs:
+  - {name: descend, speed: {m_s: 1.5}, heading: {deg: 0}, depth: {m: 20}, end: {duration_s: 60}}
+  - name: along
+    speed: {m_s: 1.5}
+    altitude: {m: 8}
+    waypoints:
+      - {north: {m: 500}, east: {m: 0}}
+    acceptance_radius: {m: 10}
+    timeout_s: 400
+'''
+
+
+def test_an_altitude_leg_holds_its_height_above_the_sea_floor_from_the_dvl():
+    """A waypoint leg with an altitude: over a flat sea floor at 40 m, 8 m above it is
+    32 m deep; the guidance's depth setpoint comes from the measured depth and the DVL's
+    altitude (with their sensor errors), and the true depth settles there."""
+    import numpy as np
+    from utm_auv_bringup.offline_graph import OfflineGraph
+    from utm_auv_control.mission import parse_mission_text
+    from utm_auv_guidance.guidance_runtime import GuidanceConfig
+    trace = OfflineGraph(parse_mission_text(ALTITUDE_MISSION, 'altitude.yaml'),
+                         guidance=GuidanceConfig(), sea_floor_depth=40.0).run()
+    assert 'completed' in trace.mission_state
+    active = np.array([g is not None and g.active for g in trace.guidance])
+    late = active & (trace.t > 150.0)               # on the leg, after the descent to it
+    assert late.sum() > 1000
+    assert np.abs(trace.depth[late] - 32.0).max() < 0.3
+    setpoints = [g.depth for g, on in zip(trace.guidance, late) if on]
+    assert abs(np.mean(setpoints) - 32.0) < 0.1

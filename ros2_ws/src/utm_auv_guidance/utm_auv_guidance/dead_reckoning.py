@@ -25,6 +25,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from utm_auv_common.rotation import body_to_ned
+
 
 @dataclass(frozen=True)
 class DeadReckoningState:
@@ -37,19 +39,6 @@ class DeadReckoningState:
     distance_m: float
     unaided_s: float
     fixes: int
-
-
-def body_to_ned(roll: float, pitch: float, heading: float, v_frd) -> tuple:
-    """A body-frame FRD vector rotated into NED (zyx Euler angles, rad)."""
-    cphi, sphi = math.cos(roll), math.sin(roll)
-    cth, sth = math.cos(pitch), math.sin(pitch)
-    cpsi, spsi = math.cos(heading), math.sin(heading)
-    x, y, z = v_frd
-    return ((cpsi * cth) * x + (-spsi * cphi + cpsi * sth * sphi) * y
-            + (spsi * sphi + cpsi * cphi * sth) * z,
-            (spsi * cth) * x + (cpsi * cphi + sphi * sth * spsi) * y
-            + (-cpsi * sphi + sth * spsi * cphi) * z,
-            -sth * x + cth * sphi * y + cth * cphi * z)
 
 
 class DeadReckoning:

@@ -18,6 +18,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from utm_auv_common.rotation import body_to_ned
+
 from .frames import wrap_2pi
 from .vehicle_model import N, P, PHI, PSI, Q, R, THETA, U, V, W, Z
 
@@ -50,21 +52,9 @@ class SensorConfig:
                 raise ValueError(f'sensor config: {name} must be 3 finite numbers')
 
 
-def _rotate_body_to_ned(phi, theta, psi, v):
-    cphi, sphi = math.cos(phi), math.sin(phi)
-    cth, sth = math.cos(theta), math.sin(theta)
-    cpsi, spsi = math.cos(psi), math.sin(psi)
-    x, y, z = v
-    return ((cpsi * cth) * x + (-spsi * cphi + cpsi * sth * sphi) * y
-            + (spsi * sphi + cpsi * cphi * sth) * z,
-            (spsi * cth) * x + (cpsi * cphi + sphi * sth * spsi) * y
-            + (-cpsi * sphi + sth * spsi * cphi) * z,
-            -sth * x + cth * sphi * y + cth * cphi * z)
-
-
 def sensor_depth(x, offset) -> float:
     """NED depth (m) of a point at body offset ``offset`` (FRD)."""
-    return x[Z] + _rotate_body_to_ned(x[PHI], x[THETA], x[PSI], offset)[2]
+    return x[Z] + body_to_ned(x[PHI], x[THETA], x[PSI], offset)[2]
 
 
 def pressure(x, cfg: SensorConfig) -> float:

@@ -744,8 +744,13 @@ class Run:
         plant_ended = 'plant' in self.group.exited()
         # Lockstep: the plant stops by itself at the mission's end (a deterministic
         # instant), after the commands of that instant; free-running, or lockstep with
-        # --operator-time (the end then depends on the operator): stop now.
-        if final and (not self.plan.lockstep or plant_ended or self.args.operator_time > 0):
+        # --operator-time (the end then depends on the operator), or a mission that ends
+        # before its planned end (a leg that ends on a condition, such as a waypoint leg,
+        # done before its timeout): stop now.
+        early = (s is not None and s.state_name in ('completed', 'failed')
+                 and not all(isinstance(leg.end, DurationEnd) for leg in self.plan.mission.legs))
+        if final and (not self.plan.lockstep or plant_ended or self.args.operator_time > 0
+                      or early):
             print(monitor.progress_line(), flush=True)
             if s.message:
                 print(f'run_mission: {s.message}')

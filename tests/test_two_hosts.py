@@ -118,9 +118,10 @@ def station_run(tmp_path_factory, tag):
             (tmp / 'vehicle.log').read_text()
         r['view'] = hosts.run('station', py('station.py', '--timeout', '8', 'watch', '--once'),
                               sta, timeout=60)
-        r['set'] = hosts.run('station', py('station.py', 'set', 'heading', 'kp', '1.2'), sta)
-        r['get'] = hosts.run('station', py('station.py', 'get', 'heading', 'kp'), sta)
-        r['set_bad'] = hosts.run('station', py('station.py', 'set', 'heading', 'kp', '-5'), sta)
+        kp = 'kp_rad_per_rad'
+        r['set'] = hosts.run('station', py('station.py', 'set', 'heading', kp, '1.2'), sta)
+        r['get'] = hosts.run('station', py('station.py', 'get', 'heading', kp), sta)
+        r['set_bad'] = hosts.run('station', py('station.py', 'set', 'heading', kp, '-5'), sta)
         hosts.link('station', up=False)           # the station disappears for 5 s
         time.sleep(5.0)
         hosts.link('station', up=True)
@@ -205,9 +206,9 @@ def test_station_view_and_gain_set_over_the_network(station_run):
         table = view.split('node                 last message')[1]
         line = next(li for li in table.splitlines() if li.startswith(node + ' '))
         assert 'STALE' not in line and 's ago' in line, view
-    assert r['set'].returncode == 0 and 'set heading kp = 1.2: ok' in r['set'].stdout
-    assert r['get'].stdout.strip() == 'heading kp = 1.2'
-    assert 'kp set to 1.2' in r['heading_log']           # took effect on the vehicle
+    assert r['set'].returncode == 0 and 'set heading kp_rad_per_rad = 1.2: ok' in r['set'].stdout
+    assert r['get'].stdout.strip() == 'heading kp_rad_per_rad = 1.2'
+    assert 'kp_rad_per_rad set to 1.2' in r['heading_log']     # took effect on the vehicle
     assert r['set_bad'].returncode == 1 and 'refused' in r['set_bad'].stdout
 
 

@@ -330,3 +330,20 @@ def test_readme_campaign_table_is_the_committed_summary_of_the_campaign_file():
     c = load_campaign(ROOT / readme_tables.CAMPAIGN_FILE)
     assert data['fingerprint'] == c.fingerprint and data['runs'] == c.runs
     assert (ROOT / readme_tables.CAMPAIGN_OUT / 'envelope.png').stat().st_size > 10_000
+
+
+def test_the_fingerprint_does_not_depend_on_where_the_files_lie(tmp_path):
+    """A clone in another folder resumes the same output and agrees with the committed
+    summary: the campaign and mission files copied to two folders give one fingerprint;
+    a changed mission gives another."""
+    from utm_auv_campaign.campaign_file import load_campaign
+    mission = (ROOT / 'ros2_ws/src/utm_auv_control/utm_auv_control/missions/paper.yaml')
+    prints = []
+    for folder, text in (('a', mission.read_text()), ('b/c', mission.read_text()),
+                         ('d', mission.read_text().replace('depth: {m: 30}', 'depth: {m: 31}'))):
+        where = tmp_path / folder
+        where.mkdir(parents=True)
+        (where / 'm.yaml').write_text(text)
+        (where / 'c.yaml').write_text('name: c\nmission: m.yaml\nruns: 2\n')
+        prints.append(load_campaign(where / 'c.yaml').fingerprint)
+    assert prints[0] == prints[1] != prints[2]

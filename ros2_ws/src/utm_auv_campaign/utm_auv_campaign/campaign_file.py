@@ -57,6 +57,7 @@ conditions, the sensor seed = the campaign seed.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import hashlib
 import json
 import math
@@ -315,9 +316,11 @@ def parse_campaign(doc: Any, source: str = '<campaign>', base: Path | None = Non
         if m not in METRIC_GROUPS:
             raise top.error(f'metrics[{i}]', f'unknown metric group {show(m)} (known: '
                                              f'{", ".join(METRIC_GROUPS)})')
-    # What fixes the rows (not the number of runs: run i is the same in a longer campaign).
+    # What fixes the rows (not the number of runs: run i is the same in a longer campaign;
+    # not where the mission file lies: a clone elsewhere flies the same rows).
     normal = json.dumps({k: v for k, v in doc.items() if k not in ('runs', 'description')},
-                        sort_keys=True, default=str) + repr(mission)
+                        sort_keys=True, default=str) + repr(dataclasses.replace(mission,
+                                                                                source=''))
     return Campaign(name=name, description=description, source=source, mission=mission,
                     runs=runs, seed=seed, duration=duration, distributions=distributions,
                     metrics=tuple(dict.fromkeys(metrics)),

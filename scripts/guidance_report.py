@@ -52,6 +52,21 @@ def read(bag: Path, prefix: str = '/auv') -> dict:
     return {'states': states, 'truth': truth, 'names': names}
 
 
+def route_of(segments) -> list:
+    """The route's points (north, east) from (segment index, its start, its end) as a
+    leg's states report them. A segment switched at its first update (the vehicle already
+    at its waypoint, e.g. a survey's first line starting where the vehicle is) is in no
+    state: its end stands in for its start (it has no samples, so no row)."""
+    points = {}
+    for k, start, end in segments:
+        points[k], points[k + 1] = start, end
+    route = [points.get(k) for k in range(max(points) + 1)]
+    for k in range(len(route) - 2, -1, -1):
+        if route[k] is None:
+            route[k] = route[k + 1]
+    return route
+
+
 def line_rows(data: dict) -> list:
     """(leg index, leg name, SegmentMetrics of the true track, dead-reckoning error at the
     segment's end m) per segment of every waypoint leg flown."""
@@ -61,17 +76,8 @@ def line_rows(data: dict) -> list:
             by_leg.setdefault(s.leg_index, []).append(s)
     rows = []
     for leg, states in sorted(by_leg.items()):
-        points = {}
-        for s in states:
-            points[s.segment_index] = (s.previous_waypoint_north, s.previous_waypoint_east)
-            points[s.segment_index + 1] = (s.waypoint_north, s.waypoint_east)
-        # A segment switched at its first update (the vehicle already at its waypoint,
-        # e.g. a survey's first line starting where the vehicle is) is in no state: its
-        # end stands in for its start (it has no samples, so no row).
-        route = [points.get(k) for k in range(max(points) + 1)]
-        for k in range(len(route) - 2, -1, -1):
-            if route[k] is None:
-                route[k] = route[k + 1]
+        route = route_of((s.segment_index, (s.previous_waypoint_north, s.previous_waypoint_east),
+                          (s.waypoint_north, s.waypoint_east)) for s in states)
         t = np.array([_ns(s) * 1e-9 for s in states])
         true = np.array([data['truth'][_ns(s)] for s in states])
         segments = [s.segment_index for s in states]

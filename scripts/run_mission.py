@@ -346,6 +346,7 @@ class Plan:
     args: argparse.Namespace
     mission: object                  # utm_auv_control.mission.Mission
     max_duration: float              # s, every leg at its duration or timeout
+    fixed_end: bool                  # every leg ends on its duration (max_duration is the end)
     kills: list                      # controller_kill faults of the mission file
     sim: bool
     lockstep: bool
@@ -434,8 +435,9 @@ def make_plan(args) -> Plan | int:
                                            args.controller_arg, *params)).encode()
                                      ).hexdigest()[:12]
               if lockstep else 'run-' + uuid.uuid4().hex[:12])
-    return Plan(args, mission, max_duration, kills, sim, lockstep, factor, out, env, run_id,
-                external)
+    fixed_end = all(isinstance(leg.end, DurationEnd) for leg in mission.legs)
+    return Plan(args, mission, max_duration, fixed_end, kills, sim, lockstep, factor, out, env,
+                run_id, external)
 
 
 def another_graph_text(others, doing: str) -> str:
@@ -748,7 +750,7 @@ class Run:
         # before its planned end (a leg that ends on a condition, such as a waypoint leg,
         # done before its timeout): stop now.
         early = (s is not None and s.state_name in ('completed', 'failed')
-                 and not all(isinstance(leg.end, DurationEnd) for leg in self.plan.mission.legs))
+                 and not self.plan.fixed_end)
         if final and (not self.plan.lockstep or plant_ended or self.args.operator_time > 0
                       or early):
             print(monitor.progress_line(), flush=True)

@@ -80,13 +80,8 @@ def offline_lines(mission) -> dict:
     for leg in sorted({g.leg_index for g in tr.guidance if g is not None and g.active}):
         rows = [i for i, g in enumerate(tr.guidance)
                 if g is not None and g.active and g.leg_index == leg]
-        points = {}
-        for i in rows:
-            g = tr.guidance[i]
-            points[g.segment], points[g.segment + 1] = g.previous, g.target
-        route = [points.get(k) for k in range(max(points) + 1)]
-        for k in range(len(route) - 2, -1, -1):
-            route[k] = route[k + 1] if route[k] is None else route[k]
+        route = guidance_report.route_of((tr.guidance[i].segment, tr.guidance[i].previous,
+                                          tr.guidance[i].target) for i in rows)
         for m in segment_metrics(tr.t[rows], route, [tr.guidance[i].segment for i in rows],
                                  tr.north[rows], tr.east[rows]):
             out[(leg, m.segment)] = m

@@ -251,11 +251,9 @@ def core_values(specs: Mapping[str, Param], params: Iterable) -> dict:
 RCLPY_PARAMETERS = ('use_sim_time', 'start_type_description_service')
 
 
-def _known(name: str, specs: Mapping[str, Param]) -> bool:
-    """A start value under ``name`` sets a parameter: one of ``specs`` (by ROS name) or
-    rclpy's own (``use_sim_time``, ``qos_overrides.*``)."""
-    return (name in RCLPY_PARAMETERS or name.startswith('qos_overrides.')
-            or any(spec.ros_name == name for spec in specs.values()))
+def _rclpy_own(name: str) -> bool:
+    """``name`` is one of rclpy's own parameters (``use_sim_time``, ``qos_overrides.*``)."""
+    return name in RCLPY_PARAMETERS or name.startswith('qos_overrides.')
 
 
 def declare(node, specs: Mapping[str, Param]) -> dict:
@@ -274,11 +272,11 @@ def declare(node, specs: Mapping[str, Param]) -> dict:
         given, wanted = next(iter(stale.items()))
         raise ValueError(f'parameter {given}: needs its unit in the name: {wanted}'
                          + (f' (and {len(stale) - 1} more)' if len(stale) > 1 else ''))
-    unknown = sorted(n for n in overrides if not _known(n, specs))
+    names = by_ros_name(specs)
+    unknown = sorted(n for n in overrides if n not in names and not _rclpy_own(n))
     if unknown:
         import difflib
-        close = difflib.get_close_matches(unknown[0], [s.ros_name for s in specs.values()],
-                                          n=1, cutoff=0.6)
+        close = difflib.get_close_matches(unknown[0], list(names), n=1, cutoff=0.6)
         raise ValueError(f'parameter {unknown[0]}: not a parameter of this node'
                          + (f' (did you mean {close[0]}?)' if close else '')
                          + (f' (and {len(unknown) - 1} more)' if len(unknown) > 1 else '')

@@ -19,6 +19,7 @@ import inspect
 import math
 import os
 import signal
+import statistics
 import subprocess
 import sys
 import threading
@@ -100,18 +101,34 @@ def test_requests_within_the_limits_parse():
 
 
 def test_file_limits_bound_the_parse_time_of_a_1_mb_document():
-    # The slowest documents of at most 1 MB: a dense flow sequence (about 30 us per node
-    # in pure Python PyYAML) stops at 20,000 nodes; a plain scalar is 0.4 us per byte.
-    for text, why in (('[' + '0,' * 499_000 + ']', 'more than 20000 YAML nodes'),
-                      ('[' * 999_000, 'nesting deeper than 32 levels'),
-                      ('x: 1' + ':1' * 400_000, 'base-60 integer longer than 64')):
+    """The slowest documents of at most 1 MB. A dense flow sequence (about 30 us per node
+    in pure Python PyYAML) stops at the 20,000-node limit, so it costs what a document at
+    the limit costs, not 25 times that; a plain scalar costs about 0.4 us per byte, so
+    1 MB costs about ten times 100 kB. Ratios of CPU times of one run (a loaded machine
+    stretches both sides), and an absolute bound that a parse without the limits breaks."""
+    def cpu(text):
         started = time.thread_time()
-        with pytest.raises(DocumentError, match=why):
-            bounded_yaml.parse(text, 'big.yaml', FILE_LIMITS)
-        assert time.thread_time() - started < 2.0
-    started = time.thread_time()
-    assert len(bounded_yaml.parse('a' * 999_000, 'big.yaml', FILE_LIMITS)) == 999_000
-    assert time.thread_time() - started < 2.0
+        try:
+            value = bounded_yaml.parse(text, 'big.yaml', FILE_LIMITS)
+        except DocumentError as e:
+            value = e
+        return time.thread_time() - started, value
+
+    at_limit, value = cpu('[' + '0,' * (FILE_LIMITS.nodes - 2) + ']')
+    assert isinstance(value, list), value
+    tenth = cpu('x: 1' + ':1' * 40_000)[0]                # per byte: a tenth of the size
+    for text, why, bound in (
+            ('[' + '0,' * 499_000 + ']', f'more than {FILE_LIMITS.nodes} YAML nodes',
+             3.0 * at_limit),
+            ('[' * 999_000, 'nesting deeper than 32 levels', 3.0 * at_limit),
+            ('x: 1' + ':1' * 400_000, 'base-60 integer longer than 64', 15.0 * tenth)):
+        spent, error = cpu(text)
+        assert isinstance(error, DocumentError) and why in str(error), error
+        assert spent < bound + 0.05 and spent < 5.0, (why, spent, bound)
+    spent, value = cpu('a' * 999_000)
+    assert value == 'a' * 999_000
+    small = cpu('a' * 99_900)[0]
+    assert spent < 15.0 * small + 0.05 and spent < 5.0, (spent, small)
     with pytest.raises(DocumentError, match=r'big.yaml: text is larger than 1000000 bytes'):
         bounded_yaml.parse('a' * 1_000_001, 'big.yaml', FILE_LIMITS)
 
@@ -312,8 +329,9 @@ def test_plant_refuses_hostile_fault_requests_and_keeps_its_10_hz_sensor_period(
     """A real-time plant; the compass publication times (DDS source timestamps) while
     idle, while every hostile request is sent once (the 10 MB ones of the issue
     included) and while a client hammers the service with the bounded-size ones back to
-    back. Every request gets a refusal naming the limit; no compass sample is late by a
-    period more than when idle (a 10 MB request still costs its transfer: reported)."""
+    back. Every request gets a refusal naming the limit; the compass keeps its idle median
+    period and no sample is late by more than a period plus a VM stall (a 10 MB request
+    still costs its transfer: reported)."""
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from utm_auv_msgs.msg import CompassHeading
     from utm_auv_msgs.srv import InjectFault
@@ -336,7 +354,8 @@ def test_plant_refuses_hostile_fault_requests_and_keeps_its_10_hz_sensor_period(
             inside = [t for t in ordered if t0 <= t <= t1]
             times = [t for t in ordered if t < t0][-1:] + inside + \
                 [t for t in ordered if t > t1][:1]
-            return len(inside), max(b - a for a, b in zip(times, times[1:]))
+            steps = [b - a for a, b in zip(times, times[1:])]
+            return len(inside), max(steps), statistics.median(steps)
 
         t0 = time.time()
         probe.spin_for(3.0)
@@ -357,22 +376,26 @@ def test_plant_refuses_hostile_fault_requests_and_keeps_its_10_hz_sensor_period(
         t3 = time.time()
         probe.spin_for(0.5)
         ok = call(probe, client, InjectFault.Request(fault=FAULT))
-    (quiet_n, quiet), (_, each), (hammer_n, hammer) = gaps(t0, t1), gaps(t1, t2), \
-        gaps(t2, t3)
+    (quiet_n, quiet, quiet_p50), (_, each, _), (hammer_n, hammer, hammer_p50) = \
+        gaps(t0, t1), gaps(t1, t2), gaps(t2, t3)
     print(f'\ncompass max gap: idle {quiet * 1e3:.0f} ms ({quiet_n} samples); each hostile '
           f'request once {each * 1e3:.0f} ms (10 MB answered in '
           f"{answers['10 MB plain string'] * 1e3:.0f} ms); {n} bounded hostile requests in "
           f'{t3 - t2:.1f} s ({n / (t3 - t2):.0f}/s) {hammer * 1e3:.0f} ms ({hammer_n} '
-          f'samples); load average {os.getloadavg()[0]:.1f}')
+          f'samples); median gap idle {quiet_p50 * 1e3:.0f} ms, hammered '
+          f'{hammer_p50 * 1e3:.0f} ms; load average {os.getloadavg()[0]:.1f}')
     assert ok.success and 'pressure' in ok.message, ok.message
     assert procs.procs['plant'].poll() is None, procs.log('plant')
     assert n >= 100
     assert max(answers.values()) < 2.0, answers
     assert each < 0.5
-    # The 10 Hz period kept: every sample there, none more than a period later than when
-    # idle (with other processes on both cores the idle plant alone shows 0.11-0.12 s).
+    # The 10 Hz period kept while hammered: every sample there, the median gap the idle
+    # one within 10 ms, and no sample late by more than a period plus one VM stall (the
+    # machine stalls 10-90 ms now and then, so a single gap is not compared with the idle
+    # plant's longest one: CI once saw 211 ms against an idle 105 ms on a loaded machine).
     assert hammer_n >= 10 * (t3 - t2) - 2
-    assert hammer <= max(0.2, quiet + 0.1), (hammer, quiet)
+    assert abs(hammer_p50 - quiet_p50) <= 0.010, (hammer_p50, quiet_p50)
+    assert hammer <= 0.3, (hammer, quiet)
 
 
 # ---------------------------------------- run-time parameters, the safety chain

@@ -44,7 +44,13 @@ def test_plant_publishes_every_sensor_at_its_rate_and_obeys_fin_signs(procs):
         cmd_rudder.header.stamp = cmd_stern.header.stamp = newest
         rudder.publish(cmd_rudder)
         stern.publish(cmd_stern)
-        probe.spin_for(30.0, until=lambda: procs.procs['plant'].poll() is not None)
+        # Until the plant has ended and the probe has taken every topic's last sample:
+        # the plant exits once its samples are acknowledged, which is when they sit in
+        # this reader's queue, not when a loaded probe has called back for them.
+        probe.spin_for(30.0, until=lambda: procs.procs['plant'].poll() is not None and all(
+            probe.received[f'/auv/sensors/{name}']
+            and stamp_s(probe.received[f'/auv/sensors/{name}'][-1]) >= 60.0 - 1e-9
+            for name in RATES))
     assert procs.wait('plant', 10) == 0, procs.log('plant')
 
     for name, rate in RATES.items():

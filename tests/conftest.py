@@ -23,12 +23,20 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 import pytest  # noqa: E402
 
 
-# The longest modules first, so that the two workers end at about the same time (xdist
-# hands out whole modules, in collection order).
-LONGEST_FIRST = ('test_lockstep_determinism.py', 'test_process_death.py',
-                 'test_offline_matches_nodes.py', 'test_fault_reactions.py', 'test_mission.py',
-                 'test_hostile_input.py', 'test_recorder_safety.py', 'test_run_mission.py',
-                 'test_gain_design.py', 'test_operator_graph.py', 'test_sliding_mode.py')
+# The longest modules first, so that the two workers end at about the same time: xdist
+# hands out whole modules in collection order (with --no-loadscope-reorder, which ./auv
+# test passes; by default it reorders them by their number of tests, which put these
+# few-test, long modules last and left one worker alone for the last third of the suite).
+# By their time in a loaded suite of 2026-12-25 (pytest --durations); the paper flight's
+# module before the one that waits for the same session flight.
+LONGEST_FIRST = ('test_sliding_mode.py', 'test_process_death.py', 'test_guidance_graph.py',
+                 'test_gain_design.py', 'test_mission_closed_loop.py',
+                 'test_lockstep_determinism.py', 'test_guidance_square.py',
+                 'test_benchmarks_run.py', 'test_campaign_dask.py', 'test_run_mission.py',
+                 'test_operator_graph.py', 'test_recorder_safety.py',
+                 'test_offline_matches_nodes.py', 'test_fault_reactions.py',
+                 'test_sea_surface.py', 'test_recorder_core.py', 'test_depth_steps.py',
+                 'test_hostile_input.py', 'test_mission.py')
 
 
 def pytest_collection_modifyitems(config, items):

@@ -132,41 +132,24 @@ def assert_complete(bag: Path, end_s: int):
 
 def test_paper_runs_are_complete_and_byte_identical_with_both_cores_busy(paper_flight,
                                                                         tmp_path):
-    """Three lockstep runs of the paper mission (the session's ./auv run, then two at
-    once while two other processes keep both cores busy, one of them with the heading
-    controller frozen for 0.3 s every 0.7 s) give the same bag file, byte for byte, each
-    with a message at every instant of its 350 s on every periodic topic."""
+    """Two lockstep runs of the paper mission (the session's ./auv run, then one while
+    two other processes keep both cores busy and the heading controller is frozen for
+    0.3 s every 0.7 s) give the same bag file, byte for byte, each with a message at
+    every instant of its 350 s on every periodic topic. (It used to fly a third run at
+    the same time: twice the cost, 367 s of a loaded suite, for a load the busy cores
+    and the pytest worker beside it already make.)"""
     first = paper_flight[0] / 'bag'
     assert_complete(first, 350)
-    # The two runs fly at the same time (each on its own domain), so each is also the
-    # other's load, on top of the two busy processes.
-    errors = []
-
-    def flight(*args, **kwargs):
-        try:
-            fly(*args, **kwargs)
-        except BaseException as exc:        # re-raised below, in the test's thread
-            errors.append(exc)
     with BusyCores():
-        runs = [threading.Thread(target=flight, args=(tmp_path / 'run2',)),
-                threading.Thread(target=flight, args=(tmp_path / 'run3',),
-                                 kwargs={'disturb': freeze_heading_controller})]
-        for t in runs:
-            t.start()
-        for t in runs:
-            t.join()
-    if errors:
-        raise errors[0]
-    for run in ('run2', 'run3'):
-        bag = tmp_path / run / 'bag'
-        assert_complete(bag, 350)
-        for name in ('bag.mcap', 'metadata.yaml'):
-            if sha256(bag / name) != sha256(first / name):
-                ours, theirs = messages(bag), messages(first)
-                differ = sorted(t for t in set(ours) | set(theirs)
-                                if ours.get(t) != theirs.get(t))
-                raise AssertionError(f'{run}/{name} differs from the first run; topics '
-                                     f'that differ: {differ}')
+        fly(tmp_path / 'run2', disturb=freeze_heading_controller)
+    bag = tmp_path / 'run2' / 'bag'
+    assert_complete(bag, 350)
+    for name in ('bag.mcap', 'metadata.yaml'):
+        if sha256(bag / name) != sha256(first / name):
+            ours, theirs = messages(bag), messages(first)
+            differ = sorted(t for t in set(ours) | set(theirs) if ours.get(t) != theirs.get(t))
+            raise AssertionError(f'run2/{name} differs from the first run; topics that '
+                                 f'differ: {differ}')
 
 
 def test_missing_controller_is_reported_not_skipped(tmp_path):

@@ -2,7 +2,7 @@
 (utm_auv_design/sliding_mode_design.py): on the linear model the surface is reached at
 the switching rate and held within the boundary layer; the controllers' defaults are
 the design; the law flies the design study's manoeuvres within their specifications,
-offline and through the node graph."""
+offline, and the node graph flies them as the offline graph does."""
 from __future__ import annotations
 
 import math
@@ -142,29 +142,47 @@ def test_offline_the_sliding_mode_loops_meet_the_paper_specifications():
     assert not [e for e in tr.events if e[1] == 'supervisor']
 
 
-def test_the_node_graph_flies_the_paper_mission_with_the_sliding_mode_laws(tmp_path):
+STEPS = """\
+name: smc_steps
+legs:
+  - {name: cruise, speed: {m_s: 1.5}, heading: {deg: 0}, depth: {m: 10}, end: {duration_s: 20}}
+  - {name: steps, speed: hold, heading: {deg: 10}, depth: {m: 15}, end: {duration_s: 60}}
+"""
+
+
+def test_the_node_graph_flies_the_sliding_mode_laws_as_the_offline_graph_does(tmp_path):
     """run_mission.py --controller-arg heading:law:=sliding_mode --controller-arg
-    depth:law:=sliding_mode (lockstep, default sensor errors): the paper's
-    specifications on the ground truth, and sigma in the controller states."""
+    depth:law:=sliding_mode (lockstep, default sensor errors) on a 10 deg heading step and
+    a 5 m depth step: the true heading and depth are the offline graph's with the same
+    laws (whose paper specifications the offline test above holds) to rounding (measured
+    1e-13 deg and 2e-15 m; the PID flight of the same mission is 1.5 deg and 0.39 m
+    away), and the controllers' states carry a finite sigma at every 0.1 s sample."""
     import mission_report
     from ros_helpers import MissionRun, fresh_domain_id
-    run = MissionRun(tmp_path, fresh_domain_id(), '--no-figures',
-                     '--controller-arg', 'heading:law:=sliding_mode',
+    from utm_auv_bringup.offline_graph import OfflineGraph
+    from utm_auv_control.mission import parse_mission_text
+    mission = tmp_path / 'steps.yaml'
+    mission.write_text(STEPS)
+    run = MissionRun(tmp_path / 'run', fresh_domain_id(), '--mission', str(mission),
+                     '--no-figures', '--controller-arg', 'heading:law:=sliding_mode',
                      '--controller-arg', 'depth:law:=sliding_mode')
-    out = run.finish(400)
+    out = run.finish(300)
     assert run.returncode == 0, out[-3000:]
-    data = mission_report.read_bag(tmp_path / 'bag')
-    metrics = mission_report.manoeuvre_metrics(data)
-    h, _ = metrics['heading@50s']
-    assert h.overshoot_percent < 15.0 and h.settling_time_absolute < 60.0
-    assert abs(h.steady_state_error) < 0.5
-    d, _ = metrics['depth@150s']
-    assert d.overshoot < 1.0 and d.settling_time_absolute < 150.0
-    for loop, layer in (('heading', 0.14189519919948934), ('depth', 0.26316764012850763)):
+    data = mission_report.read_bag(tmp_path / 'run' / 'bag')
+    smc = {'heading': {'law': 'sliding_mode'}, 'depth': {'law': 'sliding_mode'}}
+    offline = {law: OfflineGraph(parse_mission_text(STEPS), controller_params=params).run(80.0)
+               for law, params in (('sliding_mode', smc), ('pid', None))}
+    for loop, scale, tolerance in (('heading', 1 / DEG, 1e-6), ('depth', 1.0, 1e-6)):
+        flown = data[f'true_{loop}']
+        assert len(flown.t) >= 800 and flown.t[-1] >= 79.9, (loop, len(flown.t))
+        ref = {law: np.interp(flown.t, tr.t, getattr(tr, loop)) for law, tr in offline.items()}
+        y = np.unwrap(flown.y) if loop == 'heading' else flown.y
+        gap = np.max(np.abs(y - ref['sliding_mode'])) * scale
+        other = np.max(np.abs(ref['pid'] - ref['sliding_mode'])) * scale
+        print(f'{loop}: node graph - offline {gap:.3g}, pid - sliding mode {other:.3g}')
+        assert gap < tolerance and other > 0.1, (loop, gap, other)
         sigma = data[f'{loop}_surface']
-        assert np.all(np.isfinite(sigma.y)) and len(sigma.y) > 3000, loop
-        late = np.abs(sigma.y[sigma.t >= 300.0])
-        assert np.all(late <= layer), (loop, late.max())     # held in the boundary layer
+        assert np.all(np.isfinite(sigma.y)) and len(sigma.y) >= 790, (loop, len(sigma.y))
 
 
 def test_the_perturbed_vehicles_scale_only_added_mass_and_damping(tmp_path):

@@ -416,6 +416,10 @@ def main(argv=None):
         signal.signal(sig, on_signal)
     node = executor = None
     code = core.EXIT_OK
+    import contextlib
+    from utm_auv_common.profiling import profiled
+    profile_stack = contextlib.ExitStack()      # UTM_AUV_PROFILE: the run accounted for
+    profile = profile_stack.enter_context(profiled('recorder'))
     try:
         # Our handlers, not rclpy's: its SIGINT handler shuts the context down, and the
         # recorder must still drain its queues after a signal.
@@ -428,6 +432,7 @@ def main(argv=None):
         # and the recorder subscribes as topics appear.
         executor = SourceAwareExecutor(drain_max=1)
         executor.add_node(node)
+        profile.ready()
         while not stop['flag'] and rclpy.ok() and writer.error is None:
             executor.spin_once(timeout_sec=0.05)
             writer.tick()
@@ -466,6 +471,7 @@ def main(argv=None):
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        profile_stack.close()
     return code
 
 

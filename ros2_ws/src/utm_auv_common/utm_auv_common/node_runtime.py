@@ -27,6 +27,8 @@ mission node all go through :func:`run_node`.
 - Middleware: the project's Fast DDS profile (utm_auv_common.dds) unless one is set.
 - Exit codes: 0 stopped, 2 configuration error (``ValueError`` or one of
   ``error_types``, printed as ``<name>: error: ...``, never a traceback).
+- Profile: with ``UTM_AUV_PROFILE=DIR`` in the environment the run is profiled and
+  accounted for (``utm_auv_common.profiling``; ``benchmarks/bench_instant.py``).
 """
 from __future__ import annotations
 
@@ -91,6 +93,13 @@ class StopSignals:
 def run_node(node_factory, args=None, *, name: str = '', error_types: tuple = ()) -> int:
     """Build the node with ``node_factory()``, spin it until a stop signal or
     ``node.done``, deliver its last messages, destroy it. Returns the exit code."""
+    from pathlib import Path
+    from .profiling import profiled
+    with profiled(name or Path(sys.argv[0]).stem) as profile:
+        return _run_node(node_factory, args, name, error_types, profile)
+
+
+def _run_node(node_factory, args, name, error_types, profile) -> int:
     import rclpy
     from rclpy.signals import SignalHandlerOptions
     from .clock_watch import ClockWatch
@@ -108,6 +117,7 @@ def run_node(node_factory, args=None, *, name: str = '', error_types: tuple = ()
             node.utm_clock_watch = ClockWatch(node)
         executor = SourceAwareExecutor()
         executor.add_node(node)
+        profile.ready()
         on_loop = getattr(node, 'on_loop', None)
         tick = getattr(node, 'tick', None)
         next_tick = time.monotonic()

@@ -159,6 +159,7 @@ class PlantNode(Node):
         self.wall_start = None
         self.clock_started_unix_s = None
         self.node_up_unix_s = time.time()
+        self.first_command_unix_s = {}   # channel -> wall time its first command arrived
         self.stamp_base_ns = 0
         # The main loop calls _on_tick at next_tick_time() (wall clock); not a ROS timer,
         # which the EventsExecutor of this rclpy sometimes never fires.
@@ -320,6 +321,8 @@ class PlantNode(Node):
         return ''
 
     def _on_command(self, channel: str, msg):
+        if channel not in self.first_command_unix_s:
+            self.first_command_unix_s[channel] = time.time()
         value = msg.angular_velocity if channel == 'propeller' else msg.angle
         t_ns = stamp_ns(msg)
         if self.barrier is not None and channel in self.barrier.divisors:
@@ -658,7 +661,8 @@ class PlantNode(Node):
     def write_summary(self, ended: str):
         """The summary file (if ``summary_file``): written whole (a temporary file renamed
         over it), so a reader never sees half of it. Times ``*_unix_s`` are wall clock
-        (time.time) of: the node up, the clock started, the run ended."""
+        (time.time) of: the node up, the clock started, the first command of each channel
+        arrived (``first_command_unix_s``), the run ended."""
         path = self.config.summary_file
         if not path:
             return
@@ -668,6 +672,7 @@ class PlantNode(Node):
                'time_mode': self.config.time_mode,
                'node_up_unix_s': self.node_up_unix_s,
                'clock_started_unix_s': self.clock_started_unix_s,
+               'first_command_unix_s': self.first_command_unix_s,
                'ended_unix_s': time.time(), 'run': self.summary_values()}
         tmp = f'{path}.{os.getpid()}.tmp'
         with open(tmp, 'w') as f:

@@ -47,6 +47,7 @@ from __future__ import annotations
 
 import errno
 import heapq
+import functools
 import json
 import os
 import struct
@@ -130,6 +131,14 @@ def cdr_stamp_ns(data: bytes) -> int | None:
 
 def qos_yaml(profiles: list) -> str:
     """rosbags Qos list -> the YAML string of channel metadata (v9 keys)."""
+    return _qos_yaml(tuple(profiles))
+
+
+@functools.lru_cache(maxsize=1024)
+def _qos_yaml(profiles: tuple) -> str:
+    """qos_yaml, once per set of profiles (Qos is a NamedTuple): the canonical writer
+    asks again for every topic without a connection yet at every flush, and PyYAML's
+    dump took most of the recorder's time (``benchmarks/bench_instant.py``)."""
     from rosbags.rosbag2.metadata import dump_qos_v9
     if not profiles:
         return ''

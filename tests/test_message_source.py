@@ -248,3 +248,60 @@ def test_on_loop_waits_for_a_backlog_longer_than_one_budget_but_not_forever():
     assert loop_due(True, since, 10.0 + MAX_DEFER_S / 2) == (True, None)   # caught up
     assert loop_due(False, 10.0, 10.0 + MAX_DEFER_S) == (True, None)       # flood: run anyway
     assert 0.1 <= MAX_DEFER_S <= 1.0
+
+
+def test_qos_events_are_served_at_a_lower_rate(three_nodes):
+    """The QoS event handlers join the executor's wait set once every EVENTS_PERIOD_S
+    (half a node's entities, paid in Python at every wake-up otherwise), and an event
+    still reaches its callback: a best-effort publisher offered to a reliable reader."""
+    from rclpy.event_handler import EventHandler, SubscriptionEventCallbacks
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import String
+    from utm_auv_common.message_source import SourceAwareExecutor
+    context, (node, talker, _rogue) = three_nodes
+    events = []
+    node.create_subscription(
+        String, 'q', lambda m: None, QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE),
+        event_callbacks=SubscriptionEventCallbacks(incompatible_qos=events.append))
+    talker.create_publisher(String, '/t/q',
+                            QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+    handlers = [w for w in node.waitables if type(w) is EventHandler]
+    assert handlers
+    ex = SourceAwareExecutor(context=context)
+    ex.add_node(node)
+    ex.EVENTS_PERIOD_S = 3600.0
+    ex.get_nodes()                                   # a wait set with the events ...
+    assert all(ex.can_execute(h) for h in handlers)
+    ex.get_nodes()                                   # ... the next ones without
+    assert not any(ex.can_execute(h) for h in handlers)
+    ex.EVENTS_PERIOD_S = 0.05
+    ex._events_next = 0.0
+    deadline = time.monotonic() + 20
+    while not events:
+        assert time.monotonic() < deadline, 'the incompatible QoS event never came'
+        ex.spin_once(timeout_sec=0.05)
+    assert events[0].total_count >= 1
+    ex.shutdown()
+
+
+def test_start_gate_holds_until_its_file_exists(tmp_path):
+    """run_mission.py's start gate (node_runtime.wait_start_gate): without the variable
+    a node goes on at once; with it, once the file exists, or not at all when stopped."""
+    import threading
+    from utm_auv_common.node_runtime import START_GATE, wait_start_gate
+    gate = tmp_path / 'gate'
+    assert wait_start_gate(lambda: True, environ={}) is True
+    assert wait_start_gate(lambda: True, environ={START_GATE: str(gate)}) is False
+    polls = []
+
+    def stopped():
+        polls.append(1)
+        if len(polls) == 3:
+            opener.start()
+        return False
+    opener = threading.Thread(target=gate.touch)
+    t0 = time.monotonic()
+    assert wait_start_gate(stopped, environ={START_GATE: str(gate)}, poll_s=0.001) is True
+    opener.join()
+    assert len(polls) >= 3 and time.monotonic() - t0 < 10
+    assert wait_start_gate(lambda: True, environ={START_GATE: str(gate)}) is True

@@ -25,6 +25,7 @@ import time
 from dataclasses import dataclass
 
 from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.event_handler import EventHandler
 from rclpy.executors import (ConditionReachedException, ShutdownException,
                              SingleThreadedExecutor, TimeoutException)
 from rclpy.serialization import deserialize_message
@@ -156,14 +157,40 @@ class SourceAwareExecutor(SingleThreadedExecutor):
     flood now costs the take and the source check per message (tens of us); the wait
     is paid once per burst. ``drain_max=1`` takes one message per wake-up, as rclpy does
     (the recorder: its losses then fall where its queue overflows, between the messages
-    it took, so its sequence-number gaps count them)."""
+    it took, so its sequence-number gaps count them).
+
+    The QoS event handlers (rclpy gives every publisher and subscription two, which log
+    an incompatible QoS or type) join the wait set once every ``EVENTS_PERIOD_S`` of
+    wall time instead of at every wake-up: they are half of the entities a node waits
+    on, and rclpy's Python pays for each of them at each wake-up (``bench_instant.py``),
+    while the events they report stay pending in the middleware until taken. Such a
+    warning comes up to ``EVENTS_PERIOD_S`` later; messages, timers and services are
+    waited on as before."""
 
     DRAIN_MAX = 256
+    EVENTS_PERIOD_S = 0.5
 
     def __init__(self, *args, drain_max: int = DRAIN_MAX, **kwargs):
         super().__init__(*args, **kwargs)
         self.drain_max = max(1, int(drain_max))
         self.drained = True
+        self._events_next = 0.0
+        self._events_in = True
+
+    def get_nodes(self):
+        """rclpy's wait (``Executor._wait_for_ready_callbacks``, rclpy 7.x) asks for the
+        nodes once per wait set it builds: here it is decided whether the QoS event
+        handlers join that one."""
+        now = time.monotonic()
+        self._events_in = now >= self._events_next
+        if self._events_in:
+            self._events_next = now + self.EVENTS_PERIOD_S
+        return super().get_nodes()
+
+    def can_execute(self, entity) -> bool:
+        if not self._events_in and type(entity) is EventHandler:
+            return False
+        return super().can_execute(entity)
 
     def spin_ready(self, budget_s: float = 0.05) -> int:
         """Run, without waiting, every callback ready now and those that become ready

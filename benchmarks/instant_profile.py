@@ -195,24 +195,26 @@ def process_rows(own: dict, cpu_s: float, main_thread_s: float) -> list:
     return sorted(rows, key=lambda r: -r['us'])
 
 
-STARTUP_PHASES = ('run_mission_start_s', 'node_imports_s', 'node_construction_s',
-                  'discovery_and_match_wait_s', 'first_instant_s')
+STARTUP_PHASES = ('run_mission_start_s', 'node_imports_s', 'gate_wait_s',
+                  'node_construction_s', 'discovery_and_match_wait_s', 'first_instant_s')
 
 
 def startup_phases(t_launch: float, processes: list, clock_started: float,
                    first_rudder: float) -> dict:
     """The start-up from the launch of run_mission.py (``t_launch``, unix s) to the first
     rudder command at the plant (``first_rudder``), in phases that follow one another
-    (s): run_mission's own start up to its first child (its imports, the domain check),
-    the nodes' imports (up to the last node's), their construction (the last node
-    built), discovery and the plant's match wait up to its clock start
-    (``clock_started``), the first instant (sensor samples out, command back).
-    ``processes``: the ``utm_auv.process_profile`` documents of the run's processes."""
+    (s): run_mission's own start up to its first child, the nodes' imports (up to the
+    last node's), the wait at run_mission's start gate after them (its domain check
+    still going on; 0 without a gate), the nodes' construction (the last node built),
+    discovery and the plant's match wait up to its clock start (``clock_started``), the
+    first instant (sensor samples out, commands back). ``processes``: the
+    ``utm_auv.process_profile`` documents of the run's processes."""
     first_child = min(p['started_unix_s'] for p in processes)
     imported = max(p['entered']['unix_s'] for p in processes)
+    passed = max((p.get('gate') or p['entered'])['unix_s'] for p in processes)
     built = max(p['ready']['unix_s'] for p in processes)
     phases = dict(zip(STARTUP_PHASES, (first_child - t_launch, imported - first_child,
-                                       built - imported, clock_started - built,
-                                       first_rudder - clock_started)))
+                                       max(0.0, passed - imported), built - max(passed, imported),
+                                       clock_started - built, first_rudder - clock_started)))
     phases['total_s'] = first_rudder - t_launch
     return phases

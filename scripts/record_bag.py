@@ -381,6 +381,27 @@ def main(argv=None):
     except OSError as exc:
         return usage_error(f'{output.parent}: cannot create the directory: {exc.strerror}')
 
+    # Stop signals from here on: our handlers, not rclpy's (its SIGINT handler shuts the
+    # context down, and the recorder must still drain its queues after a signal).
+    stop = {'flag': False}
+
+    def on_signal(signum, frame):
+        stop['flag'] = True
+
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, on_signal)
+    import contextlib
+    from utm_auv_common.profiling import profiled
+    profile_stack = contextlib.ExitStack()      # UTM_AUV_PROFILE: the run accounted for
+    profile = profile_stack.enter_context(profiled('recorder'))
+    # What takes long and touches nothing (the message types, from the index) before
+    # run_mission.py's start gate (utm_auv_common.node_runtime); the bag and the domain
+    # after it.
+    normalize = core.zero_padding(build_typestore()) if args.canonical else None
+    from utm_auv_common.node_runtime import wait_start_gate
+    if not wait_start_gate(lambda: stop['flag']):
+        return core.EXIT_OK
+    profile.mark('gate')
     account = core.LossAccount()
 
     def custom_data():
@@ -394,8 +415,7 @@ def main(argv=None):
         writer = core.BagWriter(output, canonical=args.canonical,
                                 window_ns=int(args.canonical_window * 1e9),
                                 flush_period=args.flush_period, custom_data=custom_data,
-                                normalize=(core.zero_padding(build_typestore())
-                                           if args.canonical else None))
+                                normalize=normalize)
     except core.BagWriteError as exc:
         print(f'record_bag: error: {exc.line}', file=sys.stderr)
         return core.EXIT_WRITE_ERROR
@@ -407,22 +427,9 @@ def main(argv=None):
     from rclpy.signals import SignalHandlerOptions
     if args.use_sim_time:
         ros_args = (ros_args or ['--ros-args']) + ['-p', 'use_sim_time:=true']
-    stop = {'flag': False}
-
-    def on_signal(signum, frame):
-        stop['flag'] = True
-
-    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
-        signal.signal(sig, on_signal)
     node = executor = None
     code = core.EXIT_OK
-    import contextlib
-    from utm_auv_common.profiling import profiled
-    profile_stack = contextlib.ExitStack()      # UTM_AUV_PROFILE: the run accounted for
-    profile = profile_stack.enter_context(profiled('recorder'))
     try:
-        # Our handlers, not rclpy's: its SIGINT handler shuts the context down, and the
-        # recorder must still drain its queues after a signal.
         from utm_auv_common.dds import apply_profile
         apply_profile()
         rclpy.init(args=ros_args, signal_handler_options=SignalHandlerOptions.NO)

@@ -88,11 +88,10 @@ _auv_env.ensure()
 import rclpy  # noqa: E402
 from rclpy.experimental import EventsExecutor  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
-from utm_auv_control.mission import DurationEnd, MissionError, load_mission  # noqa: E402
-from utm_auv_control.mission_node import DEFAULT_MISSION  # noqa: E402
+from utm_auv_control.mission import (DEFAULT_MISSION, DurationEnd, MissionError,  # noqa: E402
+                                     load_mission)
 from utm_auv_msgs.msg import ControllerState, MissionStatus  # noqa: E402
 
-import mission_report  # noqa: E402
 from process_group import ProcessGroup  # noqa: E402
 
 SCRIPTS = Path(__file__).resolve().parent
@@ -448,7 +447,8 @@ def another_graph_text(others, doing: str) -> str:
 
 class Run:
     """One run of the plan: its processes, its monitor node, what happened, run.json.
-    The phases, in order: ``domain_is_free``, ``begin``, ``start``, ``wait_until_ready``,
+    The phases, in order: ``prestart`` (``start``, held at the gate), ``domain_is_free``,
+    ``begin``, ``open_gate``, ``wait_until_ready``,
     ``supervise``, ``stop``, ``report``."""
 
     def __init__(self, plan: Plan):
@@ -493,13 +493,35 @@ class Run:
             print(another_graph_text(others, 'not starting'), file=sys.stderr)
         return not others
 
+    def prestart(self):
+        """Start the processes before the domain check (their imports take seconds),
+        held at the start gate (``UTM_AUV_START_GATE``, utm_auv_common.node_runtime)
+        until :meth:`open_gate`: none joins the domain, creates its bag or writes its
+        summary before the check has passed. Their logs go to the output folder."""
+        self.made = [p for p in (self.out, self.out / 'logs') if not p.exists()]
+        self.gate = self.out / 'logs' / f'.start_gate.{os.getpid()}'
+        self.group = ProcessGroup(self.out / 'logs',
+                                  dict(self.plan.env, UTM_AUV_START_GATE=str(self.gate)))
+        self.start()
+
+    def abandon(self):
+        """Refused: the processes held at the gate stopped, and the folders
+        :meth:`prestart` made removed again (nothing of the run is left)."""
+        import shutil
+        self.group.stop()
+        for path in reversed(self.made):
+            shutil.rmtree(path, ignore_errors=True)
+        self.made = []
+
+    def open_gate(self):
+        """Let the processes started by :meth:`prestart` go on."""
+        self.gate.touch()
+
     def begin(self):
-        """The output folder, the first line, run.json 'starting'."""
+        """The first line, run.json 'starting' (the output folder exists: prestart)."""
         plan = self.plan
-        (self.out / 'logs').mkdir(parents=True, exist_ok=True)
         print(f"run_mission: '{plan.mission.name}' ({len(plan.mission.legs)} legs, up to "
               f'{plan.max_duration:g} s) in {plan.clock_text}; output in {self.out}', flush=True)
-        self.group = ProcessGroup(self.out / 'logs', plan.env)
         self.t_wall0 = time.monotonic()
         self.write_state('starting')
 
@@ -787,6 +809,7 @@ class Run:
         group = self.group
         group.stop('plant', [n for n in group.procs if n not in ('plant', 'recorder')],
                    'recorder')
+        self.gate.unlink(missing_ok=True)
         self.monitor.close()
 
     # ------------------------------------------------------------------ report
@@ -823,6 +846,7 @@ class Run:
         bag = self.out / 'bag'
         print(f'bag: {bag}')
         try:
+            import mission_report          # numpy, matplotlib: only at the report
             data = mission_report.read_bag(bag)
             print('step-response metrics per manoeuvre, over its own leg, on the ground truth '
                   '(mission time):')
@@ -954,17 +978,25 @@ def recording_report(bag: Path) -> dict | None:
 
 
 def main(argv=None) -> int:
-    """plan -> start -> wait until ready -> supervise -> stop -> report."""
+    """plan -> start (held at the gate) -> domain check -> gate open -> wait until
+    ready -> supervise -> stop -> report."""
     plan = make_plan(parse_args(argv))
     if isinstance(plan, int):
         return plan
     run = Run(plan)
-    if not run.domain_is_free():
+    try:
+        run.prestart()                   # the imports meanwhile; nobody on the domain yet
+        free = run.domain_is_free()
+    except BaseException:
+        run.abandon()
+        raise
+    if not free:
+        run.abandon()
         return 2
     run.begin()
     with run.stop_signals():
         try:
-            run.start()
+            run.open_gate()
             if run.wait_until_ready():
                 run.supervise()
         finally:

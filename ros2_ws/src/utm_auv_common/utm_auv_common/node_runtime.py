@@ -29,9 +29,14 @@ mission node all go through :func:`run_node`.
   ``error_types``, printed as ``<name>: error: ...``, never a traceback).
 - Profile: with ``UTM_AUV_PROFILE=DIR`` in the environment the run is profiled and
   accounted for (``utm_auv_common.profiling``; ``benchmarks/bench_instant.py``).
+- Start gate: with ``UTM_AUV_START_GATE=PATH`` in the environment the node waits, its
+  imports done and before it joins the domain (``rclpy.init``), until PATH exists
+  (:func:`wait_start_gate`): run_mission.py starts its processes while it looks for
+  another graph on the domain, and opens the gate only when there is none.
 """
 from __future__ import annotations
 
+import os
 import signal
 import sys
 import time
@@ -39,6 +44,22 @@ import time
 FLUSH_S = 1.0
 READY_BUDGET_S = 0.05
 MAX_DEFER_S = 0.5
+START_GATE = 'UTM_AUV_START_GATE'
+GATE_POLL_S = 0.01
+
+
+def wait_start_gate(stopped, environ=None, poll_s: float = GATE_POLL_S) -> bool:
+    """With ``UTM_AUV_START_GATE=PATH`` in ``environ`` (default: this process's): wait
+    until PATH exists (True), or until ``stopped()`` (False, checked every ``poll_s``).
+    Without it True at once."""
+    path = (os.environ if environ is None else environ).get(START_GATE)
+    if not path:
+        return True
+    while not os.path.exists(path):
+        if stopped():
+            return False
+        time.sleep(poll_s)
+    return True
 
 
 def loop_due(drained: bool, deferred_since: float | None, now: float,
@@ -108,6 +129,10 @@ def _run_node(node_factory, args, name, error_types, profile) -> int:
 
     apply_profile()
     stop = StopSignals()
+    if not wait_start_gate(lambda: stop.requested is not None):
+        stop.restore()                   # stopped before it joined the domain
+        return 0
+    profile.mark('gate')
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     code = 0

@@ -4,8 +4,8 @@ With ``UTM_AUV_PROFILE=DIR`` the shared node runner (``node_runtime.run_node``) 
 recorder's main loop (``scripts/record_bag.py``) run inside :func:`profiled` and write,
 at their stop, ``DIR/<name>-<pid>.json`` (schema ``utm_auv.process_profile``): wall-clock
 times (unix s) of the process's start (the kernel's, 10 ms resolution), of the entry
-(its imports done), of ``ready()`` (the node built, about to spin) and of the stop (the
-node's loop left), each with the CPU time of the whole process (every thread: the
+(its imports done), past the start gate (``gate``, see node_runtime), of ``ready()``
+(the node built, about to spin) and of the stop (the node's loop left), each with the CPU time of the whole process (every thread: the
 middleware's too) and of its main thread (the Python side) so far.
 
 With ``UTM_AUV_PROFILE_CPROFILE=1`` as well, the main thread runs under cProfile from
@@ -54,6 +54,11 @@ class Profiled:
         self.cprofile = cprofile
         self.marks = {'entered': _mark()} if active else {}
         self.prof = None
+
+    def mark(self, name: str):
+        """One more moment of the run (e.g. ``gate``: past run_mission's start gate)."""
+        if self.active and name not in self.marks:
+            self.marks[name] = _mark()
 
     def ready(self):
         if not self.active or 'ready' in self.marks:

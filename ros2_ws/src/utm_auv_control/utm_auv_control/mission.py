@@ -75,6 +75,8 @@ from utm_auv_common.validation import (EXPONENT_READ_AS_TEXT, YAML_FLOAT_EXPONEN
 from utm_auv_common import bounded_yaml
 from utm_auv_guidance.waypoints import Route, parse_origin, parse_route
 
+DEFAULT_MISSION = Path(__file__).resolve().parent / 'missions' / 'paper.yaml'
+"""The design study's mission (the mission node's and run_mission.py's default)."""
 MAX_FILE_BYTES = 1_000_000      # larger mission files are refused before parsing
 MAX_NESTING = 32                # deeper YAML nesting is refused while parsing
 MAX_NAME_LENGTH = 100           # characters, mission and leg names

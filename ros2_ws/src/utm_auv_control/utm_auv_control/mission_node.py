@@ -62,7 +62,6 @@ from __future__ import annotations
 
 import sys
 import uuid
-from pathlib import Path
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
@@ -82,14 +81,12 @@ from utm_auv_common.qos import DIAGNOSTICS_QOS, OPERATOR_QOS, SENSOR_QOS, SETPOI
 from utm_auv_common.trusted_sources import SourcePolicy, trusted_map
 
 from .controller_node import MAX_INPUT_RATE_HZ
-from .mission import load_mission
+from .mission import DEFAULT_MISSION, load_mission  # noqa: F401 (DEFAULT_MISSION: also here)
 from .mission_runtime import (OPERATOR_LOOPS, PARAMETERS as RUNTIME_PARAMETERS,
                               RUNTIME_SETTABLE, DiagnosticsOut, Event, MissionRuntime,
                               RuntimeConfig, SetpointsOut, StageOut, StatusOut,
                               check_parameters)
 from .parameters import fixed_at_start
-
-DEFAULT_MISSION = Path(__file__).resolve().parent / 'missions' / 'paper.yaml'
 
 NODE_PARAMETERS = {s.name: s for s in (
     Param('mission_file', '',

@@ -30,7 +30,9 @@ stop). Three kinds of run:
    top-level package: what a process pays before its node exists.
 
 Prints a table per process and a total, and writes benchmarks/results/instant.json
-(with the load average before and after: the machine is shared).
+(with the load average at the end of each run: the machine is shared). With --keep DIR
+the runs stay in DIR and an interrupted benchmark resumes there; --reuse DIR splits the
+kept runs again without flying.
 """
 from __future__ import annotations
 
@@ -121,8 +123,11 @@ def fly(out: Path, domain: int, bag: bool, cprofile: bool, scale: float = 1.0) -
         if stats.exists():
             doc['pstats'] = str(stats)
     missing = [p for p in PROCESSES if p not in procs and (bag or p != 'recorder')]
-    if missing:
+    if 'plant' in missing or len(missing) > 1:
         raise SystemExit(f'no profile account from {missing} in {prof_dir}')
+    if missing:                  # one process that did not stop cleanly: left out of this run
+        print(f'no profile account from {missing} in {prof_dir}: left out of this run',
+              flush=True)
     sim_s = plant['run']['sim_time_s']
     instants = round(sim_s / INSTANT_S)
     first = plant.get('first_command_unix_s') or {}
@@ -133,6 +138,7 @@ def fly(out: Path, domain: int, bag: bool, cprofile: bool, scale: float = 1.0) -
             'processes': procs, 'first_rudder_unix_s': first.get('rudder'),
             'children_cpu_s': (usage1.ru_utime + usage1.ru_stime
                                - usage0.ru_utime - usage0.ru_stime),
+            'missing_accounts': missing,
             'lockstep_timeouts': run.get('lockstep_timeout_reports'),
             'bag_complete': (run.get('recorder') or {}).get('bag_complete')}
     (out / 'bench_run.json').write_text(json.dumps(result, indent=2))
@@ -141,8 +147,11 @@ def fly(out: Path, domain: int, bag: bool, cprofile: bool, scale: float = 1.0) -
 
 def flown(out: Path, reuse: bool, *args, **kwargs) -> dict:
     """``fly`` into ``out``, or with ``reuse`` what an earlier fly wrote there."""
-    if reuse:
+    if reuse or (out / 'bench_run.json').exists():     # --reuse, or a --keep run resumed
         return json.loads((out / 'bench_run.json').read_text())
+    if out.exists():
+        import shutil
+        shutil.rmtree(out)                             # a run that did not finish
     return fly(out, *args, **kwargs)
 
 
@@ -219,8 +228,10 @@ def profile_split(run: dict, plain: list) -> dict:
         if doc is None or 'pstats' not in doc:
             continue
         own = instant_profile.split(pstats.Stats(doc['pstats']).stats)
-        cpu = median(loop_cpu(r['processes'][name])[0] / r['instants'] for r in plain)
-        main = median(loop_cpu(r['processes'][name])[1] / r['instants'] for r in plain)
+        cpu = median(loop_cpu(r['processes'][name])[0] / r['instants'] for r in plain
+                     if name in r['processes'])
+        main = median(loop_cpu(r['processes'][name])[1] / r['instants'] for r in plain
+                      if name in r['processes'])
         rows = instant_profile.process_rows(own, cpu, main)
         for row in rows:
             row['profile_s'] = own.get(row['category'])
@@ -256,7 +267,8 @@ def main():
                     help='the profiled run flies the paper mission with its legs this much '
                          'shorter (default 0.2: 70 s, 700 instants)')
     ap.add_argument('--import-repeats', type=int, default=3)
-    ap.add_argument('--keep', type=Path, help='keep the runs in this folder')
+    ap.add_argument('--keep', type=Path, help='keep the runs in this folder (a run already '
+                    'there is taken as it is: an interrupted benchmark resumes)')
     ap.add_argument('--reuse', type=Path, metavar='DIR',
                     help='no flight: the runs an earlier --keep DIR kept (the split again)')
     ap.add_argument('--json', type=Path, default=ROOT / 'benchmarks/results/instant.json')
@@ -291,10 +303,11 @@ def main():
 
     def cpu_table(runs):
         return {name: {'cpu_us': median(loop_cpu(r['processes'][name])[0] / r['instants']
-                                        for r in runs) * 1e6,
+                                        for r in runs if name in r['processes']) * 1e6,
                        'main_thread_us': median(loop_cpu(r['processes'][name])[1]
-                                                / r['instants'] for r in runs) * 1e6}
-                for name in PROCESSES if name in runs[0]['processes']}
+                                                / r['instants'] for r in runs
+                                                if name in r['processes']) * 1e6}
+                for name in PROCESSES if any(name in r['processes'] for r in runs)}
 
     conditions = {'bag': bag_runs, 'no bag': nobag_runs}
     result = {
@@ -310,16 +323,26 @@ def main():
         'startup_samples': {k: [startup(r)['total_s'] for r in v]
                             for k, v in conditions.items() if v},
         'cpu_per_instant': {k: cpu_table(v) for k, v in conditions.items() if v},
+        'import_cpu_s': {k: {name: median(r['processes'][name]['entered']['cpu_s']
+                                          for r in v if name in r['processes'])
+                             for name in PROCESSES if any(name in r['processes'] for r in v)}
+                         for k, v in conditions.items() if v},
         'children_cpu_us_per_instant': {k: median(1e6 * r['children_cpu_s'] / r['instants']
                                                   for r in v) for k, v in conditions.items() if v},
         'profile': split, 'profile_total': totals(split),
         'profiled_rtf': prof['rtf'], 'profiled_instants': prof['instants'],
         'profile_scale': args.profile_scale, 'imports': imports,
+        'missing_accounts': {k: [r.get('missing_accounts') or [] for r in v]
+                             for k, v in conditions.items()},
         'lockstep_timeouts': sum(r['lockstep_timeouts'] or 0
                                  for r in bag_runs + nobag_runs),
         'bags_complete': all(r['bag_complete'] for r in bag_runs),
         'loadavg_runs': loads, 'cpus': os.cpu_count(),
         'python': platform.python_version(), 'machine': platform.machine()}
+    defaults = {a.dest: a.default for a in ap._actions}
+    extra = [f"--{k.replace('_', '-')} {getattr(args, k):g}"
+             for k in ('runs', 'no_bag_runs', 'profile_scale') if getattr(args, k) != defaults[k]]
+    result['command'] = ' '.join(['./auv exec python benchmarks/bench_instant.py', *extra])
     result['metrics'] = [
         {'metric': f'lockstep paper mission, real-time factor, {k} (start-up included)',
          'unit': 'x', **{s: v[s] for s in ('median', 'min', 'max')},

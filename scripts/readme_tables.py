@@ -31,6 +31,10 @@ Tables:
   campaign-table  the summary of the README's campaign (coefficients +-20 %) from its
                 committed summary.json in docs/campaign/coefficients_20pct/ (written by
                 the command shown with the table, with the envelope figure beside it).
+  instant-table  benchmarks/bench_instant.py's split of one lockstep instant per process
+                and part (its committed result benchmarks/results/instant.json), with the
+                whole graph before the cuts (results/instant_before.json) beside it, the
+                real-time factors and the start-up phases.
   guidance-parameter-table  the guidance node's parameters as it declares them
                 (utm_auv_guidance/guidance_node.py PARAMETERS): ROS name, default,
                 unit, range, meaning.
@@ -64,7 +68,7 @@ ENVIRONMENT = SIM_CONFIG / 'environment.yaml'
 PLANT_DEFAULTS = SIM_CONFIG / 'plant.yaml'
 TABLES = ('paper-table', 'sensor-table', 'perf-table', 'linear-table', 'gain-table',
           'design-flight-table', 'law-table', 'offline-profile-table', 'campaign-table',
-          'guidance-parameter-table')
+          'guidance-parameter-table', 'instant-table')
 RESULTS = ROOT / 'benchmarks' / 'results'
 # Result file name -> the command that writes it (the Performance table's rows).
 PERF_BENCHMARKS = (
@@ -75,6 +79,7 @@ PERF_BENCHMARKS = (
     ('graph', './auv exec python benchmarks/bench_graph.py'),
     ('realtime', './auv exec python benchmarks/bench_realtime.py'),
     ('campaign', './auv exec python benchmarks/bench_campaign.py --quick'),
+    ('instant', './auv exec python benchmarks/bench_instant.py'),
 )
 DEG = 180.0 / math.pi
 RPM = 60.0 / (2.0 * math.pi)
@@ -311,6 +316,7 @@ def perf_table(results: Path = RESULTS) -> str:
             missing.append(f'`{command}`')
             continue
         data = json.loads(path.read_text())
+        command = data.get('command', command)        # the options it was run with
         when = data.get('measured_utc', 'date not recorded')
         head = f'`{command}` ({when[:10]})'
         for i, r in enumerate(run_all.rows_of(name, data)):
@@ -386,6 +392,91 @@ def offline_profile_table(results: Path = RESULTS) -> str:
     return '\n'.join(lines) + '\n'
 
 
+INSTANT_COMMAND = './auv exec python benchmarks/bench_instant.py'
+INSTANT_PROCESSES = (('plant', 'plant'), ('speed_controller', 'speed'),
+                     ('heading_controller', 'heading'), ('depth_controller', 'depth'),
+                     ('mission', 'mission'), ('recorder', 'recorder'))
+STARTUP_LABELS = (('run_mission_start_s', 'run_mission.py until its first process starts'),
+                  ('node_imports_s', "the nodes' imports"),
+                  ('gate_wait_s', 'held at the start gate'),
+                  ('node_construction_s', 'node construction'),
+                  ('discovery_and_match_wait_s', "discovery, the plant's match wait"),
+                  ('first_instant_s', 'the first instant'))
+
+
+def _instant_summary(data: dict, label: str) -> list:
+    """Real-time factors and start-up of one bench_instant result, as list items."""
+    rtf = data['rtf']
+    lines = [f"- {label}: real-time factor with the bag x{rtf['bag']['median']:.1f} "
+             f"({rtf['bag']['min']:.1f}–{rtf['bag']['max']:.1f}; target 25), without "
+             f"x{rtf['no bag']['median']:.1f} ({rtf['no bag']['min']:.1f}–"
+             f"{rtf['no bag']['max']:.1f}; target 40), start-up included; wall time per "
+             f"instant {data['wall_us_per_instant']['bag'] / 1000:.2f} ms with the bag, "
+             f"{data['wall_us_per_instant']['no bag'] / 1000:.2f} ms without; load average "
+             f"(1 min) {min(data['loadavg_runs']):.1f}–{max(data['loadavg_runs']):.1f} at "
+             'the ends of the runs.']
+    nobag = data['cpu_per_instant']['no bag']
+    lines.append(f"- {label}: CPU per instant without the bag "
+                 f"{sum(p['cpu_us'] for p in nobag.values()) / 1000:.1f} ms ("
+                 + ', '.join(f"{label_} {nobag[k]['cpu_us'] / 1000:.1f}"
+                             for k, label_ in INSTANT_PROCESSES if k in nobag) + ').')
+    if 'import_cpu_s' in data:
+        imp = data['import_cpu_s']['bag']
+        lines.append(f'- {label}: CPU of each process up to its imports done, s: '
+                     + ', '.join(f'{label_} {imp[k]:.2f}' for k, label_ in INSTANT_PROCESSES
+                                 if k in imp) + '.')
+    for cond in ('bag', 'no bag'):
+        st = data['startup'][cond]
+        phases = ', '.join(f'{text} {st[key]:.2f} s' for key, text in STARTUP_LABELS
+                           if key in st)
+        lines.append(f"- {label}, start-up {'with' if cond == 'bag' else 'without'} the "
+                     f"bag (launch to the first rudder command at the plant): "
+                     f"{st['total_s']:.2f} s = {phases} (target 3 s).")
+    return lines
+
+
+def instant_table(results: Path = RESULTS) -> str:
+    """bench_instant.py's split of one lockstep instant (us of CPU per instant, per
+    process and part), the whole graph before the cuts beside it when
+    results/instant_before.json is there, then the real-time factors and start-up."""
+    import json
+    data = json.loads((results / 'instant.json').read_text())
+    before_path = results / 'instant_before.json'
+    before = json.loads(before_path.read_text()) if before_path.exists() else None
+    procs = [(k, label) for k, label in INSTANT_PROCESSES if k in data['profile']]
+    cats = [r['category'] for r in data['profile_total']]
+    if before is not None:
+        cats += [r['category'] for r in before['profile_total'] if r['category'] not in cats]
+
+    def us(rows, cat):
+        return sum(r['us'] for r in rows if r['category'] == cat)
+    head = ['part of an instant', *(label for _, label in procs), 'all']
+    if before is not None:
+        head.append(f"all, before ({before['measured_utc'][:10]})")
+    lines = [f"`{data.get('command', INSTANT_COMMAND)}` ({data['measured_utc'][:10]}; "
+             f"{data['runs']} runs with "
+             f"the bag and {data['no_bag_runs']} without, medians; each process's shares from "
+             f"one run under cProfile, legs x{data['profile_scale']:g}): CPU per 0.1 s "
+             'instant in us, with the bag', '',
+             '| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    for cat in cats:
+        cells = [f"{us(data['profile'][k]['rows'], cat):.0f}" for k, _ in procs]
+        cells.append(f"{us(data['profile_total'], cat):.0f}")
+        if before is not None:
+            cells.append(f"{us(before['profile_total'], cat):.0f}")
+        lines.append(f'| {cat} | ' + ' | '.join(cells) + ' |')
+    total = [f"**{data['profile'][k]['cpu_us']:.0f}**" for k, _ in procs]
+    total.append(f"**{sum(r['us'] for r in data['profile_total']):.0f}**")
+    if before is not None:
+        total.append(f"**{sum(r['us'] for r in before['profile_total']):.0f}**")
+    lines.append('| CPU per instant | ' + ' | '.join(total) + ' |')
+    lines.append('')
+    if before is not None:
+        lines += _instant_summary(before, f"Before ({before['measured_utc'][:10]})")
+    lines += _instant_summary(data, f"Now ({data['measured_utc'][:10]})")
+    return '\n'.join(lines) + '\n'
+
+
 CAMPAIGN_FILE = 'ros2_ws/src/utm_auv_campaign/utm_auv_campaign/campaigns/coefficients_20pct.yaml'
 CAMPAIGN_OUT = 'docs/campaign/coefficients_20pct'
 
@@ -434,6 +525,8 @@ def render(names, bag: Path | None = None) -> dict:
     out = {}
     if 'offline-profile-table' in names:
         out['offline-profile-table'] = offline_profile_table()
+    if 'instant-table' in names:
+        out['instant-table'] = instant_table()
     if 'campaign-table' in names:
         out['campaign-table'] = campaign_block()
     if 'guidance-parameter-table' in names:

@@ -185,3 +185,32 @@ def test_readme_guidance_parameter_table_is_the_declarations():
     assert cells['law'][:3] == ['`alos`', '—', '`los` or `ilos` or `alos`']
     assert cells['trusted_sources'][3] == \
         r"the only publishers whose messages are used, 'topic=node[\|node]'"
+
+
+def test_instant_table_is_that_of_the_committed_result():
+    """The split of one lockstep instant (benchmarks/bench_instant.py) in the README is
+    the committed benchmarks/results/instant.json, with the graph before the cuts
+    (instant_before.json) beside it: every row's 'all' is the sum of the processes, and
+    the rows add up to the CPU per instant (python3 scripts/readme_tables.py --only
+    instant-table --write after a run)."""
+    import json
+    table = readme_tables.instant_table()
+    assert readme_tables.readme_block('instant-table') == table, (
+        'README instant-table is stale: python3 scripts/readme_tables.py --only '
+        'instant-table --write')
+    data = json.loads((ROOT / 'benchmarks/results/instant.json').read_text())
+    rows = [[c.strip() for c in line.strip('|').split('|')] for line in table.splitlines()
+            if line.startswith('| ') and not line.startswith('| part')]
+    body, total = rows[:-1], rows[-1]
+    n = len([k for k, _ in readme_tables.INSTANT_PROCESSES if k in data['profile']])
+    assert total[0] == 'CPU per instant' and len(body) >= 10
+    for row in body:
+        procs = [float(x) for x in row[1:1 + n]]
+        assert abs(sum(procs) - float(row[1 + n])) <= n, row      # cells rounded to 1 us
+    totals = [float(x.strip('*')) for x in total[1:]]
+    assert abs(sum(totals[:n]) - totals[n]) <= n
+    assert abs(sum(float(row[1 + n]) for row in body) - totals[n]) <= len(body)
+    before = ROOT / 'benchmarks/results/instant_before.json'
+    if before.exists():
+        assert f"all, before ({json.loads(before.read_text())['measured_utc'][:10]})" in table
+    assert f"x{data['rtf']['bag']['median']:.1f}" in table

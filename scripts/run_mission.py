@@ -20,9 +20,11 @@ completed although a process of the graph died during it (each death and the gra
 reaction are printed). A run that ends before the mission starts keeps its logs but no
 bag and no figures.
 
-One graph per domain: before starting anything the script looks at the domain for
---discovery-wait s and refuses to start (exit 2, naming them) when nodes of another graph
-are in its namespace (an orphan plant, a second run_mission.py). Each run has a run id,
+One graph per domain: before any of its processes joins the domain the script looks at it
+for --discovery-wait s and refuses to start (exit 2, naming them) when nodes of another
+graph are in its namespace (an orphan plant, a second run_mission.py). The processes start
+meanwhile, for their imports, held at a start gate (UTM_AUV_START_GATE) that opens only
+when the domain is free; refused, they are stopped and the folders made for them removed. Each run has a run id,
 carried in every MissionStatus; status of any other run is ignored.
 
 When a node dies unexpectedly: a controller's death is reported and the graph flies on

@@ -111,21 +111,23 @@ def test_startup_phases_follow_one_another():
     def proc(start, entered, ready):
         return {'started_unix_s': start, 'entered': {'unix_s': entered},
                 'ready': {'unix_s': ready}}
-    procs = [proc(102.5, 104.0, 104.3), proc(102.6, 104.4, 104.6)]
-    got = ip.startup_phases(100.0, procs, clock_started=105.5, first_rudder=105.6)
-    assert got == pytest.approx({'run_mission_start_s': 2.5, 'node_imports_s': 1.9,
-                                 'gate_wait_s': 0.0, 'node_construction_s': 0.2,
-                                 'discovery_and_match_wait_s': 0.9, 'first_instant_s': 0.1,
-                                 'total_s': 5.6})
-    assert sum(got[p] for p in ip.STARTUP_PHASES) == pytest.approx(got['total_s'])
-    # Started during run_mission's domain check: imports done at 101.9, the gate opened
-    # at 102.4 (each process's 'gate' mark is when it went past it).
-    procs = [proc(100.6, 101.5, 102.7), proc(100.7, 101.9, 102.9)]
-    procs[0]['gate'] = {'unix_s': 102.4}
-    procs[1]['gate'] = {'unix_s': 102.4}
-    got = ip.startup_phases(100.0, procs, clock_started=103.5, first_rudder=103.6)
-    assert got == pytest.approx({'run_mission_start_s': 0.6, 'node_imports_s': 1.3,
-                                 'gate_wait_s': 0.5, 'node_construction_s': 0.5,
-                                 'discovery_and_match_wait_s': 0.6, 'first_instant_s': 0.1,
-                                 'total_s': 3.6})
-    assert sum(got[p] for p in ip.STARTUP_PHASES) == pytest.approx(got['total_s'])
+    # Started before the gate existed; then started during run_mission's domain check:
+    # imports done at 101.9, the gate opened at 102.4 (each process's 'gate' mark is
+    # when it went past it).
+    gated = [proc(100.6, 101.5, 102.7), proc(100.7, 101.9, 102.9)]
+    for p in gated:
+        p['gate'] = {'unix_s': 102.4}
+    cases = (
+        ([proc(102.5, 104.0, 104.3), proc(102.6, 104.4, 104.6)], 105.5, 105.6,
+         {'run_mission_start_s': 2.5, 'node_imports_s': 1.9, 'gate_wait_s': 0.0,
+          'node_construction_s': 0.2, 'discovery_and_match_wait_s': 0.9,
+          'first_instant_s': 0.1, 'total_s': 5.6}),
+        (gated, 103.5, 103.6,
+         {'run_mission_start_s': 0.6, 'node_imports_s': 1.3, 'gate_wait_s': 0.5,
+          'node_construction_s': 0.5, 'discovery_and_match_wait_s': 0.6,
+          'first_instant_s': 0.1, 'total_s': 3.6}))
+    for procs, clock_started, first_rudder, expected in cases:
+        got = ip.startup_phases(100.0, procs, clock_started=clock_started,
+                                first_rudder=first_rudder)
+        assert got == pytest.approx(expected)
+        assert sum(got[p] for p in ip.STARTUP_PHASES) == pytest.approx(got['total_s'])

@@ -81,7 +81,7 @@ from utm_auv_common.qos import DIAGNOSTICS_QOS, OPERATOR_QOS, SENSOR_QOS, SETPOI
 from utm_auv_common.trusted_sources import SourcePolicy, trusted_map
 
 from .controller_node import MAX_INPUT_RATE_HZ
-from .mission import DEFAULT_MISSION, load_mission  # noqa: F401 (DEFAULT_MISSION: also here)
+from .mission import DEFAULT_MISSION, load_mission
 from .mission_runtime import (OPERATOR_LOOPS, PARAMETERS as RUNTIME_PARAMETERS,
                               RUNTIME_SETTABLE, DiagnosticsOut, Event, MissionRuntime,
                               RuntimeConfig, SetpointsOut, StageOut, StatusOut,

@@ -18,7 +18,8 @@ Each child:
 
 ``stop`` sends ``stop_signal`` (SIGINT, what each node takes as "stop now") to the
 process group of each child still running, stage by stage, and SIGKILLs a stage that
-has not exited ``timeout`` seconds after its signal. Pure standard library: used by
+has not exited ``timeout`` seconds after its signal; ``stopped`` tells which ended by
+themselves and which had to be SIGKILLed. Pure standard library: used by
 run_mission.py, the tests (tests/ros_helpers.py) and the benchmarks.
 """
 from __future__ import annotations
@@ -84,19 +85,27 @@ def signal_group(proc: subprocess.Popen, sig: int) -> bool:
     return True
 
 
-def stop_processes(procs, timeout: float = 10.0, sig: int = signal.SIGINT):
+def stop_processes(procs, timeout: float = 10.0, sig: int = signal.SIGINT) -> list[dict]:
     """``sig`` to the group of each process still running, then wait for them all;
-    SIGKILL the group of any not ended ``timeout`` s after the signal."""
+    SIGKILL the group of any not ended ``timeout`` s after the signal. How each of the
+    processes signalled ended, in the order given: {"pid", "exit_code", "after_s" (s from
+    the signal to the end seen), "sigkilled" (it had not ended by the deadline)}."""
     procs = list(procs)
-    for proc in procs:
-        signal_group(proc, sig)
-    deadline = time.monotonic() + timeout
-    for proc in procs:
+    t0 = time.monotonic()
+    signalled = [proc for proc in procs if signal_group(proc, sig)]
+    deadline = t0 + timeout
+    ended = []
+    for proc in signalled:
+        sigkilled = False
         try:
             proc.wait(timeout=max(0.1, deadline - time.monotonic()))
         except subprocess.TimeoutExpired:
             signal_group(proc, signal.SIGKILL)
             proc.wait()
+            sigkilled = True
+        ended.append({'pid': proc.pid, 'exit_code': proc.returncode,
+                      'after_s': round(time.monotonic() - t0, 3), 'sigkilled': sigkilled})
+    return ended
 
 
 class ProcessGroup:
@@ -113,6 +122,7 @@ class ProcessGroup:
         self.procs: dict[str, subprocess.Popen] = {}
         self.logs: dict[str, Path] = {}
         self._how: dict[str, tuple] = {}      # name -> (argv, options) for restart
+        self.stopped: dict[str, dict] = {}    # name -> how ``stop`` ended it (see there)
 
     # ------------------------------------------------------------------ start
     def spawn(self, name: str, argv, *, log=None, stderr_log=None, append: bool = False,
@@ -154,16 +164,22 @@ class ProcessGroup:
         self.send_signal(name, sig)
         return self.procs[name].wait(timeout=timeout)
 
-    def stop(self, *stages, timeout: float | None = None):
+    def stop(self, *stages, timeout: float | None = None) -> dict:
         """Stop the children, stage after stage: each stage is a name or a list of names,
         signalled together with ``stop_signal``, SIGKILLed ``timeout`` s later if they
         have not exited, and waited for before the next stage. No stages: every child,
-        all at once. Names never started are passed over."""
+        all at once. Names never started, or ended before, are passed over. Returns (and
+        keeps in ``stopped``) how each child signalled ended: {name: {"exit_code",
+        "after_s" from its stage's signal, "sigkilled"}}."""
         timeout = self.stop_timeout if timeout is None else timeout
         for stage in stages or (list(self.procs),):
-            names = [stage] if isinstance(stage, str) else list(stage)
-            stop_processes([self.procs[n] for n in names if n in self.procs], timeout,
-                           self.stop_signal)
+            names = [n for n in ([stage] if isinstance(stage, str) else stage)
+                     if n in self.procs]
+            by_pid = {self.procs[n].pid: n for n in names}
+            for end in stop_processes([self.procs[n] for n in names], timeout,
+                                      self.stop_signal):
+                self.stopped[by_pid[end.pop('pid')]] = end
+        return self.stopped
 
     # ------------------------------------------------------------------ state
     def running(self, name: str) -> bool:

@@ -57,6 +57,9 @@ before that, exit 2, writes none), then on every change of `state`, of
     result           "completed" | "aborted" | "failed" | "error" | "plant stopped" |
                      "refused" | "not finished"; interrupted (a signal stopped it)
     exit_code        as the table above; wall_time_s
+    stopped          how the stop at the end ended each process still running then:
+                     {name: {"exit_code", "after_s" (s from its stage's SIGINT),
+                     "sigkilled" (not ended stop_timeout s after it: killed)}}
     recorder         null with --no-bag, else {"exit_code", "bag_complete", "repaired",
                      "report": the recorder's own account from metadata.yaml (complete,
                      canonical, totals, incomplete_topics {topic: {lost, late, ...}}) or null}
@@ -950,6 +953,7 @@ class Run:
                    exit_code=final.get('exit_code'),
                    wall_time_s=round(self.wall, 3) if done else None,
                    recorder=self.recorder if done else None,
+                   stopped=self.group.stopped if done else None,
                    plant=self.plant_summary() if done else None)
         return doc
 

@@ -57,7 +57,11 @@ def test_stop_goes_stage_by_stage(tmp_path):
     for name, delay in (('plant', 0.3), ('speed', 0.2), ('heading', 0.4), ('recorder', 0.0)):
         child(group, name, notes, delay)
     wait_up(notes, ['plant', 'speed', 'heading', 'recorder'])
-    group.stop('plant', ['speed', 'heading'], 'recorder', 'never_started')
+    stopped = group.stop('plant', ['speed', 'heading'], 'recorder', 'never_started')
+    assert sorted(stopped) == ['heading', 'plant', 'recorder', 'speed']
+    assert not any(end['sigkilled'] for end in stopped.values())
+    # after_s counts from the stage's signal: each child's own delay, give or take.
+    assert stopped['plant']['after_s'] >= 0.3 and stopped['heading']['after_s'] >= 0.4
     ev = {(n, w): t for n, w, t in events(notes)}
     # Each stage is signalled only once the one before has exited; a stage together.
     assert ev['plant', 'exit'] < ev['speed', 'sigint'] and ev['plant', 'exit'] < ev['heading', 'sigint']
@@ -79,10 +83,15 @@ def test_sigkill_after_the_deadline_and_exit_codes(tmp_path):
     assert group.exited() == {'victim': -signal.SIGKILL}
     assert group.interrupt('three', timeout=10) == 3
     t0 = time.monotonic()
-    group.stop(timeout=0.5)
+    stopped = group.stop(timeout=0.5)
     assert 0.4 < time.monotonic() - t0 < 3.0
     assert group.exited() == {'stubborn': -signal.SIGKILL, 'three': 3,
                               'victim': -signal.SIGKILL}
+    # Only the one still running was signalled, and it had to be SIGKILLed; the victim's
+    # -9 (a fault before the stop) is not the stop's.
+    assert list(stopped) == ['stubborn']
+    assert stopped['stubborn']['sigkilled'] and stopped['stubborn']['exit_code'] == -9
+    assert stopped['stubborn']['after_s'] >= 0.5
     assert ('stubborn', 'sigint') not in [(n, w) for n, w, _ in events(notes)]
 
 

@@ -39,12 +39,20 @@ def test_ctrl_c_stops_everything_and_closes_the_bag(tmp_path):
                             'depth_controller.py', 'scripts/mission.py', 'record_bag.py')
                 for p in pids_in_domain(s, domain)]
     assert len(children) == 6
-    t0 = time.monotonic()
     os.killpg(proc.pid, signal.SIGINT)           # what Ctrl-C in the terminal sends
-    out = finish(proc, 30)
-    assert time.monotonic() - t0 < 15.0
+    out = finish(proc, 60)
     assert 'interrupted; all processes stopped' in out, out
     assert proc.returncode == 1                  # the mission did not complete
+    run = proc.summary()
+    assert (run['result'], run['interrupted']) == ('not finished', True)
+    # Every process ended by itself on its SIGINT, with exit code 0, before the stop's
+    # SIGKILL deadline (stop_timeout, 10 s): no one was killed, so the wall time of the
+    # stop is the processes' own (not timed here: a loaded VM stretches it).
+    stopped = run['stopped']
+    assert sorted(stopped) == ['depth', 'heading', 'mission', 'plant', 'recorder', 'speed']
+    assert {n: (e['exit_code'], e['sigkilled']) for n, e in stopped.items()} == {
+        n: (0, False) for n in stopped}
+    assert all(e['after_s'] < 10.0 for e in stopped.values())
     time.sleep(0.5)
     for s in ('plant.py', 'controller.py', 'scripts/mission.py', 'record_bag.py'):
         assert pids_in_domain(s, domain) == [], s

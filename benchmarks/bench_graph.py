@@ -6,13 +6,14 @@
 (a) lockstep speed: the paper mission (350 s simulated) with --no-figures, ``--runs``
     times with the bag recorder and as often with --no-bag; the figure is the plant's
     own "350 s simulated in X s wall" (clock start to the last instant, so start-up is
-    excluded), as simulated seconds per wall second. Target >= 20x.
+    excluded), as simulated seconds per wall second. Targets (issue 18): >= 25x with
+    the bag, >= 40x without.
 (b) free running: --free-run --factor F for each F of ``--factors``; kept up = the
     plant's largest command lag (sim time from a sample to the command computed from
     it arriving back) < 0.2 s, with the mission's step metrics next to lockstep's.
     Reports lockstep speed / highest factor that kept up.
 (c) start-up: wall time from launching run_mission.py to the first /auv/cmd/rudder
-    message at a subscriber of this script (median of the lockstep runs; target <= 5 s).
+    message at a subscriber of this script (median of the lockstep runs; target <= 3 s).
     With the bag, the subscriber is created only after the recorder's, since
     run_mission waits for one subscriber on the command topics before it starts the plant.
 (d) CPU (% of one core, utime+stime from /proc/<pid>/stat) of every process of the
@@ -500,14 +501,14 @@ def main(argv=None):
     bag_runs, nobag_runs = runs['lockstep_bag'], runs['lockstep_nobag']
     lock_speed = [r.get('speed') for r in bag_runs if r['completed']]
     if bag_runs:
-        metrics.append(metric('lockstep speed, with bag', 'x', lock_speed, 20, '>=',
+        metrics.append(metric('lockstep speed, with bag', 'x', lock_speed, 25, '>=',
                               'sim s per wall s, clock start to end (plant log)'))
         metrics.append(metric('lockstep speed, --no-bag', 'x',
-                              [r.get('speed') for r in nobag_runs if r['completed']], 20, '>='))
+                              [r.get('speed') for r in nobag_runs if r['completed']], 40, '>='))
         metrics.append(metric('start-up to first rudder cmd, with bag', 's',
-                              [r.get('first_rudder_s') for r in bag_runs], 5, '<='))
+                              [r.get('first_rudder_s') for r in bag_runs], 3, '<='))
         metrics.append(metric('start-up to first rudder cmd, --no-bag', 's',
-                              [r.get('first_rudder_s') for r in nobag_runs], 5, '<='))
+                              [r.get('first_rudder_s') for r in nobag_runs], 3, '<='))
         for tag, rs in (('with bag', bag_runs), ('--no-bag', nobag_runs)):
             metrics.append(metric(f'start-up: launch to plant node up, {tag}', 's',
                                   [r.get('plant_up_s') for r in rs]))

@@ -32,7 +32,7 @@ stopped (process groups), also on errors and Ctrl-C.
 All QoS RELIABLE, VOLATILE, KEEP_LAST 100; every process (also this one) spins a
 persistent EventsExecutor with spin_once. p50/p99 are over the whole sample; the spread
 is the range of the same percentile over the sample's four quarters.
-Targets: latency p50 <= 1 ms, p99 <= 2x baseline one-way p99; jitter p50 <= 0.1 ms,
+Targets (issue 18): latency p50 <= 2.5x and p99 <= 2x the baseline one-way p50 and p99; jitter p50 <= 0.1 ms,
 p99 <= 2x baseline p99. Prints tables and writes benchmarks/results/realtime.json.
 """
 from __future__ import annotations
@@ -535,13 +535,16 @@ def main(argv=None):
             print(f"  {key:<18} {c['nodes_total_pct']:6.1f} ({nodes}) / "
                   f"{c['bench_script_pct']:5.1f} / {c['others_pct']:6.1f} / "
                   f"{c['steal_pct']:5.1f}")
+    base_lat50 = b_one['p50']
     base_lat99 = b_one['p99']
     base_jit99 = bj_j['p99']
     metrics = [
         metric('latency baseline one-way p50', 'ms', b_one, 'p50'),
         metric('latency baseline one-way p99', 'ms', b_one, 'p99'),
         metric('latency baseline round trip p99', 'ms', b_rtt, 'p99'),
-        metric('command latency p50', 'ms', g_all, 'p50', 1.0),
+        metric('command latency p50', 'ms', g_all, 'p50',
+               2.5 * base_lat50 if base_lat50 is not None else None,
+               f'<= 2.5x base p50 ({2.5 * base_lat50:.3f})' if base_lat50 is not None else None),
         metric('command latency p99', 'ms', g_all, 'p99',
                2 * base_lat99 if base_lat99 is not None else None,
                f'<= 2x base p99 ({2 * base_lat99:.3f})' if base_lat99 is not None else None),

@@ -72,6 +72,25 @@ def diagnostics(bag, name_part, level=None):
             if name_part in s.name and (level is None or as_int(s.level) == level)]
 
 
+def offline_rise(fault_s: float, kill_s: float, restart_after_s: float) -> dict:
+    """The offline graph (the same core objects, in one process) flying MISSION with
+    what the node graph flew: a 5 s pressure dropout from mission time ``fault_s`` and
+    the heading controller killed at ``kill_s`` and back ``restart_after_s`` later. How
+    far the vehicle rose 10 s and 19 s after its abort (m, true depth)."""
+    import yaml
+    from utm_auv_bringup.offline_graph import OfflineGraph
+    from utm_auv_control.mission import parse_mission_text
+    from utm_auv_sim.faults import parse_faults
+    faults = parse_faults(yaml.safe_load(
+        f'[{{kind: sensor_dropout, sensor: pressure, at_s: {fault_s:.3f}, duration_s: 5}}, '
+        f'{{kind: controller_kill, controller: heading_controller, at_s: {kill_s:.3f}, '
+        f'restart_after_s: {restart_after_s:.3f}}}]'))
+    tr = OfflineGraph(parse_mission_text(MISSION), faults).run(40.0)
+    t_abort = tr.first_event('supervisor', 'abort')[0]
+    depth = tr.depth[tr.at(t_abort)]
+    return {dt: float(depth - tr.depth[tr.at(t_abort + dt)]) for dt in (10.0, 19.0)}
+
+
 def latched():
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     return QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
@@ -145,17 +164,39 @@ def test_pressure_loss_safe_output_abort_and_rise_in_the_node_graph(pressure_los
     assert aborted, out
     assert 'no valid pressure sample' in aborted[0].message
     assert 2.0 <= stamp(aborted[0]) - last <= 2.5
-    # The vehicle starts to rise: ground truth depth (ENU z = -depth) 10 s after the
-    # abort >= 0.4 m, 19 s after >= 1.2 m shallower than at the abort (as in the offline
-    # graph: the setpoint ramps at 0.17 m/s, the vehicle follows with a lag); never
-    # deeper than 10.3 m.
+    # The plant took every command of the loops that stayed up: its command watchdog
+    # tripped only on the rudder, whose controller was killed. (A plant behind its clock
+    # used to serve one callback per tick, a ready timer first: the propeller and stern
+    # plane commands waited in their queues, the watchdog put both on their safe values
+    # over and over, and the vehicle rose 0.39 m instead of 0.44 m.)
+    tripped = {s.message.split()[1] for _, s in diagnostics(bag, 'plant: command watchdog', 2)}
+    assert tripped == {'rudder'}, tripped
+    # The vehicle rises as in the offline graph given the same fault at the same mission
+    # time: ground truth depth (ENU z = -depth) 10 s and 19 s after the abort, shallower
+    # than at the abort by what the offline graph's vehicle rose (about 0.44 m and
+    # 1.24-1.29 m: the setpoint ramps at 0.17 m/s, the vehicle follows with a lag)
+    # within 0.1 m and 0.15 m (the free-running graph's commands come up to 0.2 s later
+    # than in lockstep); never deeper than 10.3 m.
     odo = [(stamp(m), -m.pose.pose.position.z) for m in bag['/auv/ground_truth/odometry']]
     t_abort = stamp(aborted[0])
 
     def z_at(t):
         return min(odo, key=lambda p: abs(p[0] - t))[1]
-    assert z_at(t_abort) - z_at(t_abort + 10.0) >= 0.4, (z_at(t_abort), z_at(t_abort + 10))
-    assert z_at(t_abort) - z_at(t_abort + 19.0) >= 1.2, (z_at(t_abort), z_at(t_abort + 19))
+    # What the node graph flew, in mission time: the fault's start, the heading
+    # controller's kill and restart (run.json) and the new process's first rudder
+    # command (its start-up is part of the outage).
+    running = next(m for m in bag['/auv/mission/status'] if m.state_name == 'running')
+    offset = stamp(running) - running.mission_time          # plant time - mission time
+    at = {e['event']: e['mission_time_s'] for e in pressure_loss['run']['events']
+          if e['process'] == 'heading'}
+    kill_s = at['killed']
+    back_s = min(stamp(m) for m in bag['/auv/cmd/rudder']
+                 if stamp(m) > at['restarted'] + offset) - offset
+    offline = offline_rise(t_fault - offset, kill_s, back_s - kill_s)
+    rise = {dt: z_at(t_abort) - z_at(t_abort + dt) for dt in (10.0, 19.0)}
+    assert rise[10.0] >= 0.3 and rise[19.0] >= 1.0, (rise, offline)
+    assert abs(rise[10.0] - offline[10.0]) <= 0.1, (rise, offline)
+    assert abs(rise[19.0] - offline[19.0]) <= 0.15, (rise, offline)
     assert max(z for _, z in odo) <= 10.3
     # The loop recovered when the pressure came back (5 s dropout).
     oks = [t for t, s in diagnostics(bag, 'depth loop', 0) if t > errs[0]]

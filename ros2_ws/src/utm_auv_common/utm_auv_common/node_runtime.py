@@ -156,6 +156,11 @@ def _run_node(node_factory, args, name, error_types, profile) -> int:
                     next_tick = node.next_tick_time(time.monotonic())
                 timeout = max(0.0, min(timeout, next_tick - time.monotonic()))
             executor.spin_once(timeout_sec=timeout)
+            if tick is not None and getattr(node, 'behind', False):
+                # A node that fell behind its clock ticks again at once: without this,
+                # each tick would serve only the one callback that spin_once runs (a
+                # ready timer first, by rclpy's order), and its subscriptions starve.
+                executor.spin_ready(READY_BUDGET_S)
             if on_loop is not None:
                 executor.spin_ready(READY_BUDGET_S)
                 due, deferred_since = loop_due(executor.drained, deferred_since,

@@ -128,6 +128,7 @@ class PlantNode(Node):
         self.create_service(Trigger, '~/clear_faults', self._on_clear_faults)
         self.max_lag = 0.0
         self.overruns = 0
+        self.behind = False              # the last tick found the plant > 2 steps behind
         self.status_counts = {}
         self.status_every = int(round(1.0 / self.plant.dt))   # a status each 1 s of plant time
         self.last_warning = {}
@@ -498,7 +499,8 @@ class PlantNode(Node):
         target = int((now - self.wall_start) * self.factor / self.plant.dt + 1e-6)
         # Catch up after a stall, but never more than 1 s of simulated time per tick.
         target = min(target, self.plant.step_index + int(1.0 / self.plant.dt))
-        if target - self.plant.step_index > 2:
+        self.behind = target - self.plant.step_index > 2
+        if self.behind:
             self.overruns += 1          # the plant fell behind its clock by > 2 steps
         while self.plant.step_index < target and not self.done:
             self._step_and_publish()
@@ -514,20 +516,22 @@ class PlantNode(Node):
             self._duration_reached()
 
     def _publish_instant(self, instant: Instant):
-        """/clock (sim: every step; lockstep: every sensor instant), the ground truth
-        when due, the sensor samples released now (stamped when measured)."""
+        """/clock (sim: every step; lockstep: every sensor instant), the sensor samples
+        released now (stamped when measured), then the ground truth when due: the loops
+        wait on the samples, the ground truth only goes to the record (which orders by
+        stamp), so it does not delay them."""
         base = self.stamp_base_ns
         if self.clock_pub is not None and (instant.sensor_instant or not self.lockstep):
             self.clock_pub.publish(messages.clock(base + instant.t_ns))
+        for sample in instant.samples:
+            self.pubs[sample.name].publish(
+                messages.sensor(sample, base + sample.stamp_ns, self.base_frame))
         truth = instant.ground_truth
         if truth is not None:
             st = base + truth.stamp_ns
             self.pubs['odometry'].publish(messages.odometry(truth.state, st, self.world_frame,
                                                             self.base_frame))
             self.pubs['fins'].publish(messages.fin_angles(truth.state, st, self.base_frame))
-        for sample in instant.samples:
-            self.pubs[sample.name].publish(
-                messages.sensor(sample, base + sample.stamp_ns, self.base_frame))
 
     # ---------------------------------------------------------------- events
     def _report(self, events):

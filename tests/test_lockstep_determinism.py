@@ -80,12 +80,18 @@ def freeze_heading_controller(domain: int, stop: threading.Event):
 
 
 def _spin(stop_at):
+    os.nice(19)
     while time.monotonic() < stop_at:
         pass
 
 
 class BusyCores:
-    """Two processes spinning, so that both cores are busy with other work."""
+    """Two processes spinning at the lowest priority (nice 19), so that neither core is
+    ever idle: a graph process that yields its core finds it taken, and gets it back
+    only when the scheduler preempts the spinner. At nice 0 they took 2/9 of the
+    machine from the flight and from the tests on the other pytest worker for the
+    whole flight, for a disturbance the frozen heading controller and that worker
+    already make."""
 
     def __enter__(self):
         self.procs = [multiprocessing.Process(target=_spin, args=(time.monotonic() + 600,),
@@ -133,7 +139,7 @@ def assert_complete(bag: Path, end_s: int):
 def test_paper_runs_are_complete_and_byte_identical_with_both_cores_busy(paper_flight,
                                                                         tmp_path):
     """Two lockstep runs of the paper mission (the session's ./auv run, then one while
-    two other processes keep both cores busy and the heading controller is frozen for
+    two other processes keep both cores busy (BusyCores) and the heading controller is frozen for
     0.3 s every 0.7 s) give the same bag file, byte for byte, each with a message at
     every instant of its 350 s on every periodic topic. (It used to fly a third run at
     the same time: twice the cost, 367 s of a loaded suite, for a load the busy cores

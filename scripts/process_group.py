@@ -92,10 +92,10 @@ def stop_processes(procs, timeout: float = 10.0, sig: int = signal.SIGINT) -> li
     the signal to the end seen), "sigkilled" (it had not ended by the deadline)}."""
     procs = list(procs)
     t0 = time.monotonic()
-    signalled = [proc for proc in procs if signal_group(proc, sig)]
+    signalled = {proc.pid for proc in procs if signal_group(proc, sig)}
     deadline = t0 + timeout
     ended = []
-    for proc in signalled:
+    for proc in procs:                    # all waited for: none left unreaped
         sigkilled = False
         try:
             proc.wait(timeout=max(0.1, deadline - time.monotonic()))
@@ -103,8 +103,9 @@ def stop_processes(procs, timeout: float = 10.0, sig: int = signal.SIGINT) -> li
             signal_group(proc, signal.SIGKILL)
             proc.wait()
             sigkilled = True
-        ended.append({'pid': proc.pid, 'exit_code': proc.returncode,
-                      'after_s': round(time.monotonic() - t0, 3), 'sigkilled': sigkilled})
+        if proc.pid in signalled:
+            ended.append({'pid': proc.pid, 'exit_code': proc.returncode,
+                          'after_s': round(time.monotonic() - t0, 3), 'sigkilled': sigkilled})
     return ended
 
 

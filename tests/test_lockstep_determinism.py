@@ -139,11 +139,11 @@ def assert_complete(bag: Path, end_s: int):
 def test_paper_runs_are_complete_and_byte_identical_with_both_cores_busy(paper_flight,
                                                                         tmp_path):
     """Two lockstep runs of the paper mission (the session's ./auv run, then one while
-    two other processes keep both cores busy (BusyCores) and the heading controller is frozen for
-    0.3 s every 0.7 s) give the same bag file, byte for byte, each with a message at
-    every instant of its 350 s on every periodic topic. (It used to fly a third run at
-    the same time: twice the cost, 367 s of a loaded suite, for a load the busy cores
-    and the pytest worker beside it already make.)"""
+    two other processes keep both cores busy (BusyCores) and the heading controller is
+    frozen for 0.3 s every 0.7 s) give the same bag file, byte for byte, each with a
+    message at every instant of its 350 s on every periodic topic. (It used to fly a
+    third run at the same time: twice the cost, 367 s of a loaded suite, for a load the
+    busy cores and the pytest worker beside it already make.)"""
     first = paper_flight[0] / 'bag'
     assert_complete(first, 350)
     with BusyCores():

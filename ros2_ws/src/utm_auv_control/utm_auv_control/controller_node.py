@@ -149,14 +149,14 @@ class ControllerNode(Node):
                         for report in reports:          # the transition's report
                             self._publish_report(report)
                         reports = ()
-            if out.command is not None:          # first: the plant waits on it
-                cmd = self.command_message(out.command)
-                set_stamp(cmd.header.stamp, out.stamp_ns)
-                self.cmd_pub.publish(cmd)
             for report in reports:
                 self._publish_report(report)
             if out.state is not None:
                 self.state_pub.publish(self._state_message(out.state))
+            if out.command is not None:
+                cmd = self.command_message(out.command)
+                set_stamp(cmd.header.stamp, out.stamp_ns)
+                self.cmd_pub.publish(cmd)
             if out.periodic is not None:
                 self._publish_report(out.periodic)
 

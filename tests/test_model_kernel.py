@@ -82,3 +82,45 @@ def test_a_singular_state_gives_non_finite_values_not_an_exception():
     d = model.derivatives(x, (0.0,) * 5)
     assert not math.isfinite(d[vm.U])
     assert all(math.isfinite(v) for v in d[vm.X:])           # kinematics, actuators
+
+
+def test_rate_limited_compiled_equals_its_source():
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        args = (float(rng.normal(0, 0.4)), float(rng.normal(0, 0.4)),
+                float(rng.uniform(0, 1.0)), float(rng.uniform(0.01, 0.5)))
+        assert mk.rate_limited(*args) == mk.rate_limited.py_func(*args)
+    assert mk.rate_limited(1, 0, 2, 0.1) == 0.2 and mk.rate_limited(-1.0, 0.1, 2.0, 0.1) == -0.1
+
+
+def test_held_steps_in_one_call_are_the_plants_step_by_step_path():
+    """Plant.step(k) without faults (one rk4_held call) against the same steps one by
+    one through actuator_vector and rk4_step (the path with a fault held: one that
+    starts long after), fins slewing at their rate limit, under a current."""
+    from utm_auv_sim.faults import FaultInjector, parse_faults
+    from utm_auv_sim.plant import InitialConditions, Plant
+    params = vm.load_vehicle()
+    model = vm.NpsAuv2Model(params)
+    later = FaultInjector(parse_faults([{'kind': 'fin_stuck', 'fin': 'rudder', 'at_s': 1e3,
+                                         'duration_s': 1.0}]),
+                          fin_time_constant=params.actuator_time_constant)
+    one, each = (Plant(model, InitialConditions(), 10_000_000),
+                 Plant(model, InitialConditions(), 10_000_000, faults=later))
+    for p in (one, each):
+        for channel, value in (('rudder', 0.3), ('stern_plane', -0.25), ('bow_planes', 0.1),
+                               ('propeller', 80.0)):
+            p.set_command(channel, value)
+        p.current = (0.3, 1.0, 0.0)
+    one.step(60)
+    for _ in range(60):
+        each.step()
+    assert one.step_index == each.step_index == 60
+    assert one.state == each.state
+    # The fins were slew-limited (40 deg/s: 0.7 rad/s through T) for the first steps.
+    fresh = Plant(model, InitialConditions(), 10_000_000)
+    fresh.set_command('rudder', 0.3)
+    fresh.step(1)
+    free = vm.NpsAuv2Model(vm.load_vehicle()).rk4_step(
+        Plant(model, InitialConditions(), 10_000_000).state, (0.3, 0.0, 0.0, 0.0,
+                                                              fresh.command['propeller']), 0.01)
+    assert 0.0 < fresh.state[vm.DR] < 0.5 * free[vm.DR]

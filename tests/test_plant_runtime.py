@@ -361,3 +361,73 @@ def test_params_yaml_nests_dotted_names_and_flatten_undoes_it():
 def test_named_state_indices_are_the_model_layout():
     x = MODEL.initial_state(u=1.0, depth=5.0, heading=0.3)
     assert (x[Z], x[PSI], x[DR], x[DS]) == (5.0, 0.3, 0.0, 0.0)
+
+
+# ------------------------------------------------------- integrate_quiet (offline)
+def _drive(rt, quiet: bool, end_ns: int, stop_commands_ns: int):
+    """What a driver sees: each instant with anything in it (its samples, ground truth
+    and the state), each step's events, the end state; commands set at each sensor
+    instant until ``stop_commands_ns``. Step by step (integrate) or through the quiet
+    steps (integrate_quiet); also the number of integrate calls."""
+    log, calls = [], 0
+    inst = rt.instant()
+    while True:
+        if inst.measured or inst.samples:
+            log.append(('instant', inst.t_ns, repr(inst.samples), repr(inst.ground_truth),
+                        tuple(rt.state)))
+            t = inst.t_ns * 1e-9
+            if inst.measured and inst.t_ns < stop_commands_ns:
+                rt.set_command('rudder', 0.3 * math.sin(0.7 * t), stamp_ns=inst.t_ns)
+                rt.set_command('stern_plane', 0.2 * math.cos(0.5 * t), stamp_ns=inst.t_ns)
+                rt.set_command('propeller', 100.0 + 20.0 * math.sin(0.3 * t),
+                               stamp_ns=inst.t_ns)
+        if rt.time_ns >= end_ns:
+            break
+        events = rt.begin_step()
+        if events:
+            log.append(('events', rt.time_ns, repr(events)))
+        inst = rt.integrate_quiet(end_ns) if quiet else rt.integrate()
+        calls += 1
+    log.append(('end', rt.time_ns, tuple(rt.state)))
+    return log, calls
+
+
+QUIET_CASES = {
+    # name: (runtime keywords, end s, commands stop at s, quiet steps expected)
+    'default sensor errors, slewing fins': (dict(environment=load_environment('')),
+                                            3.05, 10.0, True),
+    'latency between instants, mixed rates': (dict(
+        environment={'sensor_errors': {'enabled': True, 'dvl': {
+            'latency': {'enabled': True, 'delay': {'s': 0.03}}}}},
+        rates={'dvl': 5.0, 'compass': 20.0, 'ground_truth': 1.0}), 3.0, 10.0, True),
+    'command watchdog trips between instants': (dict(command_timeout=0.35),
+                                                3.0, 1.0, True),
+    'uniform current': (dict(environment={'ocean_current': {
+        'enabled': True, 'speed': {'m_s': 0.4}, 'direction': {'deg': 30.0}}}), 2.0, 10.0, True),
+    'Gauss-Markov current: step by step': (dict(environment={'ocean_current': {
+        'enabled': True, 'speed': {'m_s': 0.4}, 'direction': {'deg': 30.0},
+        'gauss_markov': {'enabled': True, 'speed': {'std': {'m_s': 0.1}, 'tau': {'s': 20}}}}}),
+        2.0, 10.0, False),
+    'a fault held: step by step': (dict(faults=[{
+        'kind': 'fin_stuck', 'fin': 'rudder', 'at_s': 1.0, 'duration_s': 0.5,
+        'angle': {'deg': 5.0}}]), 2.0, 10.0, False),
+}
+
+
+@pytest.mark.parametrize('case', QUIET_CASES)
+def test_integrate_quiet_gives_what_step_by_step_gives(case):
+    kw, end_s, stop_s, skips = QUIET_CASES[case]
+    end_ns, stop_ns = round(end_s * S), round(stop_s * S)
+    a, steps = _drive(runtime(**kw), False, end_ns, stop_ns)
+    b, calls = _drive(runtime(**kw), True, end_ns, stop_ns)
+    assert len(a) == len(b)
+    for x, y in zip(a, b):
+        assert x == y
+    assert steps == -(-end_ns // (10 * MS))
+    if skips:      # integrate_quiet went through steps in one call
+        assert calls < 0.6 * steps, (calls, steps)
+    else:          # nothing is skipped where each step can differ
+        assert calls == steps
+    if case == 'command watchdog trips between instants':
+        lost = [e for e in a if e[0] == 'events' and 'command_lost' in e[2]]
+        assert [e[1] for e in lost] == [1_260 * MS]    # last command 0.9 s, age > 0.35 s

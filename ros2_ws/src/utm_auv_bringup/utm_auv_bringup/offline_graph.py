@@ -185,7 +185,7 @@ class OfflineGraph:
                 break
             for e in rt.begin_step():
                 self._plant_event(e)
-            inst = rt.integrate()
+            inst = rt.integrate_quiet(end_ns)     # on through the steps without anything
         return self._trace(rows)
 
     # -------------------------------------------------------------- one instant

@@ -60,6 +60,8 @@ from utm_auv_common.fault_schema import (  # noqa: F401
 )
 from utm_auv_common.units import wrap_2pi, wrap_pi  # noqa: F401
 
+from .model_kernel import rate_limited  # noqa: F401  (the fin slew rate: fin_slow)
+
 # --------------------------------------------------------------------------- injector
 
 class _Active:
@@ -81,15 +83,6 @@ class _Active:
         return (self.start_ns <= t_ns
                 and (self.end_ns is None or t_ns < self.end_ns)
                 and (self.cleared_ns is None or t_ns < self.cleared_ns))
-
-
-def rate_limited(commanded: float, actual: float, rate: float, time_constant: float) -> float:
-    """The command to give a first-order actuator (time constant ``time_constant`` s) now
-    at ``actual`` so that its rate (command - actual) / T stays within +-``rate``:
-    actual + clip(commanded - actual, +-rate T). The plant's nominal fin slew rate and
-    the fin_slow fault both use it."""
-    step = rate * time_constant
-    return actual + max(-step, min(step, commanded - actual))
 
 
 class FaultInjector:

@@ -352,6 +352,50 @@ def rk4_step(x, cmd, h, current, P):
     return _tuple17(out)
 
 
+@_compiled(types.float64(types.float64, types.float64, types.float64, types.float64))
+def rate_limited(commanded, actual, rate, time_constant):
+    """The command to give a first-order actuator (time constant ``time_constant`` s) now
+    at ``actual`` so that its rate (command - actual) / T stays within +-``rate``:
+    actual + clip(commanded - actual, +-rate T). The plant's nominal fin slew rate (here
+    and in plant.py) and the fin_slow fault (faults.py) both use it."""
+    step = rate * time_constant
+    return actual + max(-step, min(step, commanded - actual))
+
+
+_HELD = types.UniTuple(types.float64, 4)
+_DR, _DS, _DBP, _DBS = 12, 13, 14, 15          # vehicle_model's fin angle states
+
+
+@_compiled(types.Tuple((_STATE, types.int64))(_STATE, _HELD, types.float64, _CURRENT, _ROW,
+                                              types.int64, types.float64, types.float64))
+def rk4_held(x, held, h, current, P, steps, rate, time_constant):
+    """``steps`` RK4 steps of one vehicle from x with the held commands (rudder, stern
+    plane, bow planes, propeller) and the current constant, the fins commanded at each
+    step within their slew rate ``rate`` (rad/s; 0: none) as ``rate_limited`` does, the
+    bow planes' command given to both of them (plant.Plant.actuator_vector without
+    faults). Stops after a step whose state is not finite. Returns (state, steps done)."""
+    a = _array(x)
+    b = np.empty(STATE_SIZE)
+    k = np.empty((4, STATE_SIZE))
+    cmd = np.empty(COMMAND_SIZE)
+    cmd[4] = held[3]
+    done = 0
+    for _ in range(steps):
+        if rate > 0.0:
+            cmd[0] = rate_limited(held[0], a[_DR], rate, time_constant)
+            cmd[1] = rate_limited(held[1], a[_DS], rate, time_constant)
+            cmd[2] = rate_limited(held[2], a[_DBP], rate, time_constant)
+            cmd[3] = rate_limited(held[2], a[_DBS], rate, time_constant)
+        else:
+            cmd[0], cmd[1], cmd[2], cmd[3] = held[0], held[1], held[2], held[2]
+        _rk4(a, cmd, h, current[0], current[1], current[2], P, k, b)
+        a, b = b, a
+        done += 1
+        if not np.all(np.isfinite(a)):
+            break
+    return _tuple17(a), done
+
+
 # N vehicles: each vehicle's work is one call of a per-vehicle function, run by a
 # prange loop (parallel, numba's threads) or a plain loop (below PARALLEL_MIN_STEPS
 # vehicle-steps per call, where starting the threads costs more than they save).

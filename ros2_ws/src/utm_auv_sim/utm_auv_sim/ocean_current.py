@@ -314,6 +314,14 @@ class OceanCurrent:
     def enabled(self) -> bool:
         return self.config.enabled
 
+    @property
+    def constant(self) -> bool:
+        """True when ``at`` gives the same current at every time and depth: disabled, or
+        uniform without a Gauss-Markov part."""
+        c = self.config
+        return (not c.enabled
+                or (c.profile == 'uniform' and self._gm_speed is None and self._gm_dir is None))
+
     def mean(self, depth: float) -> tuple:
         """(speed, direction) of the deterministic part at ``depth`` (direction unwrapped)."""
         c = self.config

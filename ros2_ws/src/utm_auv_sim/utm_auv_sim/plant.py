@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from . import model_kernel
 from .faults import FaultInjector, rate_limited
 from .vehicle_model import DBP, DBS, DR, DS, N, NpsAuv2Model, shaft_speed_for
 
@@ -186,12 +187,30 @@ class Plant:
                 f.actuator('bow_planes', t, bow_s, x[DBS]),
                 f.actuator('propeller', t, c['propeller'], x[N]))
 
-    def step(self):
-        current = self.current
+    def step(self, steps: int = 1):
+        """``steps`` RK4 steps with the held commands (held over all of them: nothing
+        changes them in between). Without faults they are one call of the compiled
+        ``model_kernel.rk4_held`` (the fins within their slew rate, as actuator_vector
+        gives them); with faults each step takes actuator_vector and the faulted current.
+        Raises FloatingPointError at the first step whose state is not finite."""
         if self.faults.holds_faults:
-            current = self.faults.current(self.time_ns, current)
-        self.state = self.model.rk4_step(self.state, self.actuator_vector(), self.dt, current)
-        self.step_index += 1
+            for _ in range(steps):
+                current = self.faults.current(self.time_ns, self.current)
+                self.state = self.model.rk4_step(self.state, self.actuator_vector(), self.dt,
+                                                 current)
+                self.step_index += 1
+                self._check_finite()
+            return
+        c, p = self.command, self.model.params
+        x, done = model_kernel.rk4_held(
+            tuple(self.state), (c['rudder'], c['stern_plane'], c['bow_planes'], c['propeller']),
+            self.dt, tuple(self.current), self.model.kernel_row, steps, p.fin_rate_limit,
+            p.actuator_time_constant)
+        self.state = list(x)
+        self.step_index += done
+        self._check_finite()
+
+    def _check_finite(self):
         if not all(map(math.isfinite, self.state)):
             raise FloatingPointError(f'model state became non-finite at t = '
                                      f'{self.time_ns * 1e-9:.3f} s: {self.state}')

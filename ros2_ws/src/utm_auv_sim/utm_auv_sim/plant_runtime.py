@@ -323,6 +323,47 @@ class PlantRuntime:
         self.plant.step()
         return self.instant()
 
+    def integrate_quiet(self, end_ns: int) -> Instant:
+        """``integrate()``, then on through the steps at which nothing happens, in one call
+        of the compiled kernel (``Plant.step``): steps whose instant measures and releases
+        nothing and whose ``begin_step`` has no event (no command watchdog trip, nothing
+        pending, no fault held), under a constant ocean current. Stops at the first step
+        where something happens, or at the first at or after ``end_ns``, and returns the
+        instant there: the same states, samples and events as ``begin_step()`` and
+        ``integrate()`` step by step (tests/test_plant_runtime.py). For a driver that
+        looks only at what happens (the offline graph)."""
+        inst = self.integrate()
+        p = self.plant
+        stop = self._quiet_until(inst, end_ns)
+        if stop > p.step_index:
+            # begin_step at each quiet step: the same current (constant), no event.
+            p.current = self.ocean.at((stop - 1) * p.step_ns, p.state[Z])
+            self._begun = stop - 1
+            p.step(stop - p.step_index)
+            return self.instant()
+        return inst
+
+    def _quiet_until(self, inst: Instant, end_ns: int) -> int:
+        """The first step from now at which something happens (see integrate_quiet)."""
+        p = self.plant
+        i = p.step_index
+        if (inst.measured or inst.samples or self._pending or self.injector.holds_faults
+                or not self.ocean.constant):
+            return i
+        step_ns = p.step_ns
+        stop = min(self.schedule.next_due(i), -(-end_ns // step_ns))
+        for model in self.errors.values():
+            release = model.next_release_ns()
+            if release is not None:
+                stop = min(stop, -(-release // step_ns))
+        if p.command_timeout_ns:
+            for c in p.watched:
+                last = p.command_time_ns[c]
+                if last is not None and c not in p.commands_lost:
+                    # check_commands trips at the first step more than the timeout after.
+                    stop = min(stop, (last + p.command_timeout_ns) // step_ns + 1)
+        return max(stop, i)
+
     def step(self) -> Step:
         events = self.begin_step()
         return Step(events, self.integrate())

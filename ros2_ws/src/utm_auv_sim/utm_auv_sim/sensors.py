@@ -134,6 +134,12 @@ class SensorSchedule:
         self._cycle = [[name for name, d in self.divisors.items() if i % d == 0]
                        for i in range(cycle)] if cycle <= 10_000 else None
 
+    def next_due(self, step_index: int) -> int:
+        """The first step after ``step_index`` at which any sensor is due (the next one,
+        without sensors)."""
+        return min(((step_index // d + 1) * d for d in self.divisors.values()),
+                   default=step_index + 1)
+
     def due(self, step_index: int) -> list:
         if self._cycle is not None:
             return list(self._cycle[step_index % len(self._cycle)])

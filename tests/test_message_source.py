@@ -188,10 +188,16 @@ def test_spin_ready_takes_every_topic_waiting_before_it_returns(three_nodes):
         assert time.monotonic() < deadline
     assert ex.spin_ready(0.0) == 0                           # no budget: nothing runs
     assert ex.drained is False                               # ... and it says so
-    ex.spin_once(timeout_sec=5.0)
-    ran = ex.spin_ready(5.0)
+    assert ex.spin_ready(5.0) >= 1 and ex.drained is True
     assert got == {'a': [str(k) for k in range(5)], 'b': [str(k) for k in range(5)]}
-    assert ran >= 1 and ex.drained is True
+    # One spin_once: one wait, then every callback ready after it (both topics).
+    for k in range(5, 8):
+        for p in pubs:
+            p.publish(String(data=str(k)))
+    while not all(p.wait_for_all_acked() for p in pubs):
+        assert time.monotonic() < deadline
+    ex.spin_once(timeout_sec=5.0)
+    assert got == {'a': [str(k) for k in range(8)], 'b': [str(k) for k in range(8)]}
     t0 = time.monotonic()
     assert ex.spin_ready(5.0) == 0 and time.monotonic() - t0 < 1.0   # returns when idle
     assert ex.drained is True

@@ -4,9 +4,10 @@ behind its clock: its subscriptions are still served after every tick.
 rclpy's executor serves one callback per spin_once, a ready timer before any
 subscription, so a node whose tick takes longer than one of its timer periods would,
 with only one spin_once per tick, take at most one message per two ticks and fall
-ever further behind its queue.
+ever further behind its queue (14 of 40 here with it).
 That starved the plant's command subscriptions in a free-running graph that fell
-behind (test_safety_graph). The node here is such a node, in its own process (run_node
+behind (test_safety_graph). The SourceAwareExecutor's spin_once runs every callback
+ready after its wait. The node here is such a node, in its own process (run_node
 owns the process's signals) on its own ROS_DOMAIN_ID, localhost discovery."""
 import json
 import os
@@ -43,7 +44,6 @@ NODE = textwrap.dedent('''
             self.create_subscription(UInt32, '/behind/x', lambda m: self.got.append(m.data),
                                      qos)
             self.create_timer(0.005, self.on_timer)
-            self.behind = {behind!r}
             self.done = False
 
         def on_timer(self):
@@ -71,9 +71,9 @@ NODE = textwrap.dedent('''
 ''')
 
 
-def run(tmp_path, behind: bool) -> dict:
-    script = tmp_path / f'behind_{behind}.py'
-    script.write_text(NODE.format(scripts=str(ROOT / 'scripts'), behind=behind))
+def run(tmp_path) -> dict:
+    script = tmp_path / 'behind.py'
+    script.write_text(NODE.format(scripts=str(ROOT / 'scripts')))
     env = dict(os.environ, ROS_DOMAIN_ID=str(fresh_domain_id()),
                ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     r = subprocess.run([sys.executable, str(script)], env=env, capture_output=True,
@@ -83,14 +83,9 @@ def run(tmp_path, behind: bool) -> dict:
 
 
 def test_a_node_behind_its_clock_still_takes_its_messages(tmp_path):
-    fine = run(tmp_path, behind=True)
+    got = run(tmp_path)
     # 40 messages sent, one per 30 ms tick: all but the last few (in flight when the
-    # node stops) taken, in order, while the timer still runs.
-    assert fine['got'] == list(range(len(fine['got']))) and len(fine['got']) >= 35, fine
-    assert fine['timer_runs'] >= 35, fine
-    # The same node not saying it is behind gets one callback per tick, in the order
-    # rclpy yields what one wait found ready (the timer first, then the subscription,
-    # one message per take): at most one message per two ticks, the rest queued.
-    starved = run(tmp_path, behind=False)
-    assert len(starved['got']) <= 25, starved
-    assert starved['timer_runs'] + len(starved['got']) <= 45, starved
+    # node stops) taken, in order, while the timer still runs (one callback per
+    # spin_once, rclpy's way, took 14 and left the rest queued).
+    assert got['got'] == list(range(len(got['got']))) and len(got['got']) >= 35, got
+    assert got['timer_runs'] >= 35, got

@@ -3,7 +3,8 @@ mission node all go through :func:`run_node`.
 
 - Executor: :class:`~utm_auv_common.message_source.SourceAwareExecutor` (rclpy's
   SingleThreadedExecutor that also hands each trusted subscription its publisher's GID
-  and takes what waits on it per wake-up). Not the EventsExecutor: its ``spin()`` is
+  and takes what waits on it per wake-up, keeps its wait set between waits and runs
+  every callback ready after a wait in one ``spin_once``). Not the EventsExecutor: its ``spin()`` is
   broken in this rclpy wheel and it does not serve entities created after ``add_node``.
 - Periodic work: a node may define ``on_loop()``, called between executor turns (the
   controllers' and the mission node's work on the node clock) once every callback ready
@@ -155,12 +156,9 @@ def _run_node(node_factory, args, name, error_types, profile) -> int:
                     tick()
                     next_tick = node.next_tick_time(time.monotonic())
                 timeout = max(0.0, min(timeout, next_tick - time.monotonic()))
+            # Every callback ready after one wait (not one callback, as rclpy's): a node
+            # that fell behind its clock and ticks again at once still takes its messages.
             executor.spin_once(timeout_sec=timeout)
-            if tick is not None and getattr(node, 'behind', False):
-                # A node that fell behind its clock ticks again at once: without this,
-                # each tick would serve only the one callback that spin_once runs (a
-                # ready timer first, by rclpy's order), and its subscriptions starve.
-                executor.spin_ready(READY_BUDGET_S)
             if on_loop is not None:
                 executor.spin_ready(READY_BUDGET_S)
                 due, deferred_since = loop_due(executor.drained, deferred_since,

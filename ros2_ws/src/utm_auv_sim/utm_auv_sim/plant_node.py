@@ -128,7 +128,6 @@ class PlantNode(Node):
         self.create_service(Trigger, '~/clear_faults', self._on_clear_faults)
         self.max_lag = 0.0
         self.overruns = 0
-        self.behind = False              # the last tick found the plant > 2 steps behind
         self.status_counts = {}
         self.status_every = int(round(1.0 / self.plant.dt))   # a status each 1 s of plant time
         self.last_warning = {}
@@ -499,8 +498,7 @@ class PlantNode(Node):
         target = int((now - self.wall_start) * self.factor / self.plant.dt + 1e-6)
         # Catch up after a stall, but never more than 1 s of simulated time per tick.
         target = min(target, self.plant.step_index + int(1.0 / self.plant.dt))
-        self.behind = target - self.plant.step_index > 2
-        if self.behind:
+        if target - self.plant.step_index > 2:
             self.overruns += 1          # the plant fell behind its clock by > 2 steps
         while self.plant.step_index < target and not self.done:
             self._step_and_publish()

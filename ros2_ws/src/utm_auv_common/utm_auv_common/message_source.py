@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import ctypes
 import time
+from itertools import chain
 from dataclasses import dataclass
 
 from rclpy.callback_groups import ReentrantCallbackGroup
@@ -262,34 +263,17 @@ class SourceAwareExecutor(SingleThreadedExecutor):
             ready_waitables = [w for w in plan.waitables if w.is_ready(wait)]
             for node, kinds in plan.per_node:
                 timers, subs, guards, clients, services, waitables = kinds
-                for w in waitables:
-                    if w in ready_waitables:
-                        yielded = True
-                        yield _Run(w, self._take_waitable), w, node
-                if ready_timers:
-                    for ptr, e in timers:
-                        if ptr in ready_timers and e.handle.is_timer_ready():
-                            yielded = True
-                            yield _Run(e, self._take_timer), e, node
-                if ready_subs:
-                    for ptr, e in subs:
-                        if ptr in ready_subs:
-                            yielded = True
-                            yield _Run(e, self._take_subscription), e, node
-                for e in guards:
-                    if e._executor_triggered:
-                        yielded = True
-                        yield _Run(e, self._take_guard_condition), e, node
-                if ready_clients:
-                    for ptr, e in clients:
-                        if ptr in ready_clients:
-                            yielded = True
-                            yield _Run(e, self._take_client), e, node
-                if ready_services:
-                    for ptr, e in services:
-                        if ptr in ready_services:
-                            yielded = True
-                            yield _Run(e, self._take_service), e, node
+                for item in chain(
+                        ((_Run(w, self._take_waitable), w, node) for w in waitables
+                         if w in ready_waitables),
+                        _ready(timers, ready_timers, self._take_timer, node, timer=True),
+                        _ready(subs, ready_subs, self._take_subscription, node),
+                        ((_Run(e, self._take_guard_condition), e, node) for e in guards
+                         if e._executor_triggered),
+                        _ready(clients, ready_clients, self._take_client, node),
+                        _ready(services, ready_services, self._take_service, node)):
+                    yielded = True
+                    yield item
             if deadline is not None and time.monotonic_ns() >= deadline:
                 raise TimeoutException()
         if self._is_shutdown:
@@ -363,6 +347,16 @@ class SourceAwareExecutor(SingleThreadedExecutor):
             for data, source in taken:
                 callback(data if raw else deserialize_message(data, sub.msg_type), source)
         return _execute
+
+
+def _ready(pairs, ready: list, take, node, timer: bool = False):
+    """(handler, entity, node) of each (pointer, entity) whose pointer the wait found
+    ready, when it comes to it (a timer only if still ready then: rclpy's check for
+    a cancelled one)."""
+    if ready:
+        for ptr, e in pairs:
+            if ptr in ready and (not timer or e.handle.is_timer_ready()):
+                yield _Run(e, take), e, node
 
 
 class _WaitPlan:

@@ -183,9 +183,8 @@ class SourceAwareExecutor(SingleThreadedExecutor):
         self._plan = None
 
     def get_nodes(self):
-        """rclpy's wait (``Executor._wait_for_ready_callbacks``, rclpy 7.x) asks for the
-        nodes once per wait set it builds: here it is decided whether the QoS event
-        handlers join that one."""
+        """The wait (``_wait_for_ready_callbacks``) asks for the nodes once per wait:
+        here it is decided whether the QoS event handlers join that one."""
         now = time.monotonic()
         self._events_in = now >= self._events_next
         if self._events_in:
@@ -193,6 +192,8 @@ class SourceAwareExecutor(SingleThreadedExecutor):
         return super().get_nodes()
 
     def can_execute(self, entity) -> bool:
+        """Whether ``entity`` joins the wait set now (rclpy's rule, and the QoS event
+        handlers only in their turn): what ``_WaitPlan`` admits."""
         if not self._events_in and type(entity) is EventHandler:
             return False
         return super().can_execute(entity)
@@ -233,7 +234,7 @@ class SourceAwareExecutor(SingleThreadedExecutor):
                     yield task, entity, node
             plan = self._plan
             if plan is None or not plan.still_valid(use, self._events_in):
-                plan = self._plan = _WaitPlan(use, self._events_in,
+                plan = self._plan = _WaitPlan(use, self._events_in, self.can_execute,
                                               (self._guard, self._sigint_gc),
                                               self._context.handle)
             for gc in plan.node_guards:
@@ -361,14 +362,16 @@ def _ready(pairs, ready: list, take, node, timer: bool = False):
 
 class _WaitPlan:
     """A wait set and what goes into it, kept from one wait to the next: the entities of
-    each node that may be waited on now (not being served by an rclpy task, their
-    callback group able to execute, asked once per group: no group here decides per
-    entity; the QoS event handlers only in their turn), with their handles' pointers.
+    each node the executor admits now (``admit``: its ``can_execute``), with their
+    handles' pointers, and each callback group's own verdict (no group here decides per
+    entity).
     ``still_valid`` says whether it still describes the nodes; ``fill`` refills the wait
     set for one wait."""
 
-    def __init__(self, nodes, events_in: bool, executor_guards: tuple, context_handle):
+    def __init__(self, nodes, events_in: bool, admit, executor_guards: tuple,
+                 context_handle):
         self.events_in = events_in
+        self.admit = admit                # the executor's can_execute
         self.node_ids = tuple(map(id, nodes))
         self.stale = False
         self.groups = {}                  # group -> (an entity of it, its verdict)
@@ -400,15 +403,13 @@ class _WaitPlan:
         self.handles = handles
         self.wait_set = _rclpy.WaitSet(*counts, context_handle)
 
-
     def _admit(self, e) -> bool:
-        if e._executor_event or (not self.events_in and type(e) is EventHandler):
-            return False
+        """The executor's verdict on ``e``; its callback group's own verdict kept for
+        ``still_valid``."""
         group = e.callback_group
-        seen = self.groups.get(group)
-        if seen is None:
-            seen = self.groups[group] = (e, group.can_execute(e))
-        return seen[1]
+        if group not in self.groups:
+            self.groups[group] = (e, group.can_execute(e))
+        return self.admit(e)
 
     def _admitted(self, entities, handles: list) -> list:
         """(pointer, entity) of those admitted; their handles appended to ``handles``."""

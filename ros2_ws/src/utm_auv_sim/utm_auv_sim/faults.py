@@ -60,7 +60,7 @@ from utm_auv_common.fault_schema import (  # noqa: F401
 )
 from utm_auv_common.units import wrap_2pi, wrap_pi  # noqa: F401
 
-from .model_kernel import rate_limited  # noqa: F401  (the fin slew rate: fin_slow)
+from .model_kernel import rate_limited
 
 # --------------------------------------------------------------------------- injector
 

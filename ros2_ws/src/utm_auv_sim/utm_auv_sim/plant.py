@@ -24,7 +24,8 @@ import math
 from dataclasses import dataclass
 
 from . import model_kernel
-from .faults import FaultInjector, rate_limited
+from .faults import FaultInjector
+from .model_kernel import rate_limited
 from .vehicle_model import DBP, DBS, DR, DS, N, NpsAuv2Model, shaft_speed_for
 
 CHANNELS = ('rudder', 'stern_plane', 'bow_planes', 'propeller')

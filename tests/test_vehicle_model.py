@@ -259,3 +259,23 @@ def test_the_surface_is_not_felt_below_one_radius():
     assert on.derivatives(x, cmd) == off.derivatives(x, cmd)
     x[vm.Z] = 0.1
     assert on.derivatives(x, cmd)[vm.W] > off.derivatives(x, cmd)[vm.W]   # sinks
+
+
+def test_reading_a_vehicle_file_does_not_load_the_compiled_kernel():
+    """load_vehicle (a report's actuator limits, a campaign file's check) in a fresh
+    interpreter leaves numba unimported; building the model loads the kernel."""
+    import subprocess
+    import sys
+    from pathlib import Path
+    scripts = Path(__file__).resolve().parents[1] / 'scripts'
+    code = (f"import sys; sys.path.insert(0, {str(scripts)!r})\n"
+            "import mission_report\n"
+            "from utm_auv_sim import vehicle_model as vm\n"
+            "limits = mission_report.actuator_limits()\n"
+            "print(round(limits['rudder'][3], 6), 'numba' in sys.modules)\n"
+            "vm.NpsAuv2Model(vm.load_vehicle())\n"
+            "print('numba' in sys.modules)\n")
+    r = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split() == ['20.0', 'False', 'True'], r.stdout

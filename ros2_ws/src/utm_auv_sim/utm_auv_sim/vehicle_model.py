@@ -50,8 +50,6 @@ from typing import Sequence
 
 import numpy as np
 
-from . import model_kernel
-
 # State indices.
 U, V, W, P, Q, R, X, Y, Z, PHI, THETA, PSI, DR, DS, DBP, DBS, N = range(17)
 STATE_SIZE = 17
@@ -60,6 +58,15 @@ ACTUATOR_SLICE = slice(12, 17)
 
 from utm_auv_common.units import RPM_TO_RAD_S  # noqa: E402,F401
 DEFAULT_VEHICLE_FILE = Path(__file__).resolve().parent / 'config' / 'nps_auv2.yaml'
+
+
+def _kernel():
+    """``model_kernel``, imported when first needed (a model built, a parameter row
+    folded, a submerged fraction computed): loading its compiled code takes numba
+    about a second of CPU, which reading a vehicle file (``load_vehicle``: a report's
+    actuator limits, a campaign file's check) does not need."""
+    from . import model_kernel
+    return model_kernel
 
 _HYDRO_NAMES = (
     'Xpp Xqq Xrr Xpr Xudot Xwq Xvp Xvr Xqds Xqdb2 Xrdr Xvv Xww Xvdr Xwds Xwdb2 Xdsds '
@@ -303,7 +310,7 @@ def submerged_fraction(depth, radius):
     """The fraction (0 ... 1) of a circle of ``radius`` (m) under the water when its
     centre is at ``depth`` (m, positive down): ``model_kernel.submerged_fraction``, the
     function the model uses, for floats or numpy arrays of depths."""
-    return np.vectorize(model_kernel.submerged_fraction, otypes=[float])(depth, radius)
+    return np.vectorize(_kernel().submerged_fraction, otypes=[float])(depth, radius)
 
 
 def mass_matrix(p: VehicleParams) -> np.ndarray:
@@ -477,9 +484,9 @@ def kernel_parameters(p: VehicleParams) -> np.ndarray:
     coef = dimensional_coefficients(p)
     const = model_constants(p)
     fore = const['fore_stations']
-    row = np.zeros(model_kernel.row_length(len(fore)))
-    row[:model_kernel.TERM_COUNT] = [coef[name] for name in TERM_NAMES]
-    k = model_kernel
+    k = _kernel()
+    row = np.zeros(k.row_length(len(fore)))
+    row[:k.TERM_COUNT] = [coef[name] for name in TERM_NAMES]
     for offset, value in ((k.K_CF_Y, const['cf_y']), (k.K_CF_Z, const['cf_z']),
                           (k.K_CF_GUARD, const['cf_guard']),
                           (k.K_PROP_GUARD, const['prop_guard']),
@@ -515,6 +522,7 @@ class NpsAuv2Model:
         self.M = mass_matrix(p)
         self.coefficients = dimensional_coefficients(p)
         self.kernel_row = kernel_parameters(p)
+        self._kernel = _kernel()
         self._limits = (p.fin_limit,) * 4 + (p.propeller_limit,)
 
     # ------------------------------------------------------------------ helpers
@@ -537,20 +545,20 @@ class NpsAuv2Model:
         """tau (6) acting on the vehicle for state x; also returns the body-frame current
         (u_c, v_c). ``current`` = (speed m/s, direction rad the current flows TOWARDS,
         clockwise from north, vertical component w_c m/s in the body z axis)."""
-        f = model_kernel.generalized_forces(tuple(x), tuple(current), self.kernel_row)
+        f = self._kernel.generalized_forces(tuple(x), tuple(current), self.kernel_row)
         return f[:6], f[6], f[7]
 
     def derivatives(self, x: Sequence[float], cmd: Sequence[float],
                     current=(0.0, 0.0, 0.0)) -> list:
         """dx/dt for state x (17) and actuator command cmd (5)."""
-        return list(model_kernel.derivatives(tuple(x), tuple(cmd), tuple(current),
+        return list(self._kernel.derivatives(tuple(x), tuple(cmd), tuple(current),
                                              self.kernel_row))
 
     def rk4_step(self, x: Sequence[float], cmd: Sequence[float], h: float,
                  current=(0.0, 0.0, 0.0)) -> list:
         """One classical Runge-Kutta step of length h (s); the command and current are
         held constant over the step (zero-order hold)."""
-        return list(model_kernel.rk4_step(tuple(x), tuple(cmd), h, tuple(current),
+        return list(self._kernel.rk4_step(tuple(x), tuple(cmd), h, tuple(current),
                                           self.kernel_row))
 
 

@@ -91,11 +91,11 @@ def category_of(key: tuple) -> str | None:
         if _in(f, '/impl/rcutils_logger', '/logging'):
             return LOGGING
         return EXECUTOR            # executors, task, callback groups, waitable, node, ...
+    if base == 'source_aware_executor.py':          # the lean wait, the callbacks' runs
+        return EXECUTOR
     if base == 'message_source.py':
         if func in ('take', '_take'):
             return TAKE
-        if func in ('spin_ready', '_take_subscription', '_execute', 'can_execute'):
-            return EXECUTOR
         return SOURCES
     if base == 'trusted_sources.py':
         return SOURCES

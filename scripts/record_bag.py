@@ -423,7 +423,7 @@ def main(argv=None):
         return usage_error(f'{output}: cannot create the bag directory: {exc.strerror}')
 
     import rclpy
-    from utm_auv_common.message_source import SourceAwareExecutor
+    from utm_auv_common.source_aware_executor import SourceAwareExecutor
     from rclpy.signals import SignalHandlerOptions
     if args.use_sim_time:
         ros_args = (ros_args or ['--ros-args']) + ['-p', 'use_sim_time:=true']

@@ -19,7 +19,7 @@ def test_a_second_clock_publisher_is_reported_once_per_conflict(monkeypatch):
     from rosgraph_msgs.msg import Clock
     from ros_helpers import fresh_domain_id
     from utm_auv_common.clock_watch import ClockWatch
-    from utm_auv_common.message_source import SourceAwareExecutor
+    from utm_auv_common.source_aware_executor import SourceAwareExecutor
     monkeypatch.setenv('ROS_DOMAIN_ID', str(fresh_domain_id()))
     context = rclpy.Context()
     rclpy.init(context=context)

@@ -73,6 +73,10 @@ def test_categories_of_single_entries():
                            'take')) == ip.TAKE
     assert ip.category_of((f'{SRC}/utm_auv_common/utm_auv_common/message_source.py', 1,
                            'admit')) == ip.SOURCES
+    # The executor's own code, generator expressions included, is the executor's.
+    for func in ('_wait_for_ready_callbacks', '<genexpr>', 'fill', '__call__'):
+        assert ip.category_of((f'{SRC}/utm_auv_common/utm_auv_common/'
+                               'source_aware_executor.py', 1, func)) == ip.EXECUTOR
     assert ip.category_of(ISINSTANCE) is None and ip.category_of(SETPOINT_INIT) is None
     assert ip.is_message_class(SETPOINT_INIT) and not ip.is_message_class(SAMPLE)
 

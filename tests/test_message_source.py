@@ -27,8 +27,8 @@ def three_nodes(monkeypatch):
 def test_source_is_the_publishers_gid_and_sequence(three_nodes):
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from std_msgs.msg import String
-    from utm_auv_common.message_source import (SourceAwareExecutor, SourceRegistry,
-                                               subscribe_with_source)
+    from utm_auv_common.message_source import SourceRegistry, subscribe_with_source
+    from utm_auv_common.source_aware_executor import SourceAwareExecutor
     context, (node, talker, rogue) = three_nodes
     got = []
     qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
@@ -113,7 +113,8 @@ def test_a_flooded_topic_is_read_in_bursts_and_loses_no_trusted_message(three_no
     message."""
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from std_msgs.msg import String
-    from utm_auv_common.message_source import SourceAwareExecutor, TrustedSubscriber
+    from utm_auv_common.message_source import TrustedSubscriber
+    from utm_auv_common.source_aware_executor import SourceAwareExecutor
     context, (node, talker, rogue) = three_nodes
     reports = []
     trusted = TrustedSubscriber(node, SourcePolicy({'x': ('/t/talker',)}, max_rate_hz=1e6,
@@ -166,7 +167,8 @@ def test_spin_ready_takes_every_topic_waiting_before_it_returns(three_nodes):
     ready (here two topics with 5 messages each waiting), without waiting for more."""
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from std_msgs.msg import String
-    from utm_auv_common.message_source import SourceAwareExecutor, subscribe_with_source
+    from utm_auv_common.message_source import subscribe_with_source
+    from utm_auv_common.source_aware_executor import SourceAwareExecutor
     context, (node, talker, _rogue) = three_nodes
     qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
     got = {'a': [], 'b': []}
@@ -211,7 +213,8 @@ def test_a_held_message_is_delivered_once_its_publisher_is_named_without_another
     the plant sends nothing more until the command computed from that sample came)."""
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from std_msgs.msg import String
-    from utm_auv_common.message_source import SourceAwareExecutor, TrustedSubscriber
+    from utm_auv_common.message_source import TrustedSubscriber
+    from utm_auv_common.source_aware_executor import SourceAwareExecutor
     context, (node, talker, _rogue) = three_nodes
     trusted = TrustedSubscriber(node, SourcePolicy({'x': ('/t/talker',)}), lambda *_: None)
     got = []
@@ -263,7 +266,7 @@ def test_qos_events_are_served_at_a_lower_rate(three_nodes):
     from rclpy.event_handler import EventHandler, SubscriptionEventCallbacks
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from std_msgs.msg import String
-    from utm_auv_common.message_source import SourceAwareExecutor
+    from utm_auv_common.source_aware_executor import SourceAwareExecutor
     context, (node, talker, _rogue) = three_nodes
     events = []
     node.create_subscription(

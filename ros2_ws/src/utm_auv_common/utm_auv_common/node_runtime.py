@@ -1,7 +1,7 @@
 """One way to run a node of this project: the plant, the three controllers and the
 mission node all go through :func:`run_node`.
 
-- Executor: :class:`~utm_auv_common.message_source.SourceAwareExecutor` (rclpy's
+- Executor: :class:`~utm_auv_common.source_aware_executor.SourceAwareExecutor` (rclpy's
   SingleThreadedExecutor that also hands each trusted subscription its publisher's GID
   and takes what waits on it per wake-up, keeps its wait set between waits and runs
   every callback ready after a wait in one ``spin_once``). Not the EventsExecutor: its ``spin()`` is
@@ -126,7 +126,7 @@ def _run_node(node_factory, args, name, error_types, profile) -> int:
     from rclpy.signals import SignalHandlerOptions
     from .clock_watch import ClockWatch
     from .dds import apply_profile
-    from .message_source import SourceAwareExecutor
+    from .source_aware_executor import SourceAwareExecutor
 
     apply_profile()
     stop = StopSignals()

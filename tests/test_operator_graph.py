@@ -19,7 +19,7 @@ from ros_helpers import ROOT, MissionRun, Probe, fresh_domain_id, ros_env
 MISSION = """\
 name: operator
 legs:
-  - {name: cruise, speed: {m_s: 1.5}, heading: {deg: 0}, depth: {m: 10}, end: {duration_s: 150}}
+  - {name: cruise, speed: {m_s: 1.5}, heading: {deg: 0}, depth: {m: 10}, end: {duration_s: 90}}
 """
 
 
@@ -121,9 +121,9 @@ def test_the_readme_commands_take_the_heading_and_hand_it_back(tmp_path):
     completed = [x for x in bag_status if x.state == 'completed']
     paused = [x for x in bag_status if x.operator_loops == ('heading',)]
     assert completed and paused
-    # The leg ran 150 s of leg time plus the pause.
+    # The leg ran its 90 s of leg time plus the pause.
     pause = paused[-1].mission_time - paused[0].mission_time
-    assert completed[0].mission_time == pytest.approx(150.0 + pause, abs=0.25)
+    assert completed[0].mission_time == pytest.approx(90.0 + pause, abs=0.25)
     assert pause > 5.0
     steps = [m for m, _ in mission_report.manoeuvre_metrics(data).values()
              if m.loop == 'heading']

@@ -101,10 +101,11 @@ def test_the_readme_commands_take_the_heading_and_hand_it_back(tmp_path):
         assert len({round(s.time_in_leg, 9) for s in held}) == 1   # the leg waits
         assert all(s.state_name == 'running' for s in held)
 
-        # The second command: back to the mission, which then completes.
+        # The second command: back to the mission, which then completes (perhaps before
+        # ros2_topic_pub returns, on a loaded machine: look from before it ran).
+        n = len(status)
         r = ros2_topic_pub(back, domain)
         assert r.returncode == 0, r.stderr
-        n = len(status)
         _wait(probe, lambda: any(list(s.operator_loops) == [] for s in status[n:]), 20,
               'the heading handed back', proc)
         out = proc.finish(240)

@@ -48,6 +48,9 @@ def test_readme_commands_are_two_with_the_documented_flags():
 
 
 def _wait(probe, until, seconds, what, proc):
+    # Deadlines, not delays: with both cores busy this process's probe can lag the graph
+    # by tens of seconds of wall time (it takes every status, compass sample and
+    # diagnostic of a lockstep run flying several times faster than real time).
     assert probe.spin_for(seconds, until), f'{what} not within {seconds} s\n' + \
         proc.output()[-3000:]
 
@@ -77,7 +80,7 @@ def test_the_readme_commands_take_the_heading_and_hand_it_back(tmp_path):
         # The README's first command: the heading is the operator's, the leg waits.
         r = ros2_topic_pub(take, domain)
         assert r.returncode == 0, r.stderr
-        _wait(probe, lambda: any(list(s.operator_loops) == ['heading'] for s in status), 20,
+        _wait(probe, lambda: any(list(s.operator_loops) == ['heading'] for s in status), 90,
               'operator control', proc)
         first = next(i for i, s in enumerate(status) if list(s.operator_loops) == ['heading'])
         assert 'operator: heading 90 deg' in status[first].message
@@ -94,7 +97,7 @@ def test_the_readme_commands_take_the_heading_and_hand_it_back(tmp_path):
         pid_node = re.compile(r'operator/heading: messages from /_ros2cli_\d+ ignored: not a '
                               r'trusted source \(trusted: /operator\)')
         _wait(probe, lambda: any(pid_node.search(s.message) for a in got['/diagnostics']
-                                 for s in a.status), 20, 'the intruder reported', proc)
+                                 for s in a.status), 90, 'the intruder reported', proc)
         held = status[first:]
         assert all(list(s.operator_loops) == ['heading'] for s in held)   # intruder: nothing
         assert len(held) > 50                                  # > 5 s of sim time
@@ -106,7 +109,7 @@ def test_the_readme_commands_take_the_heading_and_hand_it_back(tmp_path):
         n = len(status)
         r = ros2_topic_pub(back, domain)
         assert r.returncode == 0, r.stderr
-        _wait(probe, lambda: any(list(s.operator_loops) == [] for s in status[n:]), 20,
+        _wait(probe, lambda: any(list(s.operator_loops) == [] for s in status[n:]), 90,
               'the heading handed back', proc)
         out = proc.finish(240)
     assert proc.returncode == 0, out[-3000:]

@@ -62,9 +62,9 @@ DEFAULT_VEHICLE_FILE = Path(__file__).resolve().parent / 'config' / 'nps_auv2.ya
 
 def _kernel():
     """``model_kernel``, imported when first needed (a model built, a parameter row
-    folded, a submerged fraction computed): loading its compiled code takes numba
-    about a second of CPU, which reading a vehicle file (``load_vehicle``: a report's
-    actuator limits, a campaign file's check) does not need."""
+    folded, a submerged fraction computed): importing numba and loading the compiled
+    code take 1.5-2 s of CPU here, which reading a vehicle file (``load_vehicle``: a
+    report's actuator limits, a campaign file's check) does not need."""
     from . import model_kernel
     return model_kernel
 
